@@ -1,0 +1,1 @@
+"""Driving agents: rule-based decision logic, ABS/PID slip control, learned policies."""

@@ -1,0 +1,26 @@
+"""friction_env: 8-DOF vehicle, hybrid EKF and Bayesian road-friction identification
+(after L. R. Ray, *Adaptive Filtering for Advanced Vehicle Control*, 1995), wrapped as
+Gymnasium environments."""
+
+from ._validate import ConfigError
+from .maneuver import columns, simulate
+from .params import TAURUS_1990_SIM, TAURUS_1994_FIELD, VEHICLES, VehicleParams, get_vehicle, load_vehicle
+from .profiles import Profile, ramp
+from .road import (
+    FIG2_ROAD,
+    ConstantRoad,
+    DistancePatchRoad,
+    PiecewiseTimeRoad,
+    RandomConstantRoad,
+    SplitMuRoad,
+)
+from .tires import peak_slip, tire_forces
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ConfigError", "TAURUS_1990_SIM", "TAURUS_1994_FIELD", "VEHICLES", "VehicleParams", "get_vehicle",
+    "load_vehicle", "Profile", "ramp", "FIG2_ROAD", "ConstantRoad", "DistancePatchRoad",
+    "PiecewiseTimeRoad", "RandomConstantRoad", "SplitMuRoad", "columns", "simulate", "peak_slip",
+    "tire_forces",
+]

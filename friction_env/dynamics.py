@@ -1,0 +1,341 @@
+"""The compiled 8-DOF truth model (report Appendix A) and its RK4 integrator.
+
+One source of physics: :func:`body_rhs` holds eqs. (A.1)-(A.13) given the tyre forces and
+is shared by the truth model here and by the EKF's estimation model, which replaces the
+tyre model with estimated forces.
+
+Truth state ``x`` (``N_X`` = 22, SI units)::
+
+    0 vx  1 vy  2 r  3 p  4 phi  5..8 omega_fl..rr  9..12 brake torque fl..rr (actuator)
+    13 X  14 Y  15 psi  16 ax_lag  17 ay_lag  18..21 compliance steer fl..rr
+
+``ax_lag``/``ay_lag`` are the accelerations seen by the load-transfer model through a
+first-order lag (``load_transfer_lag_s``); they remove the algebraic loop between normal
+forces and accelerations and stand in for the pitch/heave dynamics the 8-DOF model lacks.
+The compliance-steer angles (eqs. A.16-A.17) follow their force-dependent targets through
+``compliance_steer_lag_s`` for the same reason.
+
+Input ``u`` (``N_U`` = 6): front steer delta_f0 [rad], commanded brake torque per wheel
+[N m] (fl, fr, rl, rr; >= 0), front-axle drive torque [N m] (split equally).
+
+Low speed: slips use the denominator ``max(|v_long|, omega R_w, v_low)`` and slip angles
+``max(|v_long|, v_low)``; a wheel cannot spin backwards (a brake is a dissipative clamp):
+when omega <= 0 and the net torque would decelerate it, omega_dot = 0, and omega is
+projected onto omega >= 0 after every step. Forward motion only (vx >= 0).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb  # noqa: F401
+import numpy as np
+
+from . import params as P
+from ._jit import jit
+from .road import mu_at
+from .tires import tire_force_tan
+
+X_VX, X_VY, X_R, X_P, X_PHI = 0, 1, 2, 3, 4
+X_W = 5
+X_TB = 9
+X_X, X_Y, X_PSI = 13, 14, 15
+X_AXL, X_AYL = 16, 17
+X_DC = 18
+N_X = 22
+
+U_DELTA = 0
+U_T = 1
+U_TD = 5
+N_U = 6
+
+D_FX, D_FY, D_FZ, D_S, D_A, D_MU, D_MZ, D_DELTA = 0, 4, 8, 12, 16, 20, 24, 28
+D_AX, D_AY = 32, 33
+D_VW = 34  # wheel-centre speed magnitude, 4 entries
+D_COS, D_SIN = 38, 42  # scratch: cos/sin of the road-wheel steer angles
+N_DIAG = 46
+
+WHEELS = ("fl", "fr", "rl", "rr")
+
+
+@jit
+def wheel_xy(p, i):
+    """Wheel position relative to the cg, body axes (x forward, y left)."""
+    if i == 0:
+        return p[P.P_LF], 0.5 * p[P.P_TF]
+    if i == 1:
+        return p[P.P_LF], -0.5 * p[P.P_TF]
+    if i == 2:
+        return -p[P.P_LR], 0.5 * p[P.P_TR]
+    return -p[P.P_LR], -0.5 * p[P.P_TR]
+
+
+@jit
+def body_rhs(p, vx, vy, r, pr, phi, fx0, fx1, fx2, fx3, fy0, fy1, fy2, fy3, mz_total,
+             c0, c1, c2, c3, s0, c_s1, s2, s3, dx):
+    """Eqs. (A.1)-(A.5) and (A.10)-(A.13): writes dx[0:5] = d/dt [vx, vy, r, p, phi].
+
+    fx*, fy*: wheel-frame tyre forces [N] (fl, fr, rl, rr), fx positive braking; c*, s*:
+    cos and sin of the road-wheel steer angles. Eqs. (A.2)-(A.4) are implicit in
+    (vy_dot, r_dot, p_dot); they are solved with the constant inverse mass matrix.
+    Returns the accelerometer signals (ax, ay) = (vx_dot - vy r, vy_dot + vx r) [m/s^2].
+    """
+    s1 = c_s1
+    m = p[P.P_M]
+    msh = p[P.P_MS] * p[P.P_H]
+    fxf = -(fx0 * c0 + fx1 * c1) - (fy0 * s0 + fy1 * s1)  # eq. (A.10)
+    fyf = -(fx0 * s0 + fx1 * s1) + (fy0 * c0 + fy1 * c1)  # eq. (A.11)
+    fxr = -(fx2 * c2 + fx3 * c3) - (fy2 * s2 + fy3 * s3)  # eq. (A.12)
+    fyr = -(fx2 * s2 + fx3 * s3) + (fy2 * c2 + fy3 * c3)  # eq. (A.13)
+    mf = fx0 * c0 - fx1 * c1 + fy0 * s0 - fy1 * s1
+    mr = fx2 * c2 - fx3 * c3 + fy2 * s2 - fy3 * s3
+    drag = p[P.P_DRAG] * vx * abs(vx)
+    mz_sum = fyf * p[P.P_LF] - fyr * p[P.P_LR] + mf * 0.5 * p[P.P_TF] + mr * 0.5 * p[P.P_TR] + mz_total
+    k_phi = p[P.P_KPHI_F] + p[P.P_KPHI_R]
+    c_phi = p[P.P_CPHI_F] + p[P.P_CPHI_R]
+    mq = -(k_phi * phi + c_phi * pr)  # suspension roll moment M_q
+    b0 = fyf + fyr - m * vx * r  # eq. (A.2)
+    b1 = mz_sum  # eq. (A.3)
+    b2 = msh * vx * r + msh * p[P.P_G] * phi + mq  # eq. (A.4)
+    mi = P.P_MINV
+    vyd = p[mi] * b0 + p[mi + 1] * b1 + p[mi + 2] * b2
+    rd = p[mi + 3] * b0 + p[mi + 4] * b1 + p[mi + 5] * b2
+    pd = p[mi + 6] * b0 + p[mi + 7] * b1 + p[mi + 8] * b2
+    vxd = vy * r + (-msh * r * pr + fxf + fxr - drag) / m  # eq. (A.1)
+    dx[0] = vxd
+    dx[1] = vyd
+    dx[2] = rd
+    dx[3] = pd
+    dx[4] = pr  # eq. (A.5)
+    return vxd - vy * r, vyd + vx * r
+
+
+@jit
+def normal_forces(p, ax, ay, phi, pr, fz, o):
+    """Static load + longitudinal transfer (total cg height) + lateral transfer through
+    the roll centres (geometric), the unsprung masses and the roll springs/dampers.
+    A wheel whose load would go negative has lifted: Fz = 0 (documented)."""
+    m = p[P.P_M]
+    L = p[P.P_LF] + p[P.P_LR]
+    dlong = m * p[P.P_HCG] * ax / L
+    fzf = 2.0 * p[P.P_FZ0_F] - dlong
+    fzr = 2.0 * p[P.P_FZ0_R] + dlong
+    msf = p[P.P_MS] * p[P.P_MSF_FRAC]
+    msr = p[P.P_MS] - msf
+    dyf = (msf * ay * p[P.P_HF] + p[P.P_MUF] * ay * p[P.P_RW] + p[P.P_KPHI_F] * phi + p[P.P_CPHI_F] * pr) / p[P.P_TF]
+    dyr = (msr * ay * p[P.P_HR] + p[P.P_MUR] * ay * p[P.P_RW] + p[P.P_KPHI_R] * phi + p[P.P_CPHI_R] * pr) / p[P.P_TR]
+    fz[o] = max(0.5 * fzf - dyf, 0.0)
+    fz[o + 1] = max(0.5 * fzf + dyf, 0.0)
+    fz[o + 2] = max(0.5 * fzr - dyr, 0.0)
+    fz[o + 3] = max(0.5 * fzr + dyr, 0.0)
+
+
+@jit
+def slip_and_tan_angle(v_long, v_lat, omega, rw, v_low):
+    """Longitudinal slip (braking positive) and tan(slip angle), low-speed regularised."""
+    wr = omega * rw if omega > 0.0 else 0.0
+    al = abs(v_long)
+    den = max(al, wr, v_low)
+    return (v_long - wr) / den, -v_lat / max(al, v_low)
+
+
+@jit
+def compliance_target(p, i, fx, fy, mz):
+    """Eqs. (A.16)-(A.17) and their rear counterparts, for wheel i."""
+    if i == 0:
+        return p[P.P_KYF] * fy + p[P.P_KXF] * fx + p[P.P_KMF] * mz
+    if i == 1:
+        return p[P.P_KYF] * fy - p[P.P_KXF] * fx + p[P.P_KMF] * mz
+    if i == 2:
+        return p[P.P_KYR] * fy + p[P.P_KXR] * fx + p[P.P_KMR] * mz
+    return p[P.P_KYR] * fy - p[P.P_KXR] * fx + p[P.P_KMR] * mz
+
+
+@jit
+def truth_rhs(x, u, t, p, kind, tp, r_axis, r_breaks, r_left, r_right, r_ysplit, dx, diag):
+    """d/dt x for the truth model; fills diag with forces, loads, slips, mu, accelerations."""
+    vx, vy, r, pr, phi = x[0], x[1], x[2], x[3], x[4]
+    psi = x[X_PSI]
+    # roll steer, eqs. (A.14)-(A.15), plus the compliance-steer states (A.16)-(A.17)
+    df = u[U_DELTA] + p[P.P_EPS_F] * phi
+    dr = p[P.P_EPS_R] * phi
+    normal_forces(p, x[X_AXL], x[X_AYL], phi, pr, diag, D_FZ)
+    rw = p[P.P_RW]
+    iw = p[P.P_IW]
+    v_low = p[P.P_V_LOW]
+    cps = math.cos(psi)
+    sps = math.sin(psi)
+    half_td = 0.5 * u[U_TD]
+    mz_tot = 0.0
+    for i in range(4):
+        d = (df if i < 2 else dr) + x[X_DC + i]
+        c = math.cos(d)
+        sn = math.sin(d)
+        xi, yi = wheel_xy(p, i)
+        vxi = vx - r * yi
+        vyi = vy + r * xi
+        vl = vxi * c + vyi * sn
+        vt = -vxi * sn + vyi * c
+        s, ta = slip_and_tan_angle(vl, vt, x[X_W + i], rw, v_low)
+        vw = math.sqrt(vl * vl + vt * vt)
+        mu = mu_at(r_axis, r_breaks, r_left, r_right, r_ysplit, t,
+                   x[X_X] + xi * cps - yi * sps, x[X_Y] + xi * sps + yi * cps)
+        f1, f2, f3 = tire_force_tan(kind, tp, s, ta, diag[D_FZ + i], vw, mu)
+        diag[D_FX + i] = f1
+        diag[D_FY + i] = f2
+        diag[D_MZ + i] = f3
+        diag[D_S + i] = s
+        diag[D_A + i] = ta  # tan(alpha) here; converted to alpha by the caller that records
+        diag[D_MU + i] = mu
+        diag[D_VW + i] = vw
+        diag[D_DELTA + i] = d
+        diag[D_COS + i] = c
+        diag[D_SIN + i] = sn
+        mz_tot += f3
+        # eqs. (A.6)-(A.9): net torque = drive (front axle, split equally) - brake actuator
+        drive = half_td if i < 2 else 0.0
+        wd = (f1 * rw + drive - x[X_TB + i]) / iw
+        if x[X_W + i] <= 0.0 and wd < 0.0:
+            wd = 0.0  # locked-wheel clamp: a stopped wheel is not driven backwards by its brake
+        dx[X_W + i] = wd
+        dx[X_TB + i] = (u[U_T + i] - x[X_TB + i]) / p[P.P_TAU_B]  # first-order brakes
+        dx[X_DC + i] = (compliance_target(p, i, f1, f2, f3) - x[X_DC + i]) / p[P.P_TAU_CS]
+    ax, ay = body_rhs(p, vx, vy, r, pr, phi,
+                      diag[D_FX], diag[D_FX + 1], diag[D_FX + 2], diag[D_FX + 3],
+                      diag[D_FY], diag[D_FY + 1], diag[D_FY + 2], diag[D_FY + 3], mz_tot,
+                      diag[D_COS], diag[D_COS + 1], diag[D_COS + 2], diag[D_COS + 3],
+                      diag[D_SIN], diag[D_SIN + 1], diag[D_SIN + 2], diag[D_SIN + 3], dx)
+    dx[X_X] = vx * cps - vy * sps
+    dx[X_Y] = vx * sps + vy * cps
+    dx[X_PSI] = r
+    tau_lt = p[P.P_TAU_LT]
+    dx[X_AXL] = (ax - x[X_AXL]) / tau_lt
+    dx[X_AYL] = (ay - x[X_AYL]) / tau_lt
+    diag[D_AX] = ax
+    diag[D_AY] = ay
+
+
+@jit
+def finish_diag(diag):
+    """Convert the stored tan(alpha) to alpha [rad] (only for recorded outputs)."""
+    for i in range(4):
+        diag[D_A + i] = math.atan(diag[D_A + i])
+
+
+@jit
+def rk4_step(x, u, t, dt, p, kind, tp, ra, rb, rl, rr, ry, k1, k2, k3, k4, xt, diag, diag_tmp):
+    """One classical RK4 step in place on x; diag receives the stage-1 (time t) outputs."""
+    n = x.shape[0]
+    truth_rhs(x, u, t, p, kind, tp, ra, rb, rl, rr, ry, k1, diag)
+    for j in range(n):
+        xt[j] = x[j] + 0.5 * dt * k1[j]
+    truth_rhs(xt, u, t + 0.5 * dt, p, kind, tp, ra, rb, rl, rr, ry, k2, diag_tmp)
+    for j in range(n):
+        xt[j] = x[j] + 0.5 * dt * k2[j]
+    truth_rhs(xt, u, t + 0.5 * dt, p, kind, tp, ra, rb, rl, rr, ry, k3, diag_tmp)
+    for j in range(n):
+        xt[j] = x[j] + dt * k3[j]
+    truth_rhs(xt, u, t + dt, p, kind, tp, ra, rb, rl, rr, ry, k4, diag_tmp)
+    for j in range(n):
+        x[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+    for i in range(4):
+        if x[X_W + i] < 0.0:
+            x[X_W + i] = 0.0  # projection: a braked wheel stops, it does not reverse
+
+
+@jit
+def integrate(x0, U, t0, dt, p, kind, tp, ra, rb, rl, rr, ry, stop_speed, X_out, D_out):
+    """Integrate from x0 with inputs U[k] held over step k; record state and outputs at
+    every step. Stops after the record at which vx and every omega R_w are below
+    stop_speed (if stop_speed > 0). Returns the number of records written."""
+    n_steps = U.shape[0]
+    x = x0.copy()
+    k1 = np.empty(N_X)
+    k2 = np.empty(N_X)
+    k3 = np.empty(N_X)
+    k4 = np.empty(N_X)
+    xt = np.empty(N_X)
+    diag = np.zeros(N_DIAG)
+    dtmp = np.zeros(N_DIAG)
+    rw = p[P.P_RW]
+    for k in range(n_steps + 1):
+        t = t0 + k * dt
+        uk = U[k] if k < n_steps else U[n_steps - 1]
+        for j in range(N_X):
+            X_out[k, j] = x[j]
+        if k < n_steps:
+            # stage 1 of the step evaluates the outputs at the recorded state
+            rk4_step(x, uk, t, dt, p, kind, tp, ra, rb, rl, rr, ry, k1, k2, k3, k4, xt, diag, dtmp)
+        else:
+            truth_rhs(x, uk, t, p, kind, tp, ra, rb, rl, rr, ry, k1, diag)
+        finish_diag(diag)
+        for j in range(N_DIAG):
+            D_out[k, j] = diag[j]
+        if stop_speed > 0.0:
+            xs = X_out[k]
+            stopped = xs[X_VX] <= stop_speed
+            for i in range(4):
+                if xs[X_W + i] * rw > stop_speed:
+                    stopped = False
+            if stopped:
+                return k + 1
+    return n_steps + 1
+
+
+@jit
+def step_batch(X, U, t, dt, n_sub, Pm, kinds, TP, RA, RB, RL, RR, RY, D_out):
+    """Advance N cars by n_sub RK4 steps each, in place (X: (N, N_X), U: (N, N_U)).
+
+    Every car has its own parameters, tyre, road and clock. D_out receives the outputs
+    at the last stage-1 evaluation of each car (the state one step before the end); call
+    :func:`outputs_batch` for outputs at the final state.
+    """
+    n = X.shape[0]
+    k1 = np.empty(N_X)
+    k2 = np.empty(N_X)
+    k3 = np.empty(N_X)
+    k4 = np.empty(N_X)
+    xt = np.empty(N_X)
+    dtmp = np.zeros(N_DIAG)
+    for c in range(n):
+        x = X[c]
+        for j in range(n_sub):
+            rk4_step(x, U[c], t[c] + j * dt, dt, Pm[c], kinds[c], TP[c], RA[c], RB[c], RL[c], RR[c], RY[c],
+                     k1, k2, k3, k4, xt, D_out[c], dtmp)
+        finish_diag(D_out[c])
+        t[c] += n_sub * dt
+
+
+@jit
+def outputs_batch(X, U, t, Pm, kinds, TP, RA, RB, RL, RR, RY, D_out, DX_out):
+    """Evaluate the truth outputs (forces, slips, loads, accelerations) at each car's state."""
+    for c in range(X.shape[0]):
+        truth_rhs(X[c], U[c], t[c], Pm[c], kinds[c], TP[c], RA[c], RB[c], RL[c], RR[c], RY[c], DX_out[c], D_out[c])
+        finish_diag(D_out[c])
+
+
+def mechanical_energy(x: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Total mechanical energy [J] of truth states x (..., N_X): the kinetic energy of the
+    coupled (vy, r, p) motion through the eqs. (A.2)-(A.4) mass matrix, plus vx, the wheels
+    and the roll spring's net potential ((K_phi - m_s g h) phi^2 / 2). Its rate equals the
+    tyre slip power + brake and damper losses (all <= 0), so it never rises while braking."""
+    m = p[P.P_M]
+    msh = p[P.P_MS] * p[P.P_H]
+    vx, vy, r, pr, phi = (x[..., i] for i in range(5))
+    qmq = m * vy**2 + p[P.P_IZZ] * r**2 + p[P.P_IXXS] * pr**2 - 2 * msh * vy * pr - 2 * p[P.P_IXZ] * r * pr
+    k_net = p[P.P_KPHI_F] + p[P.P_KPHI_R] - msh * p[P.P_G]
+    wheels = 0.5 * p[P.P_IW] * np.sum(x[..., X_W:X_W + 4] ** 2, axis=-1)
+    return 0.5 * m * vx**2 + 0.5 * qmq + 0.5 * k_net * phi**2 + wheels
+
+
+def padded_road(packed) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, float]:
+    """Road arrays of fixed length for the compiled core (breaks padded with +inf)."""
+    from .road import MAX_SEGMENTS
+
+    b = np.full(MAX_SEGMENTS - 1, np.inf)
+    b[: packed.breaks.size] = packed.breaks
+    left = np.full(MAX_SEGMENTS, packed.left[-1])
+    right = np.full(MAX_SEGMENTS, packed.right[-1])
+    left[: packed.left.size] = packed.left
+    right[: packed.right.size] = packed.right
+    return int(packed.axis), b, left, right, float(packed.y_split_m)

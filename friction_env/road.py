@@ -1,0 +1,187 @@
+"""Road friction fields mu(t, X, Y), evaluated per wheel at its contact point.
+
+All roads compile to one packed form read by the numba core::
+
+    axis     0 = no variation, 1 = piecewise in time t [s], 2 = patches in distance X [m]
+    breaks   increasing breakpoints on that axis (length n)
+    left     mu on the left  side (Y >= y_split) for each of the n + 1 segments
+    right    mu on the right side (Y <  y_split)
+    y_split  lateral boundary [m] (global Y; the car starts at Y = 0 heading along +X)
+
+Segment k covers ``breaks[k-1] <= value < breaks[k]``. Friction must lie in (0, 1.5].
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Union
+
+import numba as nb  # noqa: F401
+import numpy as np
+
+from ._jit import jit
+from ._validate import ConfigError, check_finite, check_mu, check_range
+
+AXIS_NONE = 0
+AXIS_TIME = 1
+AXIS_DISTANCE = 2
+MAX_SEGMENTS = 32
+
+
+@dataclass(frozen=True)
+class PackedRoad:
+    axis: int
+    breaks: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+    y_split_m: float
+
+
+def _check_breaks(name: str, values: Sequence[float]) -> tuple[float, ...]:
+    b = tuple(check_finite(f"{name}[{i}]", v) for i, v in enumerate(values))
+    for i in range(1, len(b)):
+        if not b[i] > b[i - 1]:
+            raise ConfigError(f"{name} must be strictly increasing; {name}[{i}] = {b[i]:g} <= {b[i-1]:g}")
+    if len(b) + 1 > MAX_SEGMENTS:
+        raise ConfigError(f"{name}: at most {MAX_SEGMENTS - 1} breakpoints, got {len(b)}")
+    return b
+
+
+@dataclass(frozen=True)
+class ConstantRoad:
+    mu: float
+
+    def __post_init__(self) -> None:
+        check_mu("road.mu", self.mu)
+
+    def pack(self) -> PackedRoad:
+        return PackedRoad(AXIS_NONE, np.zeros(0), np.array([self.mu]), np.array([self.mu]), 0.0)
+
+
+@dataclass(frozen=True)
+class PiecewiseTimeRoad:
+    """mu[k] applies for breaks_s[k-1] <= t < breaks_s[k] (the Fig. 2 road)."""
+
+    breaks_s: tuple[float, ...]
+    mu: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "breaks_s", _check_breaks("road.breaks_s", self.breaks_s))
+        object.__setattr__(self, "mu", tuple(check_mu(f"road.mu[{i}]", m) for i, m in enumerate(self.mu)))
+        if len(self.mu) != len(self.breaks_s) + 1:
+            raise ConfigError(f"road.mu needs len(breaks_s) + 1 = {len(self.breaks_s) + 1} values, got {len(self.mu)}")
+
+    def pack(self) -> PackedRoad:
+        m = np.array(self.mu, dtype=float)
+        return PackedRoad(AXIS_TIME, np.array(self.breaks_s, dtype=float), m, m.copy(), 0.0)
+
+
+@dataclass(frozen=True)
+class DistancePatchRoad:
+    """mu[k] applies for breaks_m[k-1] <= X < breaks_m[k] along the road (global X)."""
+
+    breaks_m: tuple[float, ...]
+    mu: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "breaks_m", _check_breaks("road.breaks_m", self.breaks_m))
+        object.__setattr__(self, "mu", tuple(check_mu(f"road.mu[{i}]", m) for i, m in enumerate(self.mu)))
+        if len(self.mu) != len(self.breaks_m) + 1:
+            raise ConfigError(f"road.mu needs len(breaks_m) + 1 = {len(self.breaks_m) + 1} values, got {len(self.mu)}")
+
+    def pack(self) -> PackedRoad:
+        m = np.array(self.mu, dtype=float)
+        return PackedRoad(AXIS_DISTANCE, np.array(self.breaks_m, dtype=float), m, m.copy(), 0.0)
+
+
+@dataclass(frozen=True)
+class SplitMuRoad:
+    """Left wheels (Y >= y_split_m) on mu_left, right wheels on mu_right."""
+
+    mu_left: float
+    mu_right: float
+    y_split_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_mu("road.mu_left", self.mu_left)
+        check_mu("road.mu_right", self.mu_right)
+        check_finite("road.y_split_m", self.y_split_m)
+
+    def pack(self) -> PackedRoad:
+        return PackedRoad(AXIS_NONE, np.zeros(0), np.array([self.mu_left]), np.array([self.mu_right]),
+                          float(self.y_split_m))
+
+
+@dataclass(frozen=True)
+class RandomConstantRoad:
+    """mu drawn once per run from N(mean, std), truncated to (0, 1.5] by redrawing (Fig. 7)."""
+
+    mean: float
+    std: float = 0.025
+    seed_offset: int = field(default=0)
+
+    def __post_init__(self) -> None:
+        check_mu("road.mean", self.mean)
+        check_range("road.std", self.std, 0.0, 0.5)
+
+    def draw(self, rng: np.random.Generator) -> ConstantRoad:
+        for _ in range(1000):
+            m = float(rng.normal(self.mean, self.std))
+            if 0.0 < m <= 1.5:
+                return ConstantRoad(m)
+        raise ConfigError("road: could not draw mu inside (0, 1.5] from N(mean, std)")  # pragma: no cover
+
+
+Road = Union[ConstantRoad, PiecewiseTimeRoad, DistancePatchRoad, SplitMuRoad, RandomConstantRoad]
+
+#: The report's Fig. 2 road: 0.3, 0.85, 0.3, 0.5 with steps at 0.5, 1.5 and 2.25 s.
+FIG2_ROAD = PiecewiseTimeRoad(breaks_s=(0.5, 1.5, 2.25), mu=(0.3, 0.85, 0.3, 0.5))
+
+
+def as_road(road: float | Road) -> Road:
+    if isinstance(road, (ConstantRoad, PiecewiseTimeRoad, DistancePatchRoad, SplitMuRoad, RandomConstantRoad)):
+        return road
+    if isinstance(road, (int, float)) and not isinstance(road, bool):
+        return ConstantRoad(float(road))
+    raise ConfigError(f"road must be a friction value in (0, 1.5] or a road object, got {road!r}")
+
+
+def resolve_road(road: float | Road, rng: np.random.Generator) -> Road:
+    r = as_road(road)
+    if isinstance(r, RandomConstantRoad):
+        return r.draw(rng)
+    return r
+
+
+@jit
+def mu_at(axis, breaks, left, right, y_split, t, x, y):
+    """Friction at time t [s] and global contact point (x, y) [m]."""
+    if axis == AXIS_TIME:
+        v = t
+    elif axis == AXIS_DISTANCE:
+        v = x
+    else:
+        v = 0.0
+    k = 0
+    n = breaks.shape[0]
+    if axis != AXIS_NONE:
+        while k < n and v >= breaks[k]:
+            k += 1
+    if y >= y_split:
+        return left[k]
+    return right[k]
+
+
+def mu_profile(road: float | Road, t_s, x_m, y_m=0.0) -> np.ndarray:
+    """Vectorised mu(t, X, Y) for plotting and tests (a random road must be drawn first)."""
+    r = as_road(road)
+    if isinstance(r, RandomConstantRoad):
+        raise ConfigError("road: draw a RandomConstantRoad with .draw(rng) before evaluating it")
+    p = r.pack()
+    t, x, y = np.broadcast_arrays(np.asarray(t_s, float), np.asarray(x_m, float), np.asarray(y_m, float))
+    out = np.empty(t.shape)
+    for idx in np.ndindex(t.shape):
+        out[idx] = mu_at(p.axis, p.breaks, p.left, p.right, p.y_split_m, t[idx], x[idx], y[idx])
+    return out
+
