@@ -1,0 +1,196 @@
+"""On-board sensors: the eq. (A.20) measurement vector plus the measured inputs.
+
+z = [r, p, omega_fl, omega_fr, omega_rl, omega_rr, ax, ay] with white Gaussian noise of
+the Table 4 variances, sampled every ``sample_dt_s``; the inputs (front steer angle and
+the four applied brake torques, i.e. brake-line pressure) are measured too, by default
+without noise (Table 4 gives none). Faults: a bad wheel-speed sensor (bias, extra noise,
+dropout: the last valid value is held and the channel is flagged invalid; the report's
+note 2) and an optional static load sensor measuring m_s g.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+import pandas as pd
+
+from ._validate import ConfigError, check_range, reject_unknown_keys
+from .dynamics import WHEELS
+from .params import G_MPS2, VehicleParams, get_vehicle
+
+Z_NAMES = ("r_radps", "p_radps", "omega_fl_radps", "omega_fr_radps", "omega_rl_radps", "omega_rr_radps",
+           "ax_mps2", "ay_mps2")
+INPUT_NAMES = ("delta_f_rad", "T_fl_Nm", "T_fr_Nm", "T_rl_Nm", "T_rr_Nm")
+LOG_COLUMNS = ("t_s",) + Z_NAMES + INPUT_NAMES
+
+
+@dataclass(frozen=True)
+class WheelSpeedFault:
+    """A bad wheel-speed sensor on one wheel (report note 2)."""
+
+    wheel: str
+    bias_radps: float = 0.0
+    extra_variance_radps2: float = 0.0
+    dropout_probability: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.wheel not in WHEELS:
+            raise ConfigError(f"fault wheel = {self.wheel!r}; allowed: {list(WHEELS)}")
+        check_range("bias_radps", self.bias_radps, -50.0, 50.0, unit="rad/s")
+        check_range("extra_variance_radps2", self.extra_variance_radps2, 0.0, 1e4, unit="(rad/s)^2")
+        check_range("dropout_probability", self.dropout_probability, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Noise variances (Table 4) and sampling. Units: (m/s^2)^2, (rad/s)^2, rad^2, (N m)^2."""
+
+    accel_variance: float = 0.05
+    wheel_speed_variance: float = 0.1
+    rate_variance: float = 0.0001
+    steer_variance: float = 0.0
+    torque_variance: float = 0.0
+    sample_dt_s: float = 0.025
+    faults: tuple[WheelSpeedFault, ...] = field(default_factory=tuple)
+    static_load_sensor: bool = False
+    static_load_variance_N2: float = 100.0**2
+
+    def __post_init__(self) -> None:
+        for name in ("accel_variance", "wheel_speed_variance", "rate_variance", "steer_variance",
+                     "torque_variance", "static_load_variance_N2"):
+            check_range(name, getattr(self, name), 0.0, 1e8)
+        check_range("sample_dt_s", self.sample_dt_s, 0.001, 0.1, unit="s")
+        faults = tuple(self.faults)
+        for f in faults:
+            if not isinstance(f, WheelSpeedFault):
+                raise ConfigError(f"faults must hold WheelSpeedFault objects, got {type(f).__name__}")
+        object.__setattr__(self, "faults", faults)
+
+    def replace(self, **kw) -> SensorConfig:
+        return dataclasses.replace(self, **kw)
+
+    @property
+    def z_variances(self) -> np.ndarray:
+        """Variances of the 8 measured channels, faults' extra noise included."""
+        v = np.array([self.rate_variance] * 2 + [self.wheel_speed_variance] * 4 + [self.accel_variance] * 2)
+        for f in self.faults:
+            v[2 + WHEELS.index(f.wheel)] += f.extra_variance_radps2
+        return v
+
+    @property
+    def bad_wheels(self) -> tuple[int, ...]:
+        return tuple(sorted({WHEELS.index(f.wheel) for f in self.faults}))
+
+
+#: Table 4, "Variance used in simulation".
+SIMULATION = SensorConfig()
+#: Table 4, "Variance measured": the upper end of each measured range (conservative).
+MEASURED = SensorConfig(accel_variance=0.08, wheel_speed_variance=0.0029, rate_variance=0.00023)
+#: Table 4, "Variance measured": the lower end of each measured range.
+MEASURED_LOW = SensorConfig(accel_variance=0.018, wheel_speed_variance=0.0012, rate_variance=0.000012)
+
+PRESETS: dict[str, SensorConfig] = {"simulation": SIMULATION, "measured": MEASURED, "measured_low": MEASURED_LOW}
+
+
+def get_sensor_config(cfg: "str | SensorConfig | Mapping") -> SensorConfig:
+    if isinstance(cfg, SensorConfig):
+        return cfg
+    if isinstance(cfg, str):
+        if cfg not in PRESETS:
+            raise ConfigError(f"sensor_preset = {cfg!r} is unknown; allowed: {sorted(PRESETS)}")
+        return PRESETS[cfg]
+    if isinstance(cfg, Mapping):
+        reject_unknown_keys(SensorConfig, cfg, "sensor config")
+        return SensorConfig(**cfg)
+    raise ConfigError(f"sensor config must be a preset name, SensorConfig or mapping, got {cfg!r}")
+
+
+class SensorModel:
+    """Stateful sampler (holds the last valid reading of a dropping-out channel)."""
+
+    def __init__(self, config: "str | SensorConfig" = "simulation", seed: int = 0):
+        self.config = get_sensor_config(config)
+        self.rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x5E45]))
+        self._std = np.sqrt(self.config.z_variances)
+        self._bias = np.zeros(8)
+        self._drop = np.zeros(8)
+        for f in self.config.faults:
+            j = 2 + WHEELS.index(f.wheel)
+            self._bias[j] += f.bias_radps
+            self._drop[j] = max(self._drop[j], f.dropout_probability)
+        self._has_drop = bool(np.any(self._drop > 0))
+        self._last = None
+
+    def reset(self) -> None:
+        self._last = None
+
+    def measure(self, z_true: np.ndarray, inputs_true: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Noisy (z, inputs, valid) from the true z (8,) and inputs (5,)."""
+        cfg = self.config
+        z = z_true + self._bias + self._std * self.rng.standard_normal(8)
+        valid = np.ones(8, dtype=bool)
+        if self._has_drop:
+            drop = self.rng.random(8) < self._drop
+            if self._last is not None:
+                z = np.where(drop, self._last, z)
+            else:
+                z = np.where(drop, z_true + self._bias, z)
+            valid = ~drop
+        self._last = z.copy()
+        u = inputs_true.astype(float).copy()
+        if cfg.steer_variance > 0:
+            u[0] += np.sqrt(cfg.steer_variance) * self.rng.standard_normal()
+        if cfg.torque_variance > 0:
+            u[1:] += np.sqrt(cfg.torque_variance) * self.rng.standard_normal(4)
+        return z, u, valid
+
+    def measure_static_load(self, vehicle: VehicleParams) -> float:
+        """Static load sensor reading of m_s g [N] (requires static_load_sensor=True)."""
+        if not self.config.static_load_sensor:
+            raise ConfigError("static_load_sensor is False in this SensorConfig")
+        return float(vehicle.mass_sprung_kg * G_MPS2
+                     + np.sqrt(self.config.static_load_variance_N2) * self.rng.standard_normal())
+
+
+def true_measurements(truth: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Noise-free z (n, 8) and measured inputs (n, 5) from a :func:`simulate` frame."""
+    z = truth[list(Z_NAMES)].to_numpy(dtype=float)
+    u = truth[list(INPUT_NAMES)].to_numpy(dtype=float)
+    return z, u
+
+
+def sensor_log(truth: pd.DataFrame, config: "str | SensorConfig" = "simulation", seed: int = 0,
+               vehicle: "str | VehicleParams | None" = None) -> pd.DataFrame:
+    """Sample a truth frame every ``sample_dt_s`` into a sensor log (the offline-estimator
+    CSV format, :data:`LOG_COLUMNS`, plus ``valid_omega_<w>`` flags and, with the static
+    load sensor, a constant ``static_load_N`` column)."""
+    model = SensorModel(config, seed)
+    cfg = model.config
+    t = truth["t_s"].to_numpy()
+    if len(t) < 2:
+        raise ConfigError("truth frame needs at least two rows")
+    dt = t[1] - t[0]
+    stride = int(round(cfg.sample_dt_s / dt))
+    if stride < 1 or abs(stride * dt - cfg.sample_dt_s) > 1e-9:
+        raise ConfigError(f"sample_dt_s = {cfg.sample_dt_s:g} s must be a multiple of the truth step {dt:g} s")
+    idx = np.arange(0, len(t), stride)
+    z_true, u_true = true_measurements(truth)
+    rows_z, rows_u, rows_v = [], [], []
+    for k in idx:
+        z, u, v = model.measure(z_true[k], u_true[k])
+        rows_z.append(z)
+        rows_u.append(u)
+        rows_v.append(v)
+    out = pd.DataFrame(np.column_stack([t[idx], np.array(rows_z), np.array(rows_u)]), columns=list(LOG_COLUMNS))
+    valid = np.array(rows_v)
+    for i, w in enumerate(WHEELS):
+        out[f"valid_omega_{w}"] = valid[:, 2 + i]
+    if cfg.static_load_sensor:
+        veh = get_vehicle(vehicle if vehicle is not None else truth.attrs.get("vehicle", "taurus-1990-sim"))
+        out["static_load_N"] = model.measure_static_load(veh)
+    out.attrs.update(truth.attrs)
+    out.attrs["sample_dt_s"] = cfg.sample_dt_s
+    return out
