@@ -2,6 +2,7 @@
 (after L. R. Ray, *Adaptive Filtering for Advanced Vehicle Control*, 1995), wrapped as
 Gymnasium environments."""
 
+from . import sensors
 from ._validate import ConfigError
 from .maneuver import columns, simulate
 from .params import TAURUS_1990_SIM, TAURUS_1994_FIELD, VEHICLES, VehicleParams, get_vehicle, load_vehicle
@@ -22,5 +23,5 @@ __all__ = [
     "ConfigError", "TAURUS_1990_SIM", "TAURUS_1994_FIELD", "VEHICLES", "VehicleParams", "get_vehicle",
     "load_vehicle", "Profile", "ramp", "FIG2_ROAD", "ConstantRoad", "DistancePatchRoad",
     "PiecewiseTimeRoad", "RandomConstantRoad", "SplitMuRoad", "columns", "simulate", "peak_slip",
-    "tire_forces",
+    "tire_forces", "sensors",
 ]

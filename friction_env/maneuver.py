@@ -14,7 +14,7 @@ from . import dynamics as D
 from ._validate import ConfigError, check_range
 from .params import VehicleParams, get_vehicle
 from .profiles import ProfileSpec, sample
-from .road import Road, resolve_road
+from .road import RandomConstantRoad, Road, resolve_road
 from .tires import TireParams, get_tire
 
 TRUTH_DT_S = 1e-3  #: production truth step: RK4 at 1 kHz (see docs/integration.md)
@@ -50,6 +50,7 @@ def build_core(vehicle: str | VehicleParams, tire: str | TireParams, road: float
     veh = get_vehicle(vehicle)
     tyre = get_tire(tire)
     rd = resolve_road(road, rng)
+    assert not isinstance(rd, RandomConstantRoad)  # resolve_road draws random roads
     axis, breaks, left, right, ys = D.padded_road(rd.pack())
     return CoreSpec(veh, tyre, rd, veh.to_array(), tyre.kind, tyre.to_array(), axis, breaks, left, right, ys)
 

@@ -11,8 +11,8 @@ note 2) and an optional static load sensor measuring m_s g.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Mapping
 
 import numpy as np
 import pandas as pd
@@ -95,7 +95,7 @@ MEASURED_LOW = SensorConfig(accel_variance=0.018, wheel_speed_variance=0.0012, r
 PRESETS: dict[str, SensorConfig] = {"simulation": SIMULATION, "measured": MEASURED, "measured_low": MEASURED_LOW}
 
 
-def get_sensor_config(cfg: "str | SensorConfig | Mapping") -> SensorConfig:
+def get_sensor_config(cfg: str | SensorConfig | Mapping) -> SensorConfig:
     if isinstance(cfg, SensorConfig):
         return cfg
     if isinstance(cfg, str):
@@ -111,7 +111,7 @@ def get_sensor_config(cfg: "str | SensorConfig | Mapping") -> SensorConfig:
 class SensorModel:
     """Stateful sampler (holds the last valid reading of a dropping-out channel)."""
 
-    def __init__(self, config: "str | SensorConfig" = "simulation", seed: int = 0):
+    def __init__(self, config: str | SensorConfig = "simulation", seed: int = 0):
         self.config = get_sensor_config(config)
         self.rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x5E45]))
         self._std = np.sqrt(self.config.z_variances)
@@ -162,8 +162,8 @@ def true_measurements(truth: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     return z, u
 
 
-def sensor_log(truth: pd.DataFrame, config: "str | SensorConfig" = "simulation", seed: int = 0,
-               vehicle: "str | VehicleParams | None" = None) -> pd.DataFrame:
+def sensor_log(truth: pd.DataFrame, config: str | SensorConfig = "simulation", seed: int = 0,
+               vehicle: str | VehicleParams | None = None) -> pd.DataFrame:
     """Sample a truth frame every ``sample_dt_s`` into a sensor log (the offline-estimator
     CSV format, :data:`LOG_COLUMNS`, plus ``valid_omega_<w>`` flags and, with the static
     load sensor, a constant ``static_load_N`` column)."""

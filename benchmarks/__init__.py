@@ -1,0 +1,1 @@
+"""Benchmarks and the report reproduction: ``python -m benchmarks <subcommand>``."""

@@ -1,0 +1,61 @@
+"""Shared helpers: JSON output, machine description, lazy matplotlib."""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import platform
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+
+def machine() -> dict[str, Any]:
+    import numba
+
+    return {
+        "python": sys.version.split()[0], "platform": platform.platform(), "processor": platform.processor(),
+        "cpu_count": os.cpu_count(), "numpy": np.__version__, "numba": numba.__version__,
+        "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+
+
+def _default(o: Any) -> Any:
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.bool_):
+        return bool(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def write_json(path: str | None, obj: dict[str, Any]) -> None:
+    if not path:
+        return
+    p = pathlib.Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(json.dumps(obj, indent=2, default=_default) + "\n")
+    print(f"wrote {p}")
+
+
+def pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def best_of(fn, repeats: int = 5) -> float:
+    """Smallest wall time of `repeats` calls (seconds)."""
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best

@@ -1,0 +1,101 @@
+"""``python -m benchmarks throughput``: real-time factors of the compiled truth model and of
+the CommonRoad multi-body model (``commonroad-vehicle-models``) on one core."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+import numpy as np
+
+from ._common import best_of, machine, write_json
+
+
+def _truth_rtf(maneuver: dict[str, Any], duration_s: float) -> dict[str, float]:
+    import friction_env as fe
+    from friction_env import dynamics as D
+    from friction_env import maneuver as M
+
+    core = M.build_core("taurus-1990-sim", "sti", maneuver["road"], np.random.default_rng(0))
+    n = int(round(duration_s / M.TRUTH_DT_S))
+    U = np.zeros((n, D.N_U))
+    U[:, D.U_DELTA] = maneuver["steer_rad"]
+    tb = maneuver["brake_torque_Nm"]
+    U[:, D.U_T:D.U_T + 2] = 0.35 * tb
+    U[:, D.U_T + 2:D.U_T + 4] = 0.15 * tb
+    X = np.empty((n + 1, D.N_X))
+    Dg = np.empty((n + 1, D.N_DIAG))
+    x0 = M.initial_state(24.6, fe.TAURUS_1990_SIM.R_w_m)
+
+    def run() -> None:
+        D.integrate(x0, U, 0.0, M.TRUTH_DT_S, core.p, core.tire_kind, core.tp, *core.road_args, 0.0, X, Dg)
+
+    run()  # compile / load cache
+    wall = best_of(run, 7)
+    t_api = best_of(lambda: fe.simulate(road=maneuver["road"], brake_torque_Nm=tb, steer_rad=maneuver["steer_rad"],
+                                        duration_s=duration_s, stop_when_stopped=False), 3)
+    return {"wall_s": wall, "realtime_factor": duration_s / wall, "us_per_step": wall / n * 1e6,
+            "simulate_api_realtime_factor": duration_s / t_api}
+
+
+def _commonroad_rtf(duration_s: float, accel_mps2: float) -> dict[str, Any]:
+    try:
+        from scipy.integrate import solve_ivp
+        from vehiclemodels.init_mb import init_mb
+        from vehiclemodels.parameters_vehicle2 import parameters_vehicle2
+        from vehiclemodels.vehicle_dynamics_mb import vehicle_dynamics_mb
+    except ImportError as e:  # pragma: no cover - optional extra
+        return {"error": f"commonroad-vehicle-models not installed ({e}); pip install '.[bench]'"}
+    p = parameters_vehicle2()
+    x0 = init_mb([0.0, 0.0, 0.0, 24.6, 0.0, 0.0, 0.0], p)
+    out: dict[str, Any] = {}
+
+    def run() -> Any:
+        return solve_ivp(lambda t, x: vehicle_dynamics_mb(x, [0.0, accel_mps2], p), (0.0, duration_s), x0,
+                         method="LSODA", rtol=1e-6, atol=1e-8)
+
+    t0 = time.perf_counter()
+    sol = run()
+    wall = time.perf_counter() - t0
+    out.update(wall_s=wall, realtime_factor=duration_s / wall, status=int(sol.status), n_rhs_evals=int(sol.nfev),
+               final_speed_mps=float(sol.y[3, -1]), integrator="scipy solve_ivp LSODA rtol 1e-6 atol 1e-8",
+               vehicle="parameters_vehicle2 (CommonRoad)")
+    return out
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    import friction_env as fe
+
+    duration = 3.0
+    res: dict[str, Any] = {"machine": machine(), "duration_s": duration, "truth_dt_s": 1e-3}
+    fig2 = {"road": fe.FIG2_ROAD, "steer_rad": 0.15, "brake_torque_Nm": 3000.0}
+    straight = {"road": 0.85, "steer_rad": 0.0, "brake_torque_Nm": 2400.0}  # ~4 m/s^2 like the CommonRoad run
+    t_fig2 = _truth_rtf(fig2, duration)
+    t_straight = _truth_rtf(straight, duration)
+    cr = _commonroad_rtf(duration, -4.0)
+    res["truth_fig2"] = t_fig2
+    res["truth_straight_braking"] = t_straight
+    res["commonroad_straight_braking"] = cr
+    res["truth_realtime_factor"] = t_fig2["realtime_factor"]
+    res["commonroad_realtime_factor"] = cr.get("realtime_factor")
+    res["floor_truth_realtime_factor"] = 500.0
+    res["goal_truth_realtime_factor"] = 2000.0
+    if cr.get("realtime_factor"):
+        res["truth_over_commonroad_same_maneuver"] = t_straight["realtime_factor"] / cr["realtime_factor"]
+    print(f"truth simulation (RK4 1 kHz, one core), Fig. 2 maneuver: {t_fig2['realtime_factor']:.0f}x real time "
+          f"({t_fig2['us_per_step']:.2f} us/step; floor 500x, goal 2000x)")
+    print(f"truth simulation, straight braking ~4 m/s^2: {t_straight['realtime_factor']:.0f}x real time")
+    if cr.get("realtime_factor"):
+        print(f"CommonRoad multi-body model, straight braking -4 m/s^2 (LSODA): {cr['realtime_factor']:.1f}x real time")
+        print(f"ratio truth / CommonRoad on the same maneuver: {res['truth_over_commonroad_same_maneuver']:.0f}x")
+    else:
+        print(f"CommonRoad: {cr}")
+    write_json(args.json, res)
+    return res
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("throughput", help="real-time factors of the compiled core (and CommonRoad MB)")
+    p.add_argument("--json", help="write results to this JSON file")
+    p.set_defaults(func=run)
