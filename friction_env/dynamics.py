@@ -53,7 +53,8 @@ D_FX, D_FY, D_FZ, D_S, D_A, D_MU, D_MZ, D_DELTA = 0, 4, 8, 12, 16, 20, 24, 28
 D_AX, D_AY = 32, 33
 D_VW = 34  # wheel-centre speed magnitude, 4 entries
 D_COS, D_SIN = 38, 42  # scratch: cos/sin of the road-wheel steer angles
-N_DIAG = 46
+D_TEFF = 46  # brake reaction torque: the actuator torque, or less on a locked wheel
+N_DIAG = 50
 
 WHEELS = ("fl", "fr", "rl", "rr")
 
@@ -195,9 +196,12 @@ def truth_rhs(x, u, t, p, kind, tp, r_axis, r_breaks, r_left, r_right, r_ysplit,
         # eqs. (A.6)-(A.9): net torque = drive (front axle, split equally) - brake actuator
         drive = half_td if i < 2 else 0.0
         wd = (f1 * rw + drive - x[X_TB + i]) / iw
+        teff = x[X_TB + i]
         if x[X_W + i] <= 0.0 and wd < 0.0:
             wd = 0.0  # locked-wheel clamp: a stopped wheel is not driven backwards by its brake
+            teff = f1 * rw + drive  # a static brake reacts only the torque it must
         dx[X_W + i] = wd
+        diag[D_TEFF + i] = teff
         dx[X_TB + i] = (u[U_T + i] - x[X_TB + i]) / p[P.P_TAU_B]  # first-order brakes
         dx[X_DC + i] = (compliance_target(p, i, f1, f2, f3) - x[X_DC + i]) / p[P.P_TAU_CS]
     ax, ay = body_rhs(p, vx, vy, r, pr, phi,

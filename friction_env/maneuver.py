@@ -69,7 +69,7 @@ def columns() -> list[str]:
     cols = ["t_s", "x_m", "y_m", "psi_rad", "vx_mps", "vy_mps", "r_radps", "p_radps", "phi_rad",
             "ax_mps2", "ay_mps2", "delta_f_rad", "drive_torque_Nm"]
     for w in D.WHEELS:
-        cols += [f"omega_{w}_radps", f"T_{w}_Nm", f"Tcmd_{w}_Nm", f"Fx_{w}_N", f"Fy_{w}_N", f"Fz_{w}_N",
+        cols += [f"omega_{w}_radps", f"T_{w}_Nm", f"Tcmd_{w}_Nm", f"Treact_{w}_Nm", f"Fx_{w}_N", f"Fy_{w}_N", f"Fz_{w}_N",
                  f"Mz_{w}_Nm", f"slip_{w}", f"alpha_{w}_rad", f"mu_{w}", f"delta_{w}_rad", f"v_{w}_mps"]
     return cols
 
@@ -165,6 +165,7 @@ def _frame(t: np.ndarray, X: np.ndarray, Dg: np.ndarray, U: np.ndarray, core: Co
         data[f"omega_{w}_radps"] = X[:, D.X_W + i]
         data[f"T_{w}_Nm"] = X[:, D.X_TB + i]
         data[f"Tcmd_{w}_Nm"] = U[:, D.U_T + i]
+        data[f"Treact_{w}_Nm"] = Dg[:, D.D_TEFF + i]
         data[f"Fx_{w}_N"] = Dg[:, D.D_FX + i]
         data[f"Fy_{w}_N"] = Dg[:, D.D_FY + i]
         data[f"Fz_{w}_N"] = Dg[:, D.D_FZ + i]

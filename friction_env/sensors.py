@@ -57,12 +57,18 @@ class SensorConfig:
     faults: tuple[WheelSpeedFault, ...] = field(default_factory=tuple)
     static_load_sensor: bool = False
     static_load_variance_N2: float = 100.0**2
+    #: "pressure": brake-line pressure, i.e. the actuator torque (default, physical);
+    #: "reaction": the torque the brake actually reacts (less than the actuator torque on a
+    #: locked wheel) — what a simulation that "measures its inputs" hands the filter
+    torque_signal: str = "pressure"
 
     def __post_init__(self) -> None:
         for name in ("accel_variance", "wheel_speed_variance", "rate_variance", "steer_variance",
                      "torque_variance", "static_load_variance_N2"):
             check_range(name, getattr(self, name), 0.0, 1e8)
         check_range("sample_dt_s", self.sample_dt_s, 0.001, 0.1, unit="s")
+        if self.torque_signal not in ("pressure", "reaction"):
+            raise ConfigError(f"torque_signal = {self.torque_signal!r}; allowed: 'pressure', 'reaction'")
         faults = tuple(self.faults)
         for f in faults:
             if not isinstance(f, WheelSpeedFault):
@@ -155,10 +161,13 @@ class SensorModel:
                      + np.sqrt(self.config.static_load_variance_N2) * self.rng.standard_normal())
 
 
-def true_measurements(truth: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+def true_measurements(truth: pd.DataFrame, torque_signal: str = "pressure") -> tuple[np.ndarray, np.ndarray]:
     """Noise-free z (n, 8) and measured inputs (n, 5) from a :func:`simulate` frame."""
     z = truth[list(Z_NAMES)].to_numpy(dtype=float)
-    u = truth[list(INPUT_NAMES)].to_numpy(dtype=float)
+    names = list(INPUT_NAMES)
+    if torque_signal == "reaction":
+        names = ["delta_f_rad"] + [f"Treact_{w}_Nm" for w in WHEELS]
+    u = truth[names].to_numpy(dtype=float)
     return z, u
 
 
@@ -177,7 +186,7 @@ def sensor_log(truth: pd.DataFrame, config: str | SensorConfig = "simulation", s
     if stride < 1 or abs(stride * dt - cfg.sample_dt_s) > 1e-9:
         raise ConfigError(f"sample_dt_s = {cfg.sample_dt_s:g} s must be a multiple of the truth step {dt:g} s")
     idx = np.arange(0, len(t), stride)
-    z_true, u_true = true_measurements(truth)
+    z_true, u_true = true_measurements(truth, cfg.torque_signal)
     rows_z, rows_u, rows_v = [], [], []
     for k in idx:
         z, u, v = model.measure(z_true[k], u_true[k])

@@ -1,0 +1,7 @@
+"""``python -m friction_env`` is an alias of ``python -m friction_env.estimate``."""
+
+import sys
+
+from .estimate import main
+
+sys.exit(main())

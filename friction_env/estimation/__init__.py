@@ -1,0 +1,17 @@
+"""Estimation: the 21-state hybrid EKF, Bayesian road-friction identification and the
+decision parameters derived from mu (report eqs. 1-8, A.18-A.25)."""
+
+from .estimator import (
+    DEFAULT_HYPOTHESES,
+    FIELD_HYPOTHESES,
+    WEIGHT_PRESETS,
+    EKFConfig,
+    Estimator,
+    EstimatorOutput,
+    MuIdConfig,
+    hypothesis_grid,
+    results_frame,
+)
+
+__all__ = ["DEFAULT_HYPOTHESES", "FIELD_HYPOTHESES", "WEIGHT_PRESETS", "EKFConfig", "Estimator", "EstimatorOutput",
+           "MuIdConfig", "hypothesis_grid", "results_frame"]

@@ -1,0 +1,150 @@
+"""One compiled estimator sample (EKF + derived quantities + mu identification) and the
+compiled loop over a whole log. The envs, the offline CLI and the benchmarks all call
+:func:`estimator_step` (one code path)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import params as P
+from .._jit import jit
+from .ekf_core import (
+    E_FX,
+    E_P,
+    E_PHI,
+    MAX_NNZ_F,
+    MAX_NNZ_H,
+    N_E,
+    N_Z,
+    joseph_update,
+    measurement,
+    model_and_jacobian,
+    normal_force_estimates,
+    propagate_covariance,
+    propagate_state,
+    wheel_estimates,
+)
+from .mu_core import mu_update
+
+O_MU_HAT, O_MU_STD, O_NIS, O_NIS_DOF, O_UPDATED = 0, 1, 2, 3, 4
+O_S, O_ALPHA, O_V, O_FZ = 5, 9, 13, 17
+O_AX, O_AY, O_DIVERGED, O_NIS_AVG = 21, 22, 23, 24
+N_OUT = 25
+
+H_NIS_AVG, H_COUNT, H_DIVERGED = 0, 1, 2
+N_HEALTH = 3
+NIS_AVG_SAMPLES = 40.0  #: EWMA length of the NIS health average (1 s at 40 Hz)
+NIS_DIVERGED = 4.0  #: diverged when the NIS average exceeds this multiple of its dof
+
+
+def new_workspace(n_hyp: int) -> tuple[np.ndarray, ...]:
+    """Scratch arrays for :func:`estimator_step` (allocated once per estimator)."""
+    return (np.zeros((7, N_E, N_E)), np.zeros((6, N_E)), np.zeros((3, MAX_NNZ_F), np.int64),
+            np.zeros(MAX_NNZ_F), np.zeros((2, MAX_NNZ_H), np.int64), np.zeros(MAX_NNZ_H),
+            np.zeros((N_E, N_Z)), np.zeros((N_Z, N_Z)), np.zeros((n_hyp, 6)), np.zeros(n_hyp))
+
+
+@jit
+def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, p_model, p_fz, q, rdiag,
+                   w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, escale, min_speed,
+                   M, V, FI, FV, HI, HV, U, S, T, LL, out):
+    """Advance the estimator from t_{k-1} to t_k: propagate with the inputs held at u_prev,
+    update with z_k (channels where zvalid) if do_update, then derive slips, loads and mu."""
+    dx = V[0]
+    # F evaluated at the start of the interval (x_{k-1}(+)), held over it for eq. (A.22)
+    nnz, _nh, _ax, _ay = model_and_jacobian(xa, u_prev, p_model, w_lock, dx, True,
+                                            FI[0], FI[1], FV, HI[0], HI[1], HV)
+    um = np.empty(u_prev.shape[0])
+    propagate_state(xa, u_prev, u_k, p_model, w_lock, dt, n_sub, V[0], V[1], V[2], V[3], V[4], um)
+    propagate_covariance(Pm, FI[0], FI[1], FV, nnz, q, dt, n_sub, M[0], M[1], M[2], M[3], M[4], M[5])
+    nis = 0.0
+    m_used = 0
+    updated = 0.0
+    if do_update:
+        zhat = np.empty(N_Z)
+        _nf, nh, _ax2, _ay2 = model_and_jacobian(xa, u_k, p_model, w_lock, dx, True,
+                                                 FI[0], FI[1], FV, HI[0], HI[1], HV)
+        measurement(xa, u_k, p_model, w_lock, zhat, V[5])
+        nu = np.empty(N_Z)
+        for i in range(N_Z):
+            nu[i] = z_k[i] - zhat[i]
+            if zvalid[i]:
+                m_used += 1
+        nis = joseph_update(xa, Pm, nu, HI[0], HI[1], HV, nh, rdiag, zvalid, U, S, V[5])
+        updated = 1.0 if nis >= 0.0 else 0.0
+    # derived quantities at the posterior
+    s = np.empty(4)
+    ta = np.empty(4)
+    v = np.empty(4)
+    wheel_estimates(xa, u_k, p_model, p_model[P.P_V_LOW], s, ta, v)
+    zh = np.empty(N_Z)
+    measurement(xa, u_k, p_model, w_lock, zh, V[5])
+    fz = np.empty(4)
+    normal_force_estimates(p_fz, zh[6], zh[7], xa[E_PHI], xa[E_P], fz)
+    use = np.empty(6, np.bool_)
+    for k in range(6):
+        use[k] = use6[k]
+    for i in range(4):
+        if not zvalid[2 + i]:
+            use[i] = False  # a wheel whose speed sensor dropped out this sample is left out
+    fhat = np.empty(6)
+    for k in range(6):
+        fhat[k] = xa[E_FX + k]
+    if xa[0] >= min_speed:
+        mu_hat, mu_std, _ok = mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, escale, T, LL)
+    else:  # held near standstill
+        mu_hat = 0.0
+        for j in range(hyps.shape[0]):
+            mu_hat += prob[j] * hyps[j]
+        var = 0.0
+        for j in range(hyps.shape[0]):
+            var += prob[j] * (hyps[j] - mu_hat) ** 2
+        mu_std = math.sqrt(var)
+    # health: NIS EWMA normalised by its degrees of freedom; non-finite state = diverged
+    finite = True
+    for i in range(N_E):
+        if not math.isfinite(xa[i]) or not math.isfinite(Pm[i, i]) or Pm[i, i] < 0.0:
+            finite = False
+    if updated > 0.0 and m_used > 0:
+        a = 1.0 / NIS_AVG_SAMPLES if hs[H_COUNT] >= NIS_AVG_SAMPLES else 1.0 / (hs[H_COUNT] + 1.0)
+        hs[H_NIS_AVG] += a * (nis / m_used - hs[H_NIS_AVG])
+        hs[H_COUNT] += 1.0
+    diverged = (not finite) or (do_update and updated == 0.0) or \
+        (hs[H_COUNT] >= NIS_AVG_SAMPLES and hs[H_NIS_AVG] > NIS_DIVERGED)
+    hs[H_DIVERGED] = 1.0 if diverged else 0.0
+    out[O_MU_HAT] = mu_hat
+    out[O_MU_STD] = mu_std
+    out[O_NIS] = nis if updated > 0.0 else math.nan
+    out[O_NIS_DOF] = m_used
+    out[O_UPDATED] = updated
+    for i in range(4):
+        out[O_S + i] = s[i]
+        out[O_ALPHA + i] = math.atan(ta[i])
+        out[O_V + i] = v[i]
+        out[O_FZ + i] = fz[i]
+    out[O_AX] = zh[6]
+    out[O_AY] = zh[7]
+    out[O_DIVERGED] = hs[H_DIVERGED]
+    out[O_NIS_AVG] = hs[H_NIS_AVG]
+
+
+@jit
+def estimate_log(xa, Pm, prob, hs, Ulog, Zlog, Vlog, dts, do_upd, p_model, p_fz, q, rdiag, w_lock, n_sub, hyps,
+                 kind, tp, pinv, use6, eps, mode, escale, min_speed, M, V, FI, FV, HI, HV, U, S, T, LL, X_out, P_out, PR_out,
+                 O_out):
+    """Run :func:`estimator_step` over a log (row 0 initialises; rows k >= 1 step from k-1)."""
+    n = Zlog.shape[0]
+    out = np.zeros(N_OUT)
+    for k in range(1, n):
+        estimator_step(xa, Pm, prob, hs, Ulog[k - 1], Ulog[k], Zlog[k], Vlog[k], dts[k], do_upd[k], p_model, p_fz,
+                       q, rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, escale, min_speed,
+                       M, V, FI, FV, HI, HV, U, S, T, LL, out)
+        for j in range(N_E):
+            X_out[k, j] = xa[j]
+            P_out[k, j] = Pm[j, j]
+        for j in range(hyps.shape[0]):
+            PR_out[k, j] = prob[j]
+        for j in range(N_OUT):
+            O_out[k, j] = out[j]

@@ -1,0 +1,131 @@
+"""Compiled Bayesian multiple-hypothesis friction identification (report eqs. 4-7).
+
+Normalised force vector (eq. 4): F = [Fx_fl/Fz_fl, Fx_fr/Fz_fr, Fx_rl/Fz_rl, Fx_rr/Fz_rr,
+Fy_f/(Fz_fl + Fz_fr), Fy_r/(Fz_rl + Fz_rr)]; the tyre model T evaluated at the EKF's slips,
+slip angles, speeds and normal-force estimates gives the same vector for each hypothesis.
+Gaussian likelihood with weight matrix P (eq. 5; diagonal here, as in the report), Bayes'
+rule (eq. 6) with a floor eps on every probability, weighted mean (eq. 7) and the posterior
+standard deviation. The Gaussian normalising constant is the same for every hypothesis and
+cancels in eq. 6; the update is done in log space for range safety.
+
+Mode 1 (beyond the report, "excitation-aware"): component k's weight is multiplied by
+``w_k = r_k^2 / (r_k^2 + c_k^2)``, where ``r_k`` is the spread of T_k across the hypotheses at
+the current slips: a component on which the hypotheses agree (the linear region of Fig. 9)
+carries no weight, so small-input maneuvers stop dragging the posterior.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._jit import jit
+from ..tires import tire_force_tan
+
+MODE_FIXED = 0
+MODE_EXCITATION = 1
+
+
+@jit
+def model_vector(kind, tp, mu, s, ta, fz, v, out):
+    """Normalised tyre-model force vector T(s, alpha, Fz, v, mu) (eq. 4) into out (6,)."""
+    fyf = 0.0
+    fyr = 0.0
+    for i in range(4):
+        fx, fy, _mz = tire_force_tan(kind, tp, s[i], ta[i], fz[i], v[i], mu)
+        out[i] = fx / fz[i] if fz[i] > 0.0 else 0.0
+        if i < 2:
+            fyf += fy
+        else:
+            fyr += fy
+    zf = fz[0] + fz[1]
+    zr = fz[2] + fz[3]
+    out[4] = fyf / zf if zf > 0.0 else 0.0
+    out[5] = fyr / zr if zr > 0.0 else 0.0
+
+
+@jit
+def bayes_update(prob, loglik, eps):
+    """Eq. (6) with the floor: prob <- normalise(lik * prob), then every probability is held
+    at >= eps by taking the deficit proportionally from those above the floor."""
+    J = prob.shape[0]
+    mx = -np.inf
+    for j in range(J):
+        if loglik[j] > mx:
+            mx = loglik[j]
+    tot = 0.0
+    for j in range(J):
+        prob[j] = prob[j] * math.exp(loglik[j] - mx)
+        tot += prob[j]
+    if not (tot > 0.0) or not math.isfinite(tot):
+        return False
+    for j in range(J):
+        prob[j] /= tot
+    # exact floor
+    for _ in range(J):
+        n_low = 0
+        above = 0.0
+        for j in range(J):
+            if prob[j] <= eps:
+                n_low += 1
+            else:
+                above += prob[j]
+        if n_low == 0:
+            break
+        scale = (1.0 - n_low * eps) / above
+        changed = False
+        for j in range(J):
+            if prob[j] <= eps:
+                prob[j] = eps
+            else:
+                pj = prob[j] * scale
+                if pj <= eps:
+                    changed = True
+                prob[j] = pj
+        if not changed:
+            break
+    return True
+
+
+@jit
+def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, escale, T, loglik):
+    """One identification step. fhat: EKF forces [Fx x4, Fy_f, Fy_r] [N]; use: which of the
+    six components enter (a bad wheel is left out). Returns (mu_hat, mu_std, updated)."""
+    J = hyps.shape[0]
+    fn = np.empty(6)
+    for i in range(4):
+        fn[i] = fhat[i] / fz[i] if fz[i] > 0.0 else 0.0
+    zf = fz[0] + fz[1]
+    zr = fz[2] + fz[3]
+    fn[4] = fhat[4] / zf if zf > 0.0 else 0.0
+    fn[5] = fhat[5] / zr if zr > 0.0 else 0.0
+    for j in range(J):
+        model_vector(kind, tp, hyps[j], s, ta, fz, v, T[j])
+    w = np.empty(6)
+    for k in range(6):
+        w[k] = pinv[k] if use[k] else 0.0
+        if mode == MODE_EXCITATION and use[k]:
+            lo = T[0, k]
+            hi = T[0, k]
+            for j in range(1, J):
+                if T[j, k] < lo:
+                    lo = T[j, k]
+                if T[j, k] > hi:
+                    hi = T[j, k]
+            r2 = (hi - lo) ** 2
+            w[k] *= r2 / (r2 + escale[k] ** 2)
+    for j in range(J):
+        acc = 0.0
+        for k in range(6):
+            d = fn[k] - T[j, k]
+            acc += w[k] * d * d
+        loglik[j] = -0.5 * acc  # eq. (5), constant factor dropped (it cancels in eq. 6)
+    ok = bayes_update(prob, loglik, eps)
+    mu_hat = 0.0
+    for j in range(J):
+        mu_hat += prob[j] * hyps[j]  # eq. (7)
+    var = 0.0
+    for j in range(J):
+        var += prob[j] * (hyps[j] - mu_hat) ** 2
+    return mu_hat, math.sqrt(var), ok
