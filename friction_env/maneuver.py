@@ -45,8 +45,9 @@ class CoreSpec:
         return (self.road_axis, self.road_breaks, self.road_left, self.road_right, self.road_y_split)
 
 
-def build_core(vehicle: str | VehicleParams, tire: str | TireParams, road: float | Road,
-               rng: np.random.Generator) -> CoreSpec:
+def build_core(
+    vehicle: str | VehicleParams, tire: str | TireParams, road: float | Road, rng: np.random.Generator
+) -> CoreSpec:
     veh = get_vehicle(vehicle)
     tyre = get_tire(tire)
     rd = resolve_road(road, rng)
@@ -58,7 +59,7 @@ def build_core(vehicle: str | VehicleParams, tire: str | TireParams, road: float
 def initial_state(v0_mps: float, R_w_m: float, y0_m: float = 0.0, psi0_rad: float = 0.0) -> np.ndarray:
     x = np.zeros(D.N_X)
     x[D.X_VX] = v0_mps
-    x[D.X_W:D.X_W + 4] = v0_mps / R_w_m
+    x[D.X_W : D.X_W + 4] = v0_mps / R_w_m
     x[D.X_Y] = y0_m
     x[D.X_PSI] = psi0_rad
     return x
@@ -66,11 +67,37 @@ def initial_state(v0_mps: float, R_w_m: float, y0_m: float = 0.0, psi0_rad: floa
 
 def columns() -> list[str]:
     """Column names of the DataFrame returned by :func:`simulate` (SI units)."""
-    cols = ["t_s", "x_m", "y_m", "psi_rad", "vx_mps", "vy_mps", "r_radps", "p_radps", "phi_rad",
-            "ax_mps2", "ay_mps2", "delta_f_rad", "drive_torque_Nm"]
+    cols = [
+        "t_s",
+        "x_m",
+        "y_m",
+        "psi_rad",
+        "vx_mps",
+        "vy_mps",
+        "r_radps",
+        "p_radps",
+        "phi_rad",
+        "ax_mps2",
+        "ay_mps2",
+        "delta_f_rad",
+        "drive_torque_Nm",
+    ]
     for w in D.WHEELS:
-        cols += [f"omega_{w}_radps", f"T_{w}_Nm", f"Tcmd_{w}_Nm", f"Treact_{w}_Nm", f"Fx_{w}_N", f"Fy_{w}_N", f"Fz_{w}_N",
-                 f"Mz_{w}_Nm", f"slip_{w}", f"alpha_{w}_rad", f"mu_{w}", f"delta_{w}_rad", f"v_{w}_mps"]
+        cols += [
+            f"omega_{w}_radps",
+            f"T_{w}_Nm",
+            f"Tcmd_{w}_Nm",
+            f"Treact_{w}_Nm",
+            f"Fx_{w}_N",
+            f"Fy_{w}_N",
+            f"Fz_{w}_N",
+            f"Mz_{w}_Nm",
+            f"slip_{w}",
+            f"alpha_{w}_rad",
+            f"mu_{w}",
+            f"delta_{w}_rad",
+            f"v_{w}_mps",
+        ]
     return cols
 
 
@@ -145,8 +172,19 @@ def simulate(
             raise ConfigError(f"x0 must be a finite array of shape ({D.N_X},)")
     X_out = np.empty((n + 1, D.N_X))
     D_out = np.empty((n + 1, D.N_DIAG))
-    k = D.integrate(x_init, U, 0.0, dt, core.p, core.tire_kind, core.tp, *core.road_args,
-                    stop_speed if stop_when_stopped else 0.0, X_out, D_out)
+    k = D.integrate(
+        x_init,
+        U,
+        0.0,
+        dt,
+        core.p,
+        core.tire_kind,
+        core.tp,
+        *core.road_args,
+        stop_speed if stop_when_stopped else 0.0,
+        X_out,
+        D_out,
+    )
     X_out, D_out = X_out[:k], D_out[:k]
     Uk = np.vstack([U, U[-1:]])[:k]
     if not (np.all(np.isfinite(X_out)) and np.all(np.isfinite(D_out))):  # pragma: no cover - guarded
@@ -156,10 +194,19 @@ def simulate(
 
 def _frame(t: np.ndarray, X: np.ndarray, Dg: np.ndarray, U: np.ndarray, core: CoreSpec) -> pd.DataFrame:
     data: dict[str, Any] = {
-        "t_s": t, "x_m": X[:, D.X_X], "y_m": X[:, D.X_Y], "psi_rad": X[:, D.X_PSI],
-        "vx_mps": X[:, D.X_VX], "vy_mps": X[:, D.X_VY], "r_radps": X[:, D.X_R], "p_radps": X[:, D.X_P],
-        "phi_rad": X[:, D.X_PHI], "ax_mps2": Dg[:, D.D_AX], "ay_mps2": Dg[:, D.D_AY],
-        "delta_f_rad": U[:, D.U_DELTA], "drive_torque_Nm": U[:, D.U_TD],
+        "t_s": t,
+        "x_m": X[:, D.X_X],
+        "y_m": X[:, D.X_Y],
+        "psi_rad": X[:, D.X_PSI],
+        "vx_mps": X[:, D.X_VX],
+        "vy_mps": X[:, D.X_VY],
+        "r_radps": X[:, D.X_R],
+        "p_radps": X[:, D.X_P],
+        "phi_rad": X[:, D.X_PHI],
+        "ax_mps2": Dg[:, D.D_AX],
+        "ay_mps2": Dg[:, D.D_AY],
+        "delta_f_rad": U[:, D.U_DELTA],
+        "drive_torque_Nm": U[:, D.U_TD],
     }
     for i, w in enumerate(D.WHEELS):
         data[f"omega_{w}_radps"] = X[:, D.X_W + i]
@@ -176,6 +223,10 @@ def _frame(t: np.ndarray, X: np.ndarray, Dg: np.ndarray, U: np.ndarray, core: Co
         data[f"delta_{w}_rad"] = Dg[:, D.D_DELTA + i]
         data[f"v_{w}_mps"] = Dg[:, D.D_VW + i]
     df = pd.DataFrame(data, columns=columns())
-    df.attrs.update(vehicle=core.vehicle.name, tire=core.tire.name, road=repr(core.road),
-                    dt_s=float(t[1] - t[0]) if len(t) > 1 else float("nan"))
+    df.attrs.update(
+        vehicle=core.vehicle.name,
+        tire=core.tire.name,
+        road=repr(core.road),
+        dt_s=float(t[1] - t[0]) if len(t) > 1 else float("nan"),
+    )
     return df

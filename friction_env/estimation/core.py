@@ -41,21 +41,64 @@ NIS_DIVERGED = 4.0  #: diverged when the NIS average exceeds this multiple of it
 
 def new_workspace(n_hyp: int) -> tuple[np.ndarray, ...]:
     """Scratch arrays for :func:`estimator_step` (allocated once per estimator)."""
-    return (np.zeros((7, N_E, N_E)), np.zeros((6, N_E)), np.zeros((3, MAX_NNZ_F), np.int64),
-            np.zeros(MAX_NNZ_F), np.zeros((2, MAX_NNZ_H), np.int64), np.zeros(MAX_NNZ_H),
-            np.zeros((N_E, N_Z)), np.zeros((N_Z, N_Z)), np.zeros((n_hyp, 6)), np.zeros(n_hyp))
+    return (
+        np.zeros((7, N_E, N_E)),
+        np.zeros((6, N_E)),
+        np.zeros((3, MAX_NNZ_F), np.int64),
+        np.zeros(MAX_NNZ_F),
+        np.zeros((2, MAX_NNZ_H), np.int64),
+        np.zeros(MAX_NNZ_H),
+        np.zeros((N_E, N_Z)),
+        np.zeros((N_Z, N_Z)),
+        np.zeros((n_hyp, 6)),
+        np.zeros(n_hyp),
+    )
 
 
 @jit
-def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, p_model, p_fz, q, rdiag,
-                   w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, escale, min_speed,
-                   M, V, FI, FV, HI, HV, U, S, T, LL, out):
+def estimator_step(
+    xa,
+    Pm,
+    prob,
+    hs,
+    u_prev,
+    u_k,
+    z_k,
+    zvalid,
+    dt,
+    do_update,
+    p_model,
+    p_fz,
+    q,
+    rdiag,
+    w_lock,
+    n_sub,
+    hyps,
+    kind,
+    tp,
+    pinv,
+    use6,
+    eps,
+    mode,
+    escale,
+    min_speed,
+    M,
+    V,
+    FI,
+    FV,
+    HI,
+    HV,
+    U,
+    S,
+    T,
+    LL,
+    out,
+):
     """Advance the estimator from t_{k-1} to t_k: propagate with the inputs held at u_prev,
     update with z_k (channels where zvalid) if do_update, then derive slips, loads and mu."""
     dx = V[0]
     # F evaluated at the start of the interval (x_{k-1}(+)), held over it for eq. (A.22)
-    nnz, _nh, _ax, _ay = model_and_jacobian(xa, u_prev, p_model, w_lock, dx, True,
-                                            FI[0], FI[1], FV, HI[0], HI[1], HV)
+    nnz, _nh, _ax, _ay = model_and_jacobian(xa, u_prev, p_model, w_lock, dx, True, FI[0], FI[1], FV, HI[0], HI[1], HV)
     um = np.empty(u_prev.shape[0])
     propagate_state(xa, u_prev, u_k, p_model, w_lock, dt, n_sub, V[0], V[1], V[2], V[3], V[4], um)
     propagate_covariance(Pm, FI[0], FI[1], FV, nnz, q, dt, n_sub, M[0], M[1], M[2], M[3], M[4], M[5])
@@ -64,8 +107,7 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, p_
     updated = 0.0
     if do_update:
         zhat = np.empty(N_Z)
-        _nf, nh, _ax2, _ay2 = model_and_jacobian(xa, u_k, p_model, w_lock, dx, True,
-                                                 FI[0], FI[1], FV, HI[0], HI[1], HV)
+        _nf, nh, _ax2, _ay2 = model_and_jacobian(xa, u_k, p_model, w_lock, dx, True, FI[0], FI[1], FV, HI[0], HI[1], HV)
         measurement(xa, u_k, p_model, w_lock, zhat, V[5])
         nu = np.empty(N_Z)
         for i in range(N_Z):
@@ -111,8 +153,11 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, p_
         a = 1.0 / NIS_AVG_SAMPLES if hs[H_COUNT] >= NIS_AVG_SAMPLES else 1.0 / (hs[H_COUNT] + 1.0)
         hs[H_NIS_AVG] += a * (nis / m_used - hs[H_NIS_AVG])
         hs[H_COUNT] += 1.0
-    diverged = (not finite) or (do_update and updated == 0.0) or \
-        (hs[H_COUNT] >= NIS_AVG_SAMPLES and hs[H_NIS_AVG] > NIS_DIVERGED)
+    diverged = (
+        (not finite)
+        or (do_update and updated == 0.0)
+        or (hs[H_COUNT] >= NIS_AVG_SAMPLES and hs[H_NIS_AVG] > NIS_DIVERGED)
+    )
     hs[H_DIVERGED] = 1.0 if diverged else 0.0
     out[O_MU_HAT] = mu_hat
     out[O_MU_STD] = mu_std
@@ -131,16 +176,88 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, p_
 
 
 @jit
-def estimate_log(xa, Pm, prob, hs, Ulog, Zlog, Vlog, dts, do_upd, p_model, p_fz, q, rdiag, w_lock, n_sub, hyps,
-                 kind, tp, pinv, use6, eps, mode, escale, min_speed, M, V, FI, FV, HI, HV, U, S, T, LL, X_out, P_out, PR_out,
-                 O_out):
+def estimate_log(
+    xa,
+    Pm,
+    prob,
+    hs,
+    Ulog,
+    Zlog,
+    Vlog,
+    dts,
+    do_upd,
+    p_model,
+    p_fz,
+    q,
+    rdiag,
+    w_lock,
+    n_sub,
+    hyps,
+    kind,
+    tp,
+    pinv,
+    use6,
+    eps,
+    mode,
+    escale,
+    min_speed,
+    M,
+    V,
+    FI,
+    FV,
+    HI,
+    HV,
+    U,
+    S,
+    T,
+    LL,
+    X_out,
+    P_out,
+    PR_out,
+    O_out,
+):
     """Run :func:`estimator_step` over a log (row 0 initialises; rows k >= 1 step from k-1)."""
     n = Zlog.shape[0]
     out = np.zeros(N_OUT)
     for k in range(1, n):
-        estimator_step(xa, Pm, prob, hs, Ulog[k - 1], Ulog[k], Zlog[k], Vlog[k], dts[k], do_upd[k], p_model, p_fz,
-                       q, rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, escale, min_speed,
-                       M, V, FI, FV, HI, HV, U, S, T, LL, out)
+        estimator_step(
+            xa,
+            Pm,
+            prob,
+            hs,
+            Ulog[k - 1],
+            Ulog[k],
+            Zlog[k],
+            Vlog[k],
+            dts[k],
+            do_upd[k],
+            p_model,
+            p_fz,
+            q,
+            rdiag,
+            w_lock,
+            n_sub,
+            hyps,
+            kind,
+            tp,
+            pinv,
+            use6,
+            eps,
+            mode,
+            escale,
+            min_speed,
+            M,
+            V,
+            FI,
+            FV,
+            HI,
+            HV,
+            U,
+            S,
+            T,
+            LL,
+            out,
+        )
         for j in range(N_E):
             X_out[k, j] = xa[j]
             P_out[k, j] = Pm[j, j]

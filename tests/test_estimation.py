@@ -1,0 +1,285 @@
+"""EKF, mu identification, decision parameters and the offline CLI."""
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.linalg import expm
+from scipy.stats import chi2
+
+import friction_env as fe
+from friction_env.estimate import LogError, main, process_log, validate_log
+from friction_env.estimation import EKFConfig, Estimator, MuIdConfig
+from friction_env.estimation import decision as dec
+from friction_env.estimation import ekf_core as K
+from friction_env.estimation import mu_core as MC
+from friction_env.sensors import SensorConfig, WheelSpeedFault, sensor_log
+from friction_env.tires import STI_TAURUS, peak_slip
+
+X0 = np.zeros(22)
+X0[0] = 24.6
+X0[5:9] = 24.6 / 0.32
+
+
+def _dense(rows, cols, vals, n, shape):
+    A = np.zeros(shape)
+    for k in range(n):
+        A[rows[k], cols[k]] += vals[k]
+    return A
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_analytic_jacobian_matches_finite_differences(seed):
+    rng = np.random.default_rng(seed)
+    p = fe.TAURUS_1990_SIM.to_array()
+    xa = np.zeros(K.N_E)
+    xa[0] = rng.uniform(8, 30)
+    xa[1:5] = rng.normal(0, [0.5, 0.2, 0.1, 0.03])
+    xa[5:9] = rng.uniform(20, 90, 4)
+    xa[9:13] = rng.uniform(-500, 4000, 4)
+    xa[13:15] = rng.uniform(-6000, 6000, 2)
+    xa[15:21] = rng.normal(0, 5000, 6)
+    u = np.array([rng.uniform(-0.2, 0.2), *rng.uniform(0, 1200, 4), 0.0])
+    fr, fc, hr, hc = (np.zeros(K.MAX_NNZ_F, np.int64) for _ in range(4))
+    fv, hv = np.zeros(K.MAX_NNZ_F), np.zeros(K.MAX_NNZ_F)
+    dx = np.zeros(K.N_E)
+    nf, nh, _, _ = K.model_and_jacobian(xa, u, p, 1.0, dx, True, fr, fc, fv, hr, hc, hv)
+    F = _dense(fr, fc, fv, nf, (K.N_E, K.N_E))
+    H = _dense(hr, hc, hv, nh, (K.N_Z, K.N_E))
+    Ffd = np.zeros_like(F)
+    Hfd = np.zeros_like(H)
+    z1, z2, d1, d2 = np.zeros(8), np.zeros(8), np.zeros(K.N_E), np.zeros(K.N_E)
+    for j in range(K.N_E):
+        h = 1e-6 * max(1.0, abs(xa[j]))
+        xp, xm = xa.copy(), xa.copy()
+        xp[j] += h
+        xm[j] -= h
+        K.model_and_jacobian(xp, u, p, 1.0, d1, False, fr, fc, fv, hr, hc, hv)
+        K.model_and_jacobian(xm, u, p, 1.0, d2, False, fr, fc, fv, hr, hc, hv)
+        Ffd[:, j] = (d1 - d2) / (2 * h)
+        K.measurement(xp, u, p, 1.0, z1, d1)
+        K.measurement(xm, u, p, 1.0, z2, d2)
+        Hfd[:, j] = (z1 - z2) / (2 * h)
+    np.testing.assert_allclose(F, Ffd, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(H, Hfd, rtol=1e-5, atol=1e-7)
+
+
+def test_hybrid_machinery_equals_textbook_linear_kalman_filter():
+    """On a linear model dx/dt = A x + w, z = C x + v, the RK4 Riccati propagation and the
+    Joseph update reproduce the discrete KF with Phi = expm(A dt), Qd by Van Loan."""
+    rng = np.random.default_rng(4)
+    n, dt = 6, 0.025
+    A = rng.normal(0, 1.0, (n, n)) - 2 * np.eye(n)
+    q = rng.uniform(0.1, 1.0, n)
+    Cm = np.zeros((8, n))
+    Cm[:, :] = rng.normal(0, 1, (8, n))
+    r = rng.uniform(0.05, 0.2, 8)
+    # Van Loan
+    M = np.block([[-A, np.diag(q)], [np.zeros((n, n)), A.T]]) * dt
+    EM = expm(M)
+    Phi = EM[n:, n:].T
+    Qd = Phi @ EM[:n, n:]
+    P_ref = np.eye(n)
+    x_ref = np.zeros(n)
+    P = np.eye(n)
+    x = np.zeros(n)
+    rows, cols = np.nonzero(A)
+    fr, fc, fv = rows.astype(np.int64), cols.astype(np.int64), A[rows, cols].copy()
+    hr_, hc_ = np.nonzero(Cm)
+    hr, hc, hv = hr_.astype(np.int64), hc_.astype(np.int64), Cm[hr_, hc_].copy()
+    scratch = [np.zeros((n, n)) for _ in range(6)]
+    U, S, W = np.zeros((n, 8)), np.zeros((8, 8)), np.zeros(n)
+    use = np.ones(8, dtype=bool)
+    truth = rng.normal(0, 1, n)
+    for _ in range(30):
+        truth = Phi @ truth
+        z = Cm @ truth + rng.normal(0, np.sqrt(r))
+        # textbook
+        x_ref = Phi @ x_ref
+        P_ref = Phi @ P_ref @ Phi.T + Qd
+        Sr = Cm @ P_ref @ Cm.T + np.diag(r)
+        Kg = P_ref @ Cm.T @ np.linalg.inv(Sr)
+        x_ref = x_ref + Kg @ (z - Cm @ x_ref)
+        IKH = np.eye(n) - Kg @ Cm
+        P_ref = IKH @ P_ref @ IKH.T + Kg @ np.diag(r) @ Kg.T
+        # ours (state propagated exactly too; the Riccati by RK4 substeps)
+        x = Phi @ x
+        K.propagate_covariance(P, fr, fc, fv, len(fv), q, dt, 20, *scratch)
+        nu = z - Cm @ x
+        K.joseph_update(x, P, nu, hr, hc, hv, len(hv), r, use, U, S, W)
+    np.testing.assert_allclose(P, P_ref, rtol=1e-7, atol=1e-10)
+    np.testing.assert_allclose(x, x_ref, rtol=1e-7, atol=1e-9)
+    assert np.allclose(P, P.T) and np.all(np.linalg.eigvalsh(P) > 0)
+
+
+def test_bayes_update_matches_hand_computation_and_floor():
+    prob = np.array([0.2, 0.3, 0.5])
+    ll = np.array([-1.0, -2.0, -0.5])
+    ok = MC.bayes_update(prob, ll.copy(), 1e-5)
+    hand = np.array([0.2, 0.3, 0.5]) * np.exp(ll)
+    hand /= hand.sum()
+    assert ok
+    np.testing.assert_allclose(prob, hand, rtol=1e-12)
+    prob = np.array([0.25, 0.25, 0.25, 0.25])
+    MC.bayes_update(prob, np.array([0.0, -50.0, -80.0, -1.0]), 1e-5)
+    assert prob.min() == pytest.approx(1e-5, rel=1e-12)
+    assert prob.sum() == pytest.approx(1.0, abs=1e-12)
+    assert prob[0] / prob[3] == pytest.approx(np.e, rel=1e-9)
+
+
+def test_mu_update_converges_to_the_generating_hypothesis():
+    hyps = np.array(fe.estimation.DEFAULT_HYPOTHESES) if hasattr(fe, "estimation") else None
+    from friction_env.estimation import DEFAULT_HYPOTHESES
+
+    hyps = np.array(DEFAULT_HYPOTHESES)
+    tp = STI_TAURUS.to_array()
+    s = np.array([0.15, 0.15, 0.1, 0.1])
+    ta = np.tan(np.array([0.05, 0.05, 0.03, 0.03]))
+    fz = np.array([5000.0, 5000.0, 4000.0, 4000.0])
+    v = np.full(4, 20.0)
+    out = np.zeros(6)
+    MC.model_vector(0, tp, 0.55, s, ta, fz, v, out)
+    fhat = np.array([out[0] * fz[0], out[1] * fz[1], out[2] * fz[2], out[3] * fz[3],
+                     out[4] * (fz[0] + fz[1]), out[5] * (fz[2] + fz[3])])
+    prob = np.full(13, 1 / 13)
+    T = np.zeros((13, 6))
+    ll = np.zeros(13)
+    pinv = 1 / np.array([0.01] * 4 + [1.25] * 2)
+    use = np.ones(6, dtype=bool)
+    for _ in range(20):
+        mu_hat, mu_std, ok = MC.mu_update(prob, hyps, fhat, s, ta, fz, v, 0, tp, pinv, use, 1e-5, 0, np.full(6, 0.02),
+                                          T, ll)
+    assert ok and mu_hat == pytest.approx(0.55, abs=1e-3) and mu_std < 0.01
+    assert prob.min() >= 1e-5 * (1 - 1e-12)
+
+
+def test_nis_consistent_on_simulated_data():
+    truth = fe.simulate(road=0.85, brake_torque_Nm=1500, steer_rad=fe.ramp(0, 3, 0, 0.05), duration_s=3.0)
+    cfg = EKFConfig(q_omega=0.01, q_force=1e2, q_force_rate=1e5, q_r=1e-6, q_p=5e-6)
+    nis = []
+    for seed in range(4):
+        df = Estimator(ekf=cfg).run_log(sensor_log(truth, "simulation", seed=seed), x0_truth=X0)
+        nis += list(df.nis[40:])
+    nis = np.asarray(nis)
+    lo, hi = chi2.ppf([0.025, 0.975], 8)
+    inside = np.mean((nis >= lo) & (nis <= hi))
+    assert inside >= 0.90, inside
+    assert 0.8 * 8 < nis.mean() < 1.2 * 8
+
+
+def test_fig2_ekf_tracks_and_mu_follows_steps():
+    truth = fe.simulate(road=fe.FIG2_ROAD, brake_torque_Nm=3000.0, steer_rad=0.15, duration_s=3.0)
+    df = Estimator().run_log(sensor_log(truth, "simulation", seed=0), x0_truth=X0)
+    idx = np.searchsorted(truth.t_s, df.t_s)
+    tr = truth.iloc[idx].reset_index(drop=True)
+    assert np.corrcoef(df.Fy_f_hat_N, tr.Fy_fl_N + tr.Fy_fr_N)[0, 1] > 0.9
+    for t_end, mu in [(0.5, 0.3), (1.5, 0.85), (2.25, 0.3), (3.0, 0.5)]:
+        k = np.searchsorted(df.t_s, t_end - 1e-9) - 1
+        assert abs(df.mu_hat[k] - mu) <= 0.05, (t_end, df.mu_hat[k])
+    assert not df.diverged.any()
+    assert np.all(np.isfinite(df.drop(columns=["nis"]).to_numpy(dtype=float)))
+
+
+def test_bad_wheel_is_left_out():
+    cfg = SensorConfig(faults=(WheelSpeedFault("rr", bias_radps=8.0),))
+    est = Estimator(sensors=cfg)
+    assert list(est.use6) == [True, True, True, False, True, True]
+    est2 = Estimator(mu=MuIdConfig(bad_wheels=("fl",)))
+    assert list(est2.use6) == [False, True, True, True, True, True]
+
+
+# ----------------------------------------------------------------- decision parameters
+def test_decision_parameters_closed_forms():
+    a = dec.max_deceleration(0.5)
+    eta = dec.peak_force_ratio(0.5)
+    assert 0.9 < eta < 1.0 and a == pytest.approx(eta * 0.5 * 9.80665)
+    v0, tau = 24.6, 0.1
+    assert dec.stopping_distance_from_decel(v0, a, 0.0) == pytest.approx(v0**2 / (2 * a))
+    assert dec.stopping_distance_from_decel(v0, a, tau) == pytest.approx(v0**2 / (2 * a) + v0 * tau - a * tau**2 / 2)
+    sd = dec.stopping_distance(v0, 0.5)
+    assert sd.lo < sd.value < sd.hi
+    a_mid = dec.max_deceleration(0.5, v_mps=v0 / 2)
+    assert sd.value == pytest.approx(v0**2 / (2 * a_mid) + v0 * tau - a_mid * tau**2 / 2)
+    v, dx = 13.41, 75.0
+    br = dec.brake_ratio(v0, v, dx, 0.3)
+    a3 = dec.max_deceleration(0.3, v_mps=(v0 + v) / 2)
+    assert br.value == pytest.approx((v0**2 - v**2) / (2 * a3 * dx))
+    assert br.lo < br.value < br.hi
+    ss = dec.safe_speed(40.0, 0.6)
+    a6 = dec.max_deceleration(0.6)
+    assert dec.stopping_distance_from_decel(ss.value, a6, tau) == pytest.approx(40.0)
+    ps = dec.peak_slip_setpoint(0.5, 4500.0)
+    assert ps.value == pytest.approx(peak_slip("sti", 0.5, 4500.0, 0.0, 20.0))
+    with pytest.raises(fe.ConfigError, match="mu"):
+        dec.stopping_distance(20.0, 0.0)
+    with pytest.raises(fe.ConfigError, match="gap_m"):
+        dec.brake_ratio(20.0, 10.0, -1.0, 0.5)
+
+
+# ----------------------------------------------------------------- offline processing
+@pytest.fixture(scope="module")
+def log_and_truth():
+    truth = fe.simulate(road=fe.FIG2_ROAD, brake_torque_Nm=3000.0, steer_rad=0.15, duration_s=3.0)
+    return sensor_log(truth, "simulation", seed=3), truth
+
+
+def test_offline_cli_equals_in_process(tmp_path, log_and_truth):
+    log, _ = log_and_truth
+    p = tmp_path / "log.csv"
+    out = tmp_path / "est.csv"
+    log.to_csv(p, index=False)
+    assert main([str(p), "--vehicle", "taurus-1990-sim", "--out", str(out), "--no-progress"]) == 0
+    cli = pd.read_csv(out)
+    ref = Estimator("taurus-1990-sim").run_log(pd.read_csv(p))
+    assert list(cli.columns) == list(ref.columns)
+    np.testing.assert_allclose(cli.drop(columns=["diverged"]).to_numpy(dtype=float),
+                               ref.drop(columns=["diverged"]).to_numpy(dtype=float), rtol=1e-9, atol=1e-9,
+                               equal_nan=True)
+    for c in ["t_s", "vx_hat_mps", "Fx_fl_hat_N", "Fy_f_hat_N", "slip_fl_hat", "alpha_fl_hat_rad", "mu_hat",
+              "mu_std", "prob_mu_0.25", "prob_mu_0.85"]:
+        assert c in cli.columns
+
+
+def test_step_api_equals_log_api(log_and_truth):
+    log, _ = log_and_truth
+    ref = Estimator().run_log(log)
+    est = Estimator()
+    from friction_env.sensors import INPUT_NAMES, Z_NAMES
+
+    Z = log[list(Z_NAMES)].to_numpy()
+    U = log[list(INPUT_NAMES)].to_numpy()
+    est.reset(z0=Z[0], u0=U[0])
+    mus = [est.step(Z[k], U[k]).mu_hat for k in range(1, len(log))]
+    np.testing.assert_allclose(mus, ref.mu_hat[1:], rtol=1e-12)
+
+
+@pytest.mark.parametrize("mutate, match", [
+    (lambda d: d.drop(columns=["ax_mps2"]), "ax_mps2"),
+    (lambda d: d.assign(t_s=d.t_s.where(d.index != 5, d.t_s[3])), "row 5"),
+    (lambda d: d.assign(T_fl_Nm=d.T_fl_Nm.where(d.index != 7, np.nan)), "T_fl_Nm"),
+    (lambda d: d.assign(omega_rl_radps=d.omega_rl_radps * 9.549), "rpm"),
+    (lambda d: d.assign(r_radps=d.r_radps * 57.3), "deg/s"),
+])
+def test_bad_logs_name_column_and_row(log_and_truth, mutate, match):
+    log, _ = log_and_truth
+    with pytest.raises(LogError, match=match):
+        validate_log(mutate(log.copy()))
+
+
+def test_gap_and_nan_samples_are_handled(log_and_truth):
+    log, _ = log_and_truth
+    gapped = log.drop(index=range(40, 52)).reset_index(drop=True)
+    gapped.loc[10, "ay_mps2"] = np.nan
+    out = process_log(gapped, Estimator())
+    assert len(out) == len(gapped)
+    assert out.attrs["notes"]["gaps"] and out.attrs["notes"]["nan_samples_per_channel"] == {"ay_mps2": 1}
+    assert np.isfinite(out.mu_hat).all() and np.isfinite(out.vx_hat_mps).all()
+    assert out.nis_dof[10] == 7
+
+
+def test_unknown_config_keys_rejected():
+    with pytest.raises(fe.ConfigError, match="unknown key"):
+        Estimator(ekf={"q_vxx": 1.0})
+    with pytest.raises(fe.ConfigError, match="weights"):
+        MuIdConfig(weights="bogus")
+    with pytest.raises(fe.ConfigError, match="hypotheses"):
+        MuIdConfig(hypotheses=(0.5, 0.4))
