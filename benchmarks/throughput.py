@@ -74,6 +74,15 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     t_fig2 = _truth_rtf(fig2, duration)
     t_straight = _truth_rtf(straight, duration)
     cr = _commonroad_rtf(duration, -4.0)
+    from . import estimation_timing
+
+    est = estimation_timing.measure()
+    res.update(est)
+    print(f"estimator sample (EKF + {13} hypotheses): {est['estimator_us_per_sample']:.1f} us "
+          f"(floor 40, goal 12); the report's 139 K FLOP per sample at this machine's measured peak "
+          f"({est['machine_peak_gflops_1thread']:.1f} GFLOP/s, one thread) would take "
+          f"{est['report_flop_at_machine_peak_us']:.1f} us")
+    print(f"one hour of 40 Hz log offline: {est['offline_one_hour_40hz_s']:.2f} s (floor 10 s)")
     res["truth_fig2"] = t_fig2
     res["truth_straight_braking"] = t_straight
     res["commonroad_straight_braking"] = cr

@@ -299,9 +299,18 @@ TAURUS_1994_FIELD = VehicleParams(
     roll_damping_front_Nms_per_rad=2_455.0, roll_damping_rear_Nms_per_rad=1_637.0,
 )
 
+#: The simulation car fully loaded (four passengers and luggage, +350 kg sprung), for the
+#: report's Fig. 11-12 robustness study: the estimation model assumes this while the truth is
+#: driver-only. Derivation in docs/parameter-provenance.md.
+TAURUS_1990_SIM_FULL_LOAD = TAURUS_1990_SIM.replace(
+    name="taurus-1990-sim-full-load", mass_sprung_kg=2052.0, L_f_m=1.30, L_r_m=1.40, h_m=0.213,
+    I_zz_kgm2=2905.0, I_xxs_kgm2=538.0,
+)
+
 VEHICLES: dict[str, VehicleParams] = {
     TAURUS_1990_SIM.name: TAURUS_1990_SIM,
     TAURUS_1994_FIELD.name: TAURUS_1994_FIELD,
+    TAURUS_1990_SIM_FULL_LOAD.name: TAURUS_1990_SIM_FULL_LOAD,
 }
 
 

@@ -139,9 +139,9 @@ class MuIdConfig:
             raise ConfigError("excitation_scale needs 6 values")
         for i, x in enumerate(self.excitation_scale):
             check_positive(f"excitation_scale[{i}]", x)
-        for w in self.bad_wheels:
-            if w not in D.WHEELS:
-                raise ConfigError(f"bad_wheels entry {w!r}; allowed: {list(D.WHEELS)}")
+        for wheel in self.bad_wheels:
+            if wheel not in D.WHEELS:
+                raise ConfigError(f"bad_wheels entry {wheel!r}; allowed: {list(D.WHEELS)}")
 
     def weight_diag(self) -> np.ndarray:
         w = WEIGHT_PRESETS[self.weights] if isinstance(self.weights, str) else self.weights
@@ -362,7 +362,7 @@ def prob_column(mu: float) -> str:
     return f"prob_mu_{mu:.2f}"
 
 
-def results_frame(res: dict[str, np.ndarray], hyps: Sequence[float]) -> pd.DataFrame:
+def results_frame(res: dict[str, np.ndarray], hyps: Sequence[float] | np.ndarray) -> pd.DataFrame:
     """Documented output columns of the offline estimator (see docs/estimation.md)."""
     O = res["out"]
     data: dict[str, Any] = {"t_s": res["t_s"]}
