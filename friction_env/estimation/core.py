@@ -14,6 +14,7 @@ from .ekf_core import (
     E_FX,
     E_P,
     E_PHI,
+    E_W,
     MAX_NNZ_F,
     MAX_NNZ_H,
     N_E,
@@ -56,6 +57,27 @@ def new_workspace(n_hyp: int) -> tuple[np.ndarray, ...]:
 
 
 @jit
+def slip_uncertainty(xa, Pm, p, s, sig_s, sig_ta):
+    """First-order standard deviations of each wheel's slip and tan(slip angle) from the EKF
+    covariance: s = 1 - omega R / v (braking), tan(alpha) ~ -(vy + x_i r) / v."""
+    rw = p[P.P_RW]
+    v = max(xa[0], p[P.P_V_LOW])
+    for i in range(4):
+        w = max(xa[E_W + i], 0.0)
+        if s[i] >= 0.0:
+            a = w * rw / (v * v)  # ds/dvx
+            b = -rw / v  # ds/domega
+        else:
+            a = 1.0 / (w * rw) if w * rw > v else 0.0
+            b = -v * rw / (w * rw) ** 2 if w * rw > v else 0.0
+        var = a * a * Pm[0, 0] + b * b * Pm[E_W + i, E_W + i] + 2.0 * a * b * Pm[0, E_W + i]
+        sig_s[i] = math.sqrt(max(var, 0.0))
+        xi = p[P.P_LF] if i < 2 else -p[P.P_LR]
+        vt = Pm[1, 1] + xi * xi * Pm[2, 2] + 2.0 * xi * Pm[1, 2]
+        sig_ta[i] = math.sqrt(max(vt, 0.0)) / v
+
+
+@jit
 def estimator_step(
     xa,
     Pm,
@@ -80,7 +102,6 @@ def estimator_step(
     use6,
     eps,
     mode,
-    escale,
     min_speed,
     M,
     V,
@@ -134,8 +155,13 @@ def estimator_step(
     fhat = np.empty(6)
     for k in range(6):
         fhat[k] = xa[E_FX + k]
+    sig_s = np.zeros(4)
+    sig_ta = np.zeros(4)
+    if mode == 1:
+        slip_uncertainty(xa, Pm, p_model, s, sig_s, sig_ta)
     if xa[0] >= min_speed:
-        mu_hat, mu_std, _ok = mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, escale, T, LL)
+        mu_hat, mu_std, _ok = mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, sig_s, sig_ta,
+                                        T, LL)
     else:  # held near standstill
         mu_hat = 0.0
         for j in range(hyps.shape[0]):
@@ -199,7 +225,6 @@ def estimate_log(
     use6,
     eps,
     mode,
-    escale,
     min_speed,
     M,
     V,
@@ -244,7 +269,6 @@ def estimate_log(
             use6,
             eps,
             mode,
-            escale,
             min_speed,
             M,
             V,

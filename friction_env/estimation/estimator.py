@@ -104,7 +104,6 @@ class MuIdConfig:
     weights: str | tuple[float, ...] = "braking"  #: a WEIGHT_PRESETS name or the diagonal of P
     eps: float = 1e-5
     mode: str = "fixed"  #: "fixed" (the report) or "excitation" (excitation-aware)
-    excitation_scale: tuple[float, ...] = (0.02, 0.02, 0.02, 0.02, 0.02, 0.02)
     bad_wheels: tuple[str, ...] = ()  #: wheels whose speed sensor is known bad: left out
     #: below this estimated speed the posterior is held (no update): near standstill slip is
     #: noise over the regularising speed and the forces carry no friction information
@@ -135,10 +134,6 @@ class MuIdConfig:
         check_range("min_speed_mps", self.min_speed_mps, 0.0, 30.0, unit="m/s")
         if self.mode not in ("fixed", "excitation"):
             raise ConfigError(f"mode = {self.mode!r}; allowed: 'fixed', 'excitation'")
-        if len(self.excitation_scale) != 6:
-            raise ConfigError("excitation_scale needs 6 values")
-        for i, x in enumerate(self.excitation_scale):
-            check_positive(f"excitation_scale[{i}]", x)
         for wheel in self.bad_wheels:
             if wheel not in D.WHEELS:
                 raise ConfigError(f"bad_wheels entry {wheel!r}; allowed: {list(D.WHEELS)}")
@@ -214,7 +209,6 @@ class Estimator:
         self.pinv = 1.0 / w
         bad = set(self.mu.bad_wheels) | {D.WHEELS[i] for i in self.sensors.bad_wheels}
         self.use6 = np.array([D.WHEELS[i] not in bad for i in range(4)] + [True, True])
-        self.escale = np.asarray(self.mu.excitation_scale, dtype=float)
         self.mode = MODE_EXCITATION if self.mu.mode == "excitation" else MODE_FIXED
         self._ws = C.new_workspace(len(self.hypotheses))
         self._out = np.zeros(C.N_OUT)
@@ -268,7 +262,7 @@ class Estimator:
         C.estimator_step(self.xa, self.P, self.prob, self.health, self.u_prev, u6, zz, vv, dt, bool(update),
                          self.p_model, self.p_fz, self.q, self.rdiag, self.ekf.wheel_lock_radps,
                          self.ekf.n_substeps, self.hypotheses, self.tire.kind, self.tire.to_array(), self.pinv,
-                         self.use6, self.mu.eps, self.mode, self.escale, self.mu.min_speed_mps, *ws, self._out)
+                         self.use6, self.mu.eps, self.mode, self.mu.min_speed_mps, *ws, self._out)
         self.u_prev = u6
         o = self._out
         return EstimatorOutput(self.xa.copy(), float(o[C.O_MU_HAT]), float(o[C.O_MU_STD]), self.prob.copy(),
@@ -327,7 +321,7 @@ class Estimator:
             C.estimate_log(self.xa, self.P, self.prob, self.health, Ue[sl], Ze[sl], Ve[sl], dts[sl], upd_a[sl],
                            self.p_model, self.p_fz, self.q, self.rdiag, self.ekf.wheel_lock_radps,
                            self.ekf.n_substeps, self.hypotheses, self.tire.kind, tp, self.pinv, self.use6,
-                           self.mu.eps, self.mode, self.escale, self.mu.min_speed_mps, *self._ws, X_out[sl],
+                           self.mu.eps, self.mode, self.mu.min_speed_mps, *self._ws, X_out[sl],
                            P_out[sl], PR[sl], O[sl])
             if progress is not None:
                 progress.update(b - a)

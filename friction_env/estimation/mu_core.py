@@ -8,10 +8,15 @@ rule (eq. 6) with a floor eps on every probability, weighted mean (eq. 7) and th
 standard deviation. The Gaussian normalising constant is the same for every hypothesis and
 cancels in eq. 6; the update is done in log space for range safety.
 
-Mode 1 (beyond the report, "excitation-aware"): component k's weight is multiplied by
-``w_k = r_k^2 / (r_k^2 + c_k^2)``, where ``r_k`` is the spread of T_k across the hypotheses at
-the current slips: a component on which the hypotheses agree (the linear region of Fig. 9)
-carries no weight, so small-input maneuvers stop dragging the posterior.
+Mode 1 (beyond the report, "excitation-aware"): the slips fed to T are themselves estimates
+with a standard deviation (from the EKF covariance). Each hypothesis' variance for component k
+is inflated by the slip uncertainty propagated through the force curves,
+``P_k + mean_j[(dT_jk/ds)^2 sigma_s^2 + (dT_jk/dtan(alpha))^2 sigma_ta^2]`` (one variance for all
+hypotheses, so the comparison carries no |P_j| bias; per-hypothesis variances were tried and
+measured worse: they favour the flatter low-mu curves). In the linear region of Fig. 9 (small slip, steep curves, hypotheses
+alike) a component then carries little weight; past the peak (flat curves, hypotheses apart) it
+keeps the report's weight. So small-input maneuvers, where an uncertain slip decides which
+curve fits, stop dragging the posterior.
 """
 
 from __future__ import annotations
@@ -89,9 +94,10 @@ def bayes_update(prob, loglik, eps):
 
 
 @jit
-def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, escale, T, loglik):
+def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, sig_s, sig_ta, T, loglik):
     """One identification step. fhat: EKF forces [Fx x4, Fy_f, Fy_r] [N]; use: which of the
-    six components enter (a bad wheel is left out). Returns (mu_hat, mu_std, updated)."""
+    six components enter (a bad wheel is left out); sig_s, sig_ta: standard deviations of the
+    slip and tan(slip angle) estimates (mode 1 only). Returns (mu_hat, mu_std, updated)."""
     J = hyps.shape[0]
     fn = np.empty(6)
     for i in range(4):
@@ -102,25 +108,40 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, es
     fn[5] = fhat[5] / zr if zr > 0.0 else 0.0
     for j in range(J):
         model_vector(kind, tp, hyps[j], s, ta, fz, v, T[j])
-    w = np.empty(6)
+    # per-component variance: the report's P, plus (mode 1) the slip and slip-angle
+    # uncertainty propagated through the force curves, averaged over the hypotheses so that
+    # every hypothesis sees the same variance (no |P_j| term to bias the comparison)
+    var = np.empty(6)
     for k in range(6):
-        w[k] = pinv[k] if use[k] else 0.0
-        if mode == MODE_EXCITATION and use[k]:
-            lo = T[0, k]
-            hi = T[0, k]
-            for j in range(1, J):
-                if T[j, k] < lo:
-                    lo = T[j, k]
-                if T[j, k] > hi:
-                    hi = T[j, k]
-            r2 = (hi - lo) ** 2
-            w[k] *= r2 / (r2 + escale[k] ** 2)
+        var[k] = 1.0 / pinv[k]
+    if mode == MODE_EXCITATION:
+        tmp = np.empty(6)
+        sp = np.empty(4)
+        add = np.zeros(6)
+        hs = 1e-4
+        for j in range(J):
+            for i in range(4):
+                for q in range(4):
+                    sp[q] = s[q]
+                sp[i] = s[i] + hs
+                model_vector(kind, tp, hyps[j], sp, ta, fz, v, tmp)
+                for k in range(6):
+                    add[k] += ((tmp[k] - T[j, k]) / hs * sig_s[i]) ** 2
+                for q in range(4):
+                    sp[q] = ta[q]
+                sp[i] = ta[i] + hs
+                model_vector(kind, tp, hyps[j], s, sp, fz, v, tmp)
+                for k in range(6):
+                    add[k] += ((tmp[k] - T[j, k]) / hs * sig_ta[i]) ** 2
+        for k in range(6):
+            var[k] += add[k] / J
     for j in range(J):
         acc = 0.0
         for k in range(6):
-            d = fn[k] - T[j, k]
-            acc += w[k] * d * d
-        loglik[j] = -0.5 * acc  # eq. (5), constant factor dropped (it cancels in eq. 6)
+            if use[k]:
+                d = fn[k] - T[j, k]
+                acc += d * d / var[k]
+        loglik[j] = -0.5 * acc  # eq. (5); the normalising factor is common and cancels in eq. (6)
     ok = bayes_update(prob, loglik, eps)
     mu_hat = 0.0
     for j in range(J):
