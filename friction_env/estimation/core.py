@@ -289,3 +289,15 @@ def estimate_log(
             PR_out[k, j] = prob[j]
         for j in range(N_OUT):
             O_out[k, j] = out[j]
+
+
+@jit
+def estimator_step_batch(XA, PM, PROB, HS, UP, UK, Z, ZV, dt, do_update, active, p_model, p_fz, q, rdiag, w_lock,
+                         n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, M, V, FI, FV, HI, HV, U, S, T, LL,
+                         OUT):
+    """:func:`estimator_step` for N cars (rows of every array; cars with active False are skipped)."""
+    for c in range(XA.shape[0]):
+        if active[c]:
+            estimator_step(XA[c], PM[c], PROB[c], HS[c], UP[c], UK[c], Z[c], ZV[c], dt, do_update, p_model, p_fz, q,
+                           rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, M, V, FI, FV, HI,
+                           HV, U, S, T, LL, OUT[c])
