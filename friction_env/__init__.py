@@ -19,6 +19,13 @@ from .tires import peak_slip, tire_forces
 
 __version__ = "0.1.0"
 
+try:  # registering needs gymnasium (a core dependency); keep the physics importable without it
+    from .envs import register_envs as _register
+
+    _register()
+except ImportError:  # pragma: no cover
+    pass
+
 __all__ = [
     "ConfigError", "TAURUS_1990_SIM", "TAURUS_1994_FIELD", "VEHICLES", "VehicleParams", "get_vehicle",
     "load_vehicle", "Profile", "ramp", "FIG2_ROAD", "ConstantRoad", "DistancePatchRoad",

@@ -18,9 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._jit import jit
 from .._validate import ConfigError, check_positive, check_range
 from ..params import G_MPS2, VehicleParams, get_vehicle
-from ..tires import TireParams, get_tire, peak_slip, tire_forces
+from ..tires import TireParams, get_tire, peak_slip, peak_slip_core, tire_force
 
 
 @dataclass(frozen=True)
@@ -34,19 +35,61 @@ def _mu(mu: float) -> float:
     return check_range("mu", mu, 0.0, 1.5, lo_open=True)
 
 
+@jit
+def peak_force_ratio_core(kind, tp, mu, fz, v):
+    """Compiled eta(mu) for static loads fz (4,)."""
+    tot = 0.0
+    zs = 0.0
+    for i in range(fz.shape[0]):
+        s = peak_slip_core(kind, tp, mu, fz[i], 0.0, v)
+        fx, _fy, _mz = tire_force(kind, tp, s, 0.0, fz[i], v, mu)
+        tot += fx
+        zs += fz[i]
+    return tot / (mu * zs)
+
+
+MU_TABLE = np.round(np.arange(0.05, 1.5001, 0.01), 10)
+FZ_TABLE = np.arange(500.0, 10000.1, 500.0)
+
+
+@jit
+def decision_tables(kind, tp, fz_static, mus, fzs, v):
+    """eta(mu) at the static loads and peak slip(mu, Fz) at alpha = 0, speed v, on grids."""
+    eta = np.empty(mus.shape[0])
+    ps = np.empty((mus.shape[0], fzs.shape[0]))
+    for a in range(mus.shape[0]):
+        eta[a] = peak_force_ratio_core(kind, tp, mus[a], fz_static, v)
+        for b in range(fzs.shape[0]):
+            ps[a, b] = peak_slip_core(kind, tp, mus[a], fzs[b], 0.0, v)
+    return eta, ps
+
+
+@jit
+def interp_tables(eta, ps, mus, fzs, mu, fz_f, fz_r):
+    """Linear interpolation of the decision tables: (eta, peak slip front, peak slip rear)."""
+    x = (mu - mus[0]) / (mus[1] - mus[0])
+    i = int(min(max(math.floor(x), 0), mus.shape[0] - 2))
+    w = min(max(x - i, 0.0), 1.0)
+    e = eta[i] + w * (eta[i + 1] - eta[i])
+    out = np.empty(2)
+    for k in range(2):
+        fz = fz_f if k == 0 else fz_r
+        y = (fz - fzs[0]) / (fzs[1] - fzs[0])
+        j = int(min(max(math.floor(y), 0), fzs.shape[0] - 2))
+        u = min(max(y - j, 0.0), 1.0)
+        a0 = ps[i, j] + u * (ps[i, j + 1] - ps[i, j])
+        a1 = ps[i + 1, j] + u * (ps[i + 1, j + 1] - ps[i + 1, j])
+        out[k] = a0 + w * (a1 - a0)
+    return e, out[0], out[1]
+
+
 def peak_force_ratio(mu: float, vehicle: str | VehicleParams = "taurus-1990-sim", tire: str | TireParams = "sti",
                      v_mps: float = 15.0) -> float:
     """eta(mu): load-weighted peak Fx / (mu Fz) of the tyre model at the static loads."""
     veh = get_vehicle(vehicle)
     t = get_tire(tire)
-    mu = _mu(mu)
-    fz = np.asarray(veh.static_wheel_loads_N)
-    tot = 0.0
-    for z in fz:
-        s = peak_slip(t, mu, float(z), 0.0, v_mps)
-        fx = float(tire_forces(t, s, 0.0, float(z), v_mps, mu)[0])
-        tot += fx
-    return tot / (mu * fz.sum())
+    fz = np.asarray(veh.static_wheel_loads_N, dtype=float)
+    return float(peak_force_ratio_core(t.kind, t.to_array(), _mu(mu), fz, float(v_mps)))
 
 
 def max_deceleration(mu: float, vehicle: str | VehicleParams = "taurus-1990-sim", tire: str | TireParams = "sti",

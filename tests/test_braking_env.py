@@ -1,0 +1,198 @@
+"""friction_env/Braking-v0: API checkers, determinism, pickle, vector == single, SB3, errors."""
+
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+
+import friction_env as fe
+from friction_env.envs import ENV_IDS
+
+OBS = ["estimated", "oracle", "sensors"]
+ACT = ["total_torque", "wheel_torque", "slip_setpoint"]
+
+
+@pytest.mark.parametrize("obs_mode", OBS)
+@pytest.mark.parametrize("action_mode", ACT)
+def test_checkers_pass_without_warnings(obs_mode, action_mode):
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make("friction_env/Braking-v0", obs_mode=obs_mode, action_mode=action_mode)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        gym_check_env(env.unwrapped)
+        sb3_check_env(env.unwrapped, warn=True)
+    msgs = [str(x.message) for x in w]
+    assert msgs == [], msgs
+
+
+def _episode(env, seed, n=400, rng_seed=0):
+    rng = np.random.default_rng(rng_seed)
+    obs, _ = env.reset(seed=seed)
+    out = [obs]
+    rews = []
+    for _ in range(n):
+        obs, r, te, tr, info = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+        out.append(obs)
+        rews.append(r)
+        assert np.all(np.isfinite(obs)) and np.isfinite(r)
+        if te or tr:
+            break
+    return np.array(out), np.array(rews)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_same_seed_same_episode_and_pickle(env_id):
+    a = _episode(gym.make(env_id, road=fe.FIG2_ROAD, steer=0.05), 3)
+    b = _episode(gym.make(env_id, road=fe.FIG2_ROAD, steer=0.05), 3)
+    c = _episode(gym.make(env_id, road=fe.FIG2_ROAD, steer=0.05), 4)
+    np.testing.assert_array_equal(a[0], b[0])
+    np.testing.assert_array_equal(a[1], b[1])
+    assert not np.array_equal(a[0][1:5], c[0][1:5])
+    env = gym.make(env_id).unwrapped
+    env.reset(seed=1)
+    env.step(np.array([0.3], np.float32))
+    clone = pickle.loads(pickle.dumps(env))
+    for _ in range(5):
+        o1 = env.step(np.array([0.1], np.float32))
+        o2 = clone.step(np.array([0.1], np.float32))
+        np.testing.assert_array_equal(o1[0], o2[0])
+        assert o1[1] == o2[1]
+
+
+@pytest.mark.parametrize("action_mode", ACT)
+def test_vector_env_equals_single_envs(action_mode):
+    n = 4
+    kw = dict(action_mode=action_mode, road_mu_range=(0.3, 0.9), v0_mps=(15.0, 30.0))
+    venv = gym.make_vec("friction_env/Braking-v0", num_envs=n, vectorization_mode="vector_entry_point", **kw)
+    singles = [gym.make("friction_env/Braking-v0", **kw).unwrapped for _ in range(n)]
+    obs, _ = venv.reset(seed=11)
+    for i, s in enumerate(singles):
+        np.testing.assert_array_equal(s.reset(seed=11 + i)[0], obs[i])
+    done = [False] * n
+    rng = np.random.default_rng(2)
+    for _ in range(300):
+        a = rng.uniform(-1, 1, venv.action_space.shape).astype(np.float32)
+        o, r, te, tr, _ = venv.step(a)
+        for i, s in enumerate(singles):
+            if done[i]:
+                continue
+            o1, r1, te1, tr1, _ = s.step(a[i])
+            np.testing.assert_array_equal(o1, o[i])
+            assert r1 == r[i] and te1 == te[i] and tr1 == tr[i]
+            done[i] = te1 or tr1
+        if all(done):
+            break
+    assert any(done)
+
+
+def test_vector_autoreset_modes():
+    v = fe.envs.braking.BrakingVectorEnv(num_envs=2, v0_mps=5.0, autoreset_mode="next_step")
+    v.reset(seed=0)
+    a = np.ones((2, 1))
+    for k in range(200):
+        o, r, te, tr, info = v.step(a)
+        if te.any():
+            o2, r2, te2, tr2, _ = v.step(a)
+            assert np.all(r2[te] == 0.0) and not te2[te].any()
+            assert np.allclose(o2[te][:, 0], 5.0 / 30.0, atol=1e-6)
+            break
+    else:
+        pytest.fail("no episode ended")
+    s = fe.envs.braking.BrakingVectorEnv(num_envs=2, v0_mps=5.0, autoreset_mode="same_step")
+    s.reset(seed=0)
+    for k in range(200):
+        o, r, te, tr, info = s.step(a)
+        if te.any():
+            assert info["_final_obs"][te].all() and np.allclose(o[te][:, 0], 5.0 / 30.0, atol=1e-6)
+            break
+
+
+def test_reward_sums_to_stopping_distance_and_info_fields():
+    env = gym.make("friction_env/Braking-v0", obs_mode="oracle", road=0.85, v0_mps=20.0)
+    env.reset(seed=0)
+    total = 0.0
+    while True:
+        _, r, te, tr, info = env.step(np.array([1.0], np.float32))
+        total += r
+        if te or tr:
+            break
+    cfg = env.unwrapped.config
+    assert info["stopped"] and not info["unstable"]
+    n_lock_pen = total + info["distance_m"] / 20.0 - cfg.reward_stop
+    assert n_lock_pen <= 1e-9  # only lock penalties remain
+    for k in ("mu_true", "slip_true", "Fx_true_N", "Fy_true_N", "position_m", "mu_hat", "distance_m", "stopped",
+              "cost", "ekf_diverged"):
+        assert k in info
+    assert info["cost"] in (0.0, 1.0)
+
+
+def test_estimated_and_oracle_share_layout_and_agree_roughly():
+    e = gym.make("friction_env/Braking-v0", obs_mode="estimated", road=0.5)
+    o = gym.make("friction_env/Braking-v0", obs_mode="oracle", road=0.5)
+    assert e.observation_space == o.observation_space
+    oe, _ = e.reset(seed=2)
+    oo, _ = o.reset(seed=2)
+    for _ in range(40):
+        oe, *_ = e.step(np.array([0.0], np.float32))
+        oo, *_ = o.step(np.array([0.0], np.float32))
+    assert abs(oe[0] - oo[0]) < 0.02  # vx / 30
+    assert abs(oe[23] - oo[23]) <= 0.06  # mu-hat vs mu
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(obs_mode="camera"), "obs_mode"),
+    (dict(action_mode="throttle"), "action_mode"),
+    (dict(roadd=0.5), "unknown key"),
+    (dict(road=1.7), "mu"),
+    (dict(road=0.0), "mu"),
+    (dict(control_dt_s=0.0255), "control_dt_s"),
+    (dict(v0_mps=-3.0), "v0_mps"),
+])
+def test_bad_config(kwargs, match):
+    with pytest.raises(fe.ConfigError, match=match):
+        gym.make("friction_env/Braking-v0", **kwargs)
+
+
+@pytest.mark.parametrize("action, match", [
+    (np.array([np.nan], np.float32), "finite"),
+    (np.array([np.inf], np.float32), "finite"),
+    (np.array([0.1, 0.2], np.float32), "shape"),
+    (np.array([1.5], np.float32), r"\[-1, 1\]"),
+])
+def test_bad_actions(action, match):
+    env = gym.make("friction_env/Braking-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.raises(fe.ConfigError, match=match):
+        env.step(action)
+
+
+def test_render_rgb_array():
+    env = gym.make("friction_env/Braking-v0", render_mode="rgb_array", road=fe.SplitMuRoad(0.3, 0.9))
+    env.reset(seed=0)
+    env.step(np.array([0.5], np.float32))
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+    assert frame.std() > 5  # not a blank frame
+    env.close()
+
+
+@pytest.mark.parametrize("route", ["make_vec_env", "native"])
+def test_short_ppo_training_runs(route):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from friction_env.envs.sb3 import make_sb3_vec_env
+
+    if route == "make_vec_env":
+        venv = make_vec_env("friction_env/Braking-v0", n_envs=2, seed=0, env_kwargs=dict(v0_mps=(10.0, 25.0)))
+    else:
+        venv = make_sb3_vec_env(num_envs=4, seed=0, v0_mps=(10.0, 25.0))
+    model = PPO("MlpPolicy", venv, n_steps=256, batch_size=128, n_epochs=1, seed=0, verbose=0, device="cpu")
+    model.learn(total_timesteps=2048)
+    obs = venv.reset()
+    act, _ = model.predict(obs, deterministic=True)
+    assert act.shape == (venv.num_envs, 1)
