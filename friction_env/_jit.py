@@ -34,7 +34,7 @@ def _source_hash() -> str:
 
 if not os.environ.get("NUMBA_CACHE_DIR"):
     _base = pathlib.Path(os.environ.get("XDG_CACHE_HOME", pathlib.Path.home() / ".cache"))
-    nb.config.CACHE_DIR = str(_base / "friction_env" / f"numba-{_source_hash()}")
+    nb.config.CACHE_DIR = str(_base / "friction_env" / f"numba-{_source_hash()}")  # type: ignore[attr-defined]
 
 
 def jit(fn=None, **kw):

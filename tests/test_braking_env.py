@@ -93,7 +93,7 @@ def test_vector_autoreset_modes():
     v = fe.envs.braking.BrakingVectorEnv(num_envs=2, v0_mps=5.0, autoreset_mode="next_step")
     v.reset(seed=0)
     a = np.ones((2, 1))
-    for k in range(200):
+    for _ in range(200):
         o, r, te, tr, info = v.step(a)
         if te.any():
             o2, r2, te2, tr2, _ = v.step(a)
@@ -104,7 +104,7 @@ def test_vector_autoreset_modes():
         pytest.fail("no episode ended")
     s = fe.envs.braking.BrakingVectorEnv(num_envs=2, v0_mps=5.0, autoreset_mode="same_step")
     s.reset(seed=0)
-    for k in range(200):
+    for _ in range(200):
         o, r, te, tr, info = s.step(a)
         if te.any():
             assert info["_final_obs"][te].all() and np.allclose(o[te][:, 0], 5.0 / 30.0, atol=1e-6)

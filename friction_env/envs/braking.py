@@ -35,7 +35,9 @@ Action (Box [-1, 1], mapped linearly from [-1, 1] to [0, max]):
 |---|---|---|
 | ``total_torque`` | (1,) | Tb in [0, max_total_torque_Nm] through the 70/30 valve |
 | ``wheel_torque`` | (4,) | T_i in [0, max_wheel_torque_Nm] |
-| ``slip_setpoint`` | (4,) | slip set-point in [0, max_slip_setpoint], held by an internal PID on the EKF slip (true slip in oracle mode) |
+| ``slip_setpoint`` | (4,) | slip set-point in [0, max_slip_setpoint], held by an internal PID |
+
+The internal PID acts on the EKF slip (the true slip in oracle mode).
 
 Reward per step: ``-(distance travelled)/v0`` (so an episode sums to minus the stopping
 distance over v0, in seconds), ``-reward_lock`` per locked wheel (slip > ``lock_slip``, per
