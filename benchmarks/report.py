@@ -8,7 +8,7 @@ import importlib
 import pathlib
 
 #: reproduction subcommands run by the report, in order
-PARTS = ["vehicle_core", "mu_tracking", "robustness", "decision_params", "throughput"]
+PARTS = ["vehicle_core", "mu_tracking", "robustness", "decision_params", "stopping_distance", "throughput"]
 
 
 def run(args: argparse.Namespace) -> None:

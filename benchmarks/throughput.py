@@ -83,6 +83,17 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
           f"({est['machine_peak_gflops_1thread']:.1f} GFLOP/s, one thread) would take "
           f"{est['report_flop_at_machine_peak_us']:.1f} us")
     print(f"one hour of 40 Hz log offline: {est['offline_one_hour_40hz_s']:.2f} s (floor 10 s)")
+    from . import env_timing
+
+    envt = env_timing.measure()
+    res.update(envt)
+    print(f"Braking-v0 single env (truth 1 kHz + sensors + EKF + {13} hypotheses): "
+          f"{envt['braking_env_steps_per_s']:.0f} steps/s (floor 10 000, goal 20 000)")
+    print("native vector env steps/s: " + ", ".join(f"N={k}: {v:.0f}" for k, v in envt["vector_env_steps_per_s"].items())
+          + f"; N=256 / single = {envt['vector_256_over_single']:.2f} (floor 1.5)")
+    if envt["highway_fast_steps_per_s"]:
+        print(f"highway-env highway-fast-v0, random actions: {envt['highway_fast_steps_per_s']:.0f} steps/s; "
+              f"Braking-v0 / highway-fast = {envt['braking_over_highway_fast']:.0f}x")
     res["truth_fig2"] = t_fig2
     res["truth_straight_braking"] = t_straight
     res["commonroad_straight_braking"] = cr

@@ -178,29 +178,20 @@ class BrakingVectorEnv(gym.vector.VectorEnv):
         if seed is not None:
             self._rng = np.random.default_rng(seed)
         e = self.engine
-        infos: list[dict] = []
         for i in range(self.num_envs):
-            s = (seed + i) if seed is not None else int(self._rng.integers(2**31))
-            e.reset(i, s)
-            _, _, _, _, info = e.reward_and_done(i)
-            infos.append(info)
+            e.reset(i, (seed + i) if seed is not None else int(self._rng.integers(2**31)))
         e.active[:] = True
         self._needs_reset[:] = False
-        obs = np.stack([e.observe(i) for i in range(self.num_envs)])
-        return obs, self._merge(infos)
+        _, _, _, info = e.reward_all()
+        return e.observe_all(), self._mask(info)
 
     def step(self, actions):
         a = np.asarray(actions, dtype=np.float64)
         if a.shape != self.action_space.shape:
             raise ConfigError(f"actions must have shape {self.action_space.shape}, got {a.shape}")
-        if not np.all(np.isfinite(a)) or np.any(np.abs(a) > 1.0 + 1e-6):
+        if not float(np.max(np.abs(a))) <= 1.0 + 1e-6:
             raise ConfigError("actions must be finite and lie in [-1, 1]")
         e = self.engine
-        n = self.num_envs
-        obs = np.zeros(self.observation_space.shape, np.float32)
-        rew = np.zeros(n)
-        term = np.zeros(n, dtype=bool)
-        trunc = np.zeros(n, dtype=bool)
         resetting = self._needs_reset.copy()
         for i in np.nonzero(resetting)[0]:
             e.reset(i, int(self._rng.integers(2**31)))
@@ -209,44 +200,33 @@ class BrakingVectorEnv(gym.vector.VectorEnv):
         if e.active.any():
             e.advance()
         e.active[:] = True
-        infos: list[dict] = []
-        finals: dict[int, tuple[np.ndarray, dict]] = {}
-        for i in range(n):
-            if resetting[i]:
-                _, _, _, _, info = e.reward_and_done(i)
-                obs[i] = e.observe(i)
-                infos.append(info)
-                continue
-            r, te, tr, _c, info = e.reward_and_done(i)
-            rew[i], term[i], trunc[i] = r, te, tr
-            obs[i] = e.observe(i)
-            infos.append(info)
-            if te or tr:
-                if self.autoreset == "same_step":
-                    finals[i] = (obs[i].copy(), info)
-                    e.reset(i, int(self._rng.integers(2**31)))
-                    _, _, _, _, info0 = e.reward_and_done(i)
-                    obs[i] = e.observe(i)
-                    infos[i] = info0
-        self._needs_reset = (term | trunc) if self.autoreset == "next_step" else np.zeros(n, dtype=bool)
-        merged = self._merge(infos)
-        if finals:
-            fo = np.zeros_like(obs)
-            mask = np.zeros(n, dtype=bool)
-            fi: list[dict] = [{} for _ in range(n)]
-            for i, (o, inf) in finals.items():
-                fo[i] = o
-                mask[i] = True
-                fi[i] = inf
-            merged["final_obs"] = fo
-            merged["_final_obs"] = mask
-            merged["final_info"] = fi
+        rew, term, trunc, info = e.reward_all()
+        rew = np.where(resetting, 0.0, rew)
+        term = np.where(resetting, False, term)
+        trunc = np.where(resetting, False, trunc)
+        obs = e.observe_all()
+        done = term | trunc
+        if self.autoreset == "same_step" and done.any():
+            final_obs = np.where(done[:, None], obs, 0.0).astype(np.float32)
+            final_info = {k: v.copy() for k, v in info.items()}
+            for i in np.nonzero(done)[0]:
+                e.reset(i, int(self._rng.integers(2**31)))
+            _, _, _, info0 = e.reward_all()
+            obs = e.observe_all()
+            info = info0
+            merged = self._mask(info)
+            merged["final_obs"] = final_obs
+            merged["_final_obs"] = done.copy()
+            merged["final_info"] = self._mask(final_info)
+            merged["_final_info"] = done.copy()
+        else:
+            merged = self._mask(info)
+        self._needs_reset = done if self.autoreset == "next_step" else np.zeros(self.num_envs, dtype=bool)
         return obs, rew, term, trunc, merged
 
-    @staticmethod
-    def _merge(infos: list[dict]) -> dict[str, Any]:
-        out: dict[str, Any] = {}
-        for k in infos[0]:
-            out[k] = np.stack([np.asarray(inf[k]) for inf in infos])
-            out["_" + k] = np.ones(len(infos), dtype=bool)
+    def _mask(self, info: dict[str, np.ndarray]) -> dict[str, Any]:
+        out: dict[str, Any] = dict(info)
+        ones = np.ones(self.num_envs, dtype=bool)
+        for k in info:
+            out["_" + k] = ones
         return out

@@ -151,6 +151,95 @@ def _assemble(state9, scale9, slip, alpha, fx, fy, mu, mu_std, prob, sd, psf, ps
         out[k] = min(max(out[k], -10.0), 10.0)
 
 
+@jit
+def observe_batch(oracle, X, DG, XA, OUT, PROB, hyps, eta_tab, ps_tab, mus, fzs, scale9, tau, g, out):
+    """Observations of every car (estimated or oracle layout) into out (N, 28 + J)."""
+    n = X.shape[0]
+    J = hyps.shape[0]
+    state9 = np.empty(9)
+    slip = np.empty(4)
+    alpha = np.empty(4)
+    fx = np.empty(4)
+    fy = np.empty(2)
+    prob = np.empty(J)
+    fz = np.empty(4)
+    for c in range(n):
+        if oracle:
+            for k in range(5):
+                state9[k] = X[c, k]
+            for k in range(4):
+                state9[5 + k] = X[c, D.X_W + k]
+                slip[k] = DG[c, D.D_S + k]
+                alpha[k] = DG[c, D.D_A + k]
+                fx[k] = DG[c, D.D_FX + k]
+                fz[k] = DG[c, D.D_FZ + k]
+            fy[0] = DG[c, D.D_FY] + DG[c, D.D_FY + 1]
+            fy[1] = DG[c, D.D_FY + 2] + DG[c, D.D_FY + 3]
+            mu = 0.25 * (DG[c, D.D_MU] + DG[c, D.D_MU + 1] + DG[c, D.D_MU + 2] + DG[c, D.D_MU + 3])
+            mu_std = 0.0
+            for j in range(J):
+                prob[j] = 0.0
+            j = 1
+            while j < J - 1 and hyps[j] < mu:
+                j += 1
+            w = (mu - hyps[j - 1]) / (hyps[j] - hyps[j - 1])
+            w = min(max(w, 0.0), 1.0)
+            prob[j - 1] = 1.0 - w
+            prob[j] = w
+        else:
+            for k in range(9):
+                state9[k] = XA[c, k]
+            for k in range(4):
+                slip[k] = OUT[c, EC.O_S + k]
+                alpha[k] = OUT[c, EC.O_ALPHA + k]
+                fx[k] = XA[c, 9 + k]
+                fz[k] = OUT[c, EC.O_FZ + k]
+            fy[0] = XA[c, 13]
+            fy[1] = XA[c, 14]
+            mu = OUT[c, EC.O_MU_HAT]
+            mu_std = OUT[c, EC.O_MU_STD]
+            for j in range(J):
+                prob[j] = PROB[c, j]
+        v = state9[0]
+        mu_c = min(max(mu, 0.05), 1.5)
+        eta, psf, psr = interp_tables(eta_tab, ps_tab, mus, fzs, mu_c, 0.5 * (fz[0] + fz[1]), 0.5 * (fz[2] + fz[3]))
+        if v > 0.1:
+            a = eta * mu_c * g
+            sd = v * v / (2.0 * a) + v * tau - 0.5 * a * tau * tau  # decision.stopping_distance_from_decel
+        else:
+            sd = 0.0
+        _assemble(state9, scale9, slip, alpha, fx, fy, mu, mu_std, prob, sd, psf, psr, out[c])
+
+
+@jit
+def reward_batch(X, DG, x_start, v0, t, lock_slip, max_beta, max_r, stop_speed, max_time, k, w_dist, w_lock, w_beta,
+                 w_unstable, w_stop, r, term, trunc, cost, locked, stopped, unstable):
+    """Reward, termination and safety cost of every car (see the env docstring)."""
+    for c in range(X.shape[0]):
+        vx = X[c, D.X_VX]
+        nl = 0
+        for w in range(4):
+            if DG[c, D.D_S + w] > lock_slip:
+                nl += 1
+        beta = math.atan2(X[c, D.X_VY], max(abs(vx), 1.0))
+        un = abs(beta) > max_beta or abs(X[c, D.X_R]) > max_r
+        st = vx <= stop_speed
+        rc = -w_dist * (X[c, D.X_X] - x_start[c]) / max(v0[c], 1e-6)
+        rc -= w_lock * nl * k
+        rc -= w_beta * (beta / max_beta) ** 2 * k
+        if un:
+            rc -= w_unstable
+        if st and not un:
+            rc += w_stop
+        r[c] = rc
+        term[c] = st or un
+        trunc[c] = (not term[c]) and t[c] >= max_time - 1e-9
+        cost[c] = 1.0 if (un or nl > 0) else 0.0
+        locked[c] = nl
+        stopped[c] = st
+        unstable[c] = un
+
+
 class BrakingEngine:
     """N braking cars (truth + sensors + estimator + optional PID slip loops)."""
 
@@ -253,57 +342,61 @@ class BrakingEngine:
 
     # ---------------------------------------------------------------- step
     def _measure(self, idx: np.ndarray) -> None:
-        dg = self.DG
-        for i in idx:
-            zt = np.empty(8)
-            zt[0] = self.X[i, D.X_R]
-            zt[1] = self.X[i, D.X_P]
-            zt[2:6] = self.X[i, D.X_W:D.X_W + 4]
-            zt[6] = dg[i, D.D_AX]
-            zt[7] = dg[i, D.D_AY]
-            self.Z[i] = zt + self.noise_std * self.rngs[i].standard_normal(8)
-            self.UM[i] = self.U[i]
-            self.UM[i, D.U_T:D.U_T + 4] = self.X[i, D.X_TB:D.X_TB + 4]  # brake-line pressure (actuator torque)
+        """Eq. (A.20) measurements with Table 4 noise (each car its own noise stream) and the
+        measured inputs (brake-line pressure = actuator torque)."""
+        full = idx.size == self.n
+        X, dg = (self.X, self.DG) if full else (self.X[idx], self.DG[idx])
+        zt = np.empty((idx.size, 8))
+        zt[:, 0] = X[:, D.X_R]
+        zt[:, 1] = X[:, D.X_P]
+        zt[:, 2:6] = X[:, D.X_W:D.X_W + 4]
+        zt[:, 6] = dg[:, D.D_AX]
+        zt[:, 7] = dg[:, D.D_AY]
+        if idx.size == 1:
+            noise = self.rngs[int(idx[0])].standard_normal(8)[None, :]
+        else:
+            noise = np.stack([self.rngs[i].standard_normal(8) for i in idx])
+        if full:
+            np.multiply(self.noise_std, noise, out=self.Z)
+            self.Z += zt
+            self.UM[:] = self.U
+            self.UM[:, D.U_T:D.U_T + 4] = X[:, D.X_TB:D.X_TB + 4]
+        else:
+            self.Z[idx] = zt + self.noise_std * noise
+            um = self.U[idx].copy()
+            um[:, D.U_T:D.U_T + 4] = X[:, D.X_TB:D.X_TB + 4]
+            self.UM[idx] = um
 
     def apply_action(self, actions: np.ndarray) -> None:
+        """Map actions (N, k) in [-1, 1] to wheel torque commands of the active cars."""
         cfg = self.cfg
         a = np.asarray(actions, dtype=float)
-        for i in range(self.n):
-            if not self.active[i]:
-                continue
-            ai = a[i]
-            if cfg.action_mode == "total_torque":
-                tb = 0.5 * (ai[0] + 1.0) * cfg.max_total_torque_Nm
-                ff = self.vehicle.brake_front_fraction
-                self.U[i, D.U_T:D.U_T + 4] = [0.5 * ff * tb, 0.5 * ff * tb, 0.5 * (1 - ff) * tb, 0.5 * (1 - ff) * tb]
-            elif cfg.action_mode == "wheel_torque":
-                self.U[i, D.U_T:D.U_T + 4] = 0.5 * (ai + 1.0) * cfg.max_wheel_torque_Nm
-            else:
-                sp = 0.5 * (ai + 1.0) * cfg.max_slip_setpoint
-                self.U[i, D.U_T:D.U_T + 4] = self.pid(i, sp, self.slip_feedback(i))
-
-    def slip_feedback(self, i: int) -> np.ndarray:
-        if self.cfg.obs_mode == "oracle":
-            return self.DG[i, D.D_S:D.D_S + 4].copy()
-        return self.OUT[i, EC.O_S:EC.O_S + 4].copy()
-
-    def pid(self, i: int, setpoint: np.ndarray, slip: np.ndarray) -> np.ndarray:
-        cfg = self.cfg
-        e = setpoint - slip
-        trial = self.integ[i] + e * cfg.control_dt_s
-        tq = cfg.pid_kp_Nm * e + cfg.pid_ki_Nm_per_s * trial
-        sat_hi = tq >= cfg.max_wheel_torque_Nm
-        sat_lo = tq <= 0.0
-        keep = (sat_hi & (e > 0)) | (sat_lo & (e < 0))
-        self.integ[i] = np.where(keep, self.integ[i], trial)
-        return np.clip(tq, 0.0, cfg.max_wheel_torque_Nm)
+        act = self.active
+        if cfg.action_mode == "total_torque":
+            tb = 0.5 * (a[:, 0] + 1.0) * cfg.max_total_torque_Nm
+            ff = self.vehicle.brake_front_fraction
+            shares = np.array([0.5 * ff, 0.5 * ff, 0.5 * (1 - ff), 0.5 * (1 - ff)])
+            tq = tb[:, None] * shares[None, :]
+        elif cfg.action_mode == "wheel_torque":
+            tq = 0.5 * (a + 1.0) * cfg.max_wheel_torque_Nm
+        else:
+            # internal PID on the EKF slip (the true slip in oracle mode), no wind-up while saturated
+            sp = 0.5 * (a + 1.0) * cfg.max_slip_setpoint
+            fb = self.DG[:, D.D_S:D.D_S + 4] if cfg.obs_mode == "oracle" else self.OUT[:, EC.O_S:EC.O_S + 4]
+            e = sp - fb
+            trial = self.integ + e * cfg.control_dt_s
+            tq = cfg.pid_kp_Nm * e + cfg.pid_ki_Nm_per_s * trial
+            keep = ((tq >= cfg.max_wheel_torque_Nm) & (e > 0)) | ((tq <= 0.0) & (e < 0))
+            self.integ[act] = np.where(keep, self.integ, trial)[act]
+            tq = np.clip(tq, 0.0, cfg.max_wheel_torque_Nm)
+        self.U[act, D.U_T:D.U_T + 4] = tq[act]
 
     def advance(self) -> None:
         """Truth over one control period for every active car, then sensors and estimators."""
         act = self.active
         idx = np.nonzero(act)[0]
-        for i in idx:
-            self.U[i, D.U_DELTA] = self.steer_at(self.t[i])
+        st = self.cfg.steer
+        self.U[idx, D.U_DELTA] = st(self.t[idx]) if isinstance(st, Profile) else float(st)
         self.x_start[:] = self.X[:, D.X_X]
         if idx.size == self.n:
             D.step_batch(self.X, self.U, self.t, M.TRUTH_DT_S, self.n_sub, self.P_all, self.kinds, self.TP, self.RA,
@@ -346,83 +439,70 @@ class BrakingEngine:
             sd = 0.0
         return sd, psf, psr
 
-    def observe(self, i: int) -> np.ndarray:
+    def observe_all(self) -> np.ndarray:
+        """Observations of all cars, (N, obs_size) float32."""
         cfg = self.cfg
         if cfg.obs_mode == "sensors":
             rw = self.vehicle.R_w_m
-            z = self.Z[i]
-            o = np.concatenate([[z[0], z[1] * 5.0], z[2:6] * rw / 30.0, z[6:8] / 10.0,
-                                [self.UM[i, 0] / 0.5], self.UM[i, 1:5] / cfg.max_wheel_torque_Nm,
-                                [self.t[i] / cfg.max_time_s]])
-            return o.astype(np.float32)
-        if cfg.obs_mode == "oracle":
-            x = self.X[i]
-            dg = self.DG[i]
-            state9 = np.empty(9)
-            state9[0:5] = x[0:5]
-            state9[5:9] = x[D.X_W:D.X_W + 4]
-            slip = dg[D.D_S:D.D_S + 4]
-            alpha = dg[D.D_A:D.D_A + 4]
-            fx = dg[D.D_FX:D.D_FX + 4]
-            fy = np.empty(2)
-            fy[0] = dg[D.D_FY] + dg[D.D_FY + 1]
-            fy[1] = dg[D.D_FY + 2] + dg[D.D_FY + 3]
-            mu = float(np.mean(dg[D.D_MU:D.D_MU + 4]))
-            mu_std = 0.0
-            prob = np.zeros(self.J)
-            j = int(np.clip(np.searchsorted(self.hyps, mu), 1, self.J - 1))
-            w = (mu - self.hyps[j - 1]) / (self.hyps[j] - self.hyps[j - 1])
-            w = min(max(w, 0.0), 1.0)
-            prob[j - 1], prob[j] = 1.0 - w, w
-            fz = dg[D.D_FZ:D.D_FZ + 4]
-        else:
-            xa = self.XA[i]
-            o = self.OUT[i]
-            state9 = xa[0:9]
-            slip = o[EC.O_S:EC.O_S + 4]
-            alpha = o[EC.O_ALPHA:EC.O_ALPHA + 4]
-            fx = xa[9:13]
-            fy = xa[13:15]
-            mu = float(o[EC.O_MU_HAT])
-            mu_std = float(o[EC.O_MU_STD])
-            prob = self.PROB[i]
-            fz = o[EC.O_FZ:EC.O_FZ + 4]
-        v = float(state9[0])
-        sd, psf, psr = self.decision(mu, v, 0.5 * (fz[0] + fz[1]), 0.5 * (fz[2] + fz[3]))
-        o = np.empty(self.obs_size())
-        _assemble(state9, self.scale9, slip, alpha, fx, fy, mu, mu_std, prob, sd, psf, psr, o)
-        return o.astype(np.float32)
+            o = np.empty((self.n, 14))
+            o[:, 0] = self.Z[:, 0]
+            o[:, 1] = self.Z[:, 1] * 5.0
+            o[:, 2:6] = self.Z[:, 2:6] * rw / 30.0
+            o[:, 6:8] = self.Z[:, 6:8] / 10.0
+            o[:, 8] = self.UM[:, 0] / 0.5
+            o[:, 9:13] = self.UM[:, 1:5] / cfg.max_wheel_torque_Nm
+            o[:, 13] = self.t / cfg.max_time_s
+            return np.clip(o, -10.0, 10.0).astype(np.float32)
+        out = np.empty((self.n, self.obs_size()))
+        observe_batch(cfg.obs_mode == "oracle", self.X, self.DG, self.XA, self.OUT, self.PROB, self.hyps,
+                      self.eta_tab, self.ps_tab, MU_TABLE, FZ_TABLE, self.scale9, self.vehicle.brake_time_constant_s,
+                      G_MPS2, out)
+        return out.astype(np.float32)
+
+    def observe(self, i: int) -> np.ndarray:
+        return self.observe_all()[i]
 
     # ---------------------------------------------------------------- reward and termination
-    def reward_and_done(self, i: int) -> tuple[float, bool, bool, float, dict[str, Any]]:
+    def _rewards(self) -> tuple[np.ndarray, ...]:
         cfg = self.cfg
-        x = self.X[i]
-        dg = self.DG[i]
-        vx = x[D.X_VX]
-        dx_m = x[D.X_X] - self.x_start[i]
-        slips = dg[D.D_S:D.D_S + 4]
-        locked = int(np.sum(slips > cfg.lock_slip))
-        beta = math.atan2(x[D.X_VY], max(abs(vx), 1.0))
-        unstable = abs(beta) > cfg.max_sideslip_rad or abs(x[D.X_R]) > cfg.max_yaw_rate_radps
-        stopped = vx <= cfg.stop_speed_mps
-        r = -cfg.reward_distance * dx_m / max(self.v0[i] * cfg.control_dt_s, 1e-6) * cfg.control_dt_s
-        r -= cfg.reward_lock * locked * cfg.control_dt_s / 0.025
-        r -= cfg.reward_sideslip * (beta / cfg.max_sideslip_rad) ** 2 * cfg.control_dt_s / 0.025
-        if unstable:
-            r -= cfg.reward_unstable
-        if stopped and not unstable:
-            r += cfg.reward_stop
-        terminated = bool(stopped or unstable)
-        truncated = bool(not terminated and self.t[i] >= cfg.max_time_s - 1e-9)
-        cost = 1.0 if (unstable or locked > 0) else 0.0
-        d = dg.copy()  # one copy; the info arrays below are views of it
+        n = self.n
+        r, cost = np.empty(n), np.empty(n)
+        term, trunc = np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+        locked = np.empty(n, dtype=np.int64)
+        stopped, unstable = np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+        reward_batch(self.X, self.DG, self.x_start, self.v0, self.t, cfg.lock_slip, cfg.max_sideslip_rad,
+                     cfg.max_yaw_rate_radps, cfg.stop_speed_mps, cfg.max_time_s, cfg.control_dt_s / 0.025,
+                     cfg.reward_distance, cfg.reward_lock, cfg.reward_sideslip, cfg.reward_unstable, cfg.reward_stop,
+                     r, term, trunc, cost, locked, stopped, unstable)
+        return r, term, trunc, cost, locked, stopped, unstable
+
+    def reward_all(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """Rewards, terminated, truncated and the info arrays (leading axis: car)."""
+        r, term, trunc, cost, locked, stopped, unstable = self._rewards()
+        X, dg = self.X, self.DG
         info = {
-            "mu_true": float(np.mean(d[D.D_MU:D.D_MU + 4])), "slip_true": d[D.D_S:D.D_S + 4],
-            "Fx_true_N": d[D.D_FX:D.D_FX + 4], "Fy_true_N": d[D.D_FY:D.D_FY + 4],
-            "position_m": np.array([x[D.X_X], x[D.X_Y]]), "speed_mps": float(vx),
-            "mu_hat": float(self.OUT[i, EC.O_MU_HAT]), "mu_std": float(self.OUT[i, EC.O_MU_STD]),
-            "distance_m": float(x[D.X_X]), "stopped": bool(stopped), "unstable": bool(unstable),
-            "locked_wheels": locked, "cost": cost, "ekf_diverged": bool(self.HS[i, EC.H_DIVERGED] > 0),
-            "t_s": float(self.t[i]),
+            "mu_true": dg[:, D.D_MU:D.D_MU + 4].mean(axis=1), "slip_true": dg[:, D.D_S:D.D_S + 4].copy(),
+            "Fx_true_N": dg[:, D.D_FX:D.D_FX + 4].copy(), "Fy_true_N": dg[:, D.D_FY:D.D_FY + 4].copy(),
+            "position_m": X[:, D.X_X:D.X_Y + 1].copy(), "speed_mps": X[:, D.X_VX].copy(),
+            "mu_hat": self.OUT[:, EC.O_MU_HAT].copy(), "mu_std": self.OUT[:, EC.O_MU_STD].copy(),
+            "distance_m": X[:, D.X_X].copy(), "stopped": stopped, "unstable": unstable,
+            "locked_wheels": locked, "cost": cost, "ekf_diverged": self.HS[:, EC.H_DIVERGED] > 0,
+            "t_s": self.t.copy(),
         }
-        return float(r), terminated, truncated, cost, info
+        return r, term, trunc, info
+
+    def reward_and_done(self, i: int) -> tuple[float, bool, bool, float, dict[str, Any]]:
+        """Scalar view for car i (the scalar env's path)."""
+        r, term, trunc, cost, locked, stopped, unstable = self._rewards()
+        x = self.X[i]
+        d = self.DG[i].copy()
+        info = {
+            "mu_true": float(d[D.D_MU:D.D_MU + 4].mean()), "slip_true": d[D.D_S:D.D_S + 4],
+            "Fx_true_N": d[D.D_FX:D.D_FX + 4], "Fy_true_N": d[D.D_FY:D.D_FY + 4],
+            "position_m": x[D.X_X:D.X_Y + 1].copy(), "speed_mps": float(x[D.X_VX]),
+            "mu_hat": float(self.OUT[i, EC.O_MU_HAT]), "mu_std": float(self.OUT[i, EC.O_MU_STD]),
+            "distance_m": float(x[D.X_X]), "stopped": bool(stopped[i]), "unstable": bool(unstable[i]),
+            "locked_wheels": int(locked[i]), "cost": float(cost[i]),
+            "ekf_diverged": bool(self.HS[i, EC.H_DIVERGED] > 0), "t_s": float(self.t[i]),
+        }
+        return float(r[i]), bool(term[i]), bool(trunc[i]), float(cost[i]), info

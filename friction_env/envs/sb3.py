@@ -42,6 +42,7 @@ def make_sb3_vec_env(num_envs: int = 8, seed: int | None = 0, **kwargs: Any):
                      ("final_obs", "final_info")}
                 if dones[i]:
                     d["terminal_observation"] = info["final_obs"][i]
+                    d.update({k: v[i] for k, v in info["final_info"].items() if not k.startswith("_")})
                     d["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
                 infos.append(d)
             return obs, rew.astype(np.float32), dones, infos

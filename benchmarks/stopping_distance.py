@@ -1,0 +1,213 @@
+"""``python -m benchmarks stopping_distance``: the report's braking systems as env rollouts —
+Fig. 14 (55 mph, mu 0.3 and 0.85), a mu x speed sweep, Fig. 13 (estimated vs actual peak slip),
+Fig. 15 (Tb 4700 N m with 0.15 rad steer on mu 0.85) and Fig. 16 (set-point 40-100 % of peak)."""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+from typing import Any
+
+import numpy as np
+
+from ._common import machine, pyplot, write_json
+
+MPH55 = 55 * 0.44704
+REPORT = {
+    "fig14": "PID/EKF 11-25 % shorter than no ABS, 5.5-6.5 % shorter than ABS, no noticeable loss vs PID/ideal",
+    "fig15": "no ABS: wheels lock, little lateral force; ABS loses stability; PID systems ~0.6 g ax and ay, "
+             "nearly the same path",
+    "fig16": "continuous trade-off between longitudinal and lateral acceleration; PID/EKF close to PID/ideal",
+    "fig13": "estimated peak slip follows the actual one until the last 0.5 s",
+}
+
+
+def systems(tb: float = 12000.0, pct: float = 100.0) -> list[tuple[str, Any, dict[str, str]]]:
+    from agents.braking import IdealABS, NoABS, PIDSlip, WheelDecelABS
+
+    return [
+        ("no_abs", NoABS(brake_torque_Nm=tb), dict(action_mode="total_torque", obs_mode="oracle")),
+        ("abs", IdealABS(brake_torque_Nm=tb), dict(action_mode="wheel_torque", obs_mode="oracle")),
+        ("abs_wheel_decel", WheelDecelABS(brake_torque_Nm=tb), dict(action_mode="wheel_torque",
+                                                                     obs_mode="estimated")),
+        ("pid_ideal", PIDSlip(setpoint_pct=pct), dict(action_mode="slip_setpoint", obs_mode="oracle")),
+        ("pid_ekf", PIDSlip(setpoint_pct=pct), dict(action_mode="slip_setpoint", obs_mode="estimated")),
+    ]
+
+
+def rollout(system: str, agent: Any, kw: dict[str, str], figure: str, mu: float, v0: float, steer: float = 0.0,
+            pct: float | None = None, seed: int = 0) -> tuple[dict[str, Any], dict[str, Any]]:
+    import gymnasium as gym
+
+    from agents.braking import run_episode
+
+    env = gym.make("friction_env/Braking-v0", road=mu, v0_mps=v0, steer=steer, max_time_s=30.0, **kw)
+    r = run_episode(env, agent, seed=seed)
+    rec = {"figure": figure, "system": system, "mu": mu, "v0_mps": v0, "steer_rad": steer,
+           "setpoint_pct": pct if system.startswith("pid") else None, "stopping_distance_m": r["distance_x_m"],
+           "path_length_end_m": r["stopping_distance_m"], "stable": r["stable"], "stopped": r["stopped"],
+           "peak_ax_mps2": float(np.max(np.abs(r["ax_mps2"]))), "peak_ay_mps2": float(np.max(np.abs(r["ay_mps2"]))),
+           "final_y_m": float(r["y_m"][-1])}
+    return rec, r
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+    records: list[dict[str, Any]] = []
+    paths: dict[str, Any] = {}
+    # Fig. 14
+    for mu in (0.3, 0.85):
+        for name, agent, kw in systems():
+            rec, _ = rollout(name, agent, kw, "fig14", mu, MPH55, pct=100.0)
+            records.append(rec)
+    # sweep
+    for mu in np.round(np.arange(0.2, 1.0001, 0.1), 2):
+        for v0 in (10.0, 15.0, 20.0, 25.0, 30.0, 35.0):
+            for name, agent, kw in systems():
+                rec, _ = rollout(name, agent, kw, "sweep", float(mu), v0, pct=100.0)
+                records.append(rec)
+    # Fig. 15
+    for name, agent, kw in systems(tb=4700.0):
+        rec, r = rollout(name, agent, kw, "fig15", 0.85, MPH55, steer=0.15, pct=100.0)
+        records.append(rec)
+        paths[f"fig15_{name}"] = (r["x_m"], r["y_m"])
+    abs_ay = next(r["peak_ay_mps2"] for r in records if r["figure"] == "fig15" and r["system"] == "abs")
+    # Fig. 16 (set-point sweep with the Fig. 15 steer); also finds the PID set-point matching ABS's lateral accel
+    for mu in (0.3, 0.85):
+        for pct in (40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0):
+            for name, agent, kw in systems(pct=pct)[3:]:
+                rec, r = rollout(name, agent, kw, "fig16", mu, MPH55, steer=0.15, pct=pct)
+                records.append(rec)
+                if mu == 0.85:
+                    paths[f"fig16_{name}_{int(pct)}"] = (r["x_m"], r["y_m"])
+    f16 = [r for r in records if r["figure"] == "fig16" and r["mu"] == 0.85 and r["system"] == "pid_ideal"]
+    match_pct = min(f16, key=lambda r: abs(r["peak_ay_mps2"] - abs_ay))["setpoint_pct"]
+    # Fig. 13: estimated vs actual peak slip under PID/EKF on mu = 0.5
+    fig13 = fig13_series()
+    summary = summarise(records, match_pct, fig13)
+    print_summary(summary)
+    res = {"machine": machine(), "records": records, "summary": summary, "report": REPORT, "fig13": fig13}
+    if args.plots:
+        plot(records, paths, fig13, pathlib.Path(args.plots))
+    write_json(args.json, res)
+    return res
+
+
+def fig13_series() -> dict[str, Any]:
+    import gymnasium as gym
+
+    from agents.braking import PIDSlip
+
+    env = gym.make("friction_env/Braking-v0", road=0.5, v0_mps=MPH55, action_mode="slip_setpoint",
+                   obs_mode="estimated", max_time_s=30.0)
+    obs, info = env.reset(seed=0)
+    agent = PIDSlip()
+    e = env.unwrapped.engine
+    J = e.J
+    t, est_f, act_f, v = [], [], [], []
+    while True:
+        obs, _r, te, tr, info = env.step(agent.act(obs, info))
+        dg = e.DG[0]
+        fz = dg[8:12]
+        _, psf_true, _ = e.decision(info["mu_true"], info["speed_mps"], 0.5 * (fz[0] + fz[1]), 0.5 * (fz[2] + fz[3]))
+        t.append(info["t_s"])
+        est_f.append(float(obs[26 + J]))
+        act_f.append(psf_true)
+        v.append(info["speed_mps"])
+        if te or tr:
+            break
+    t_a, e_a, a_a = np.array(t), np.array(est_f), np.array(act_f)
+    last = t_a >= t_a[-1] - 0.5
+    return {"t_s": t_a.tolist(), "peak_slip_est_front": e_a.tolist(), "peak_slip_actual_front": a_a.tolist(),
+            "speed_mps": v, "max_abs_diff_before_last_0.5s": float(np.max(np.abs(e_a - a_a)[~last])),
+            "max_abs_diff_last_0.5s": float(np.max(np.abs(e_a - a_a)[last]))}
+
+
+def summarise(records: list[dict[str, Any]], match_pct: float, fig13: dict[str, Any]) -> dict[str, Any]:
+    s: dict[str, Any] = {"fig14": {}, "fig15": {}, "fig15_pid_setpoint_matching_abs_ay_pct": match_pct}
+    for mu in (0.3, 0.85):
+        d = {r["system"]: r["stopping_distance_m"] for r in records if r["figure"] == "fig14" and r["mu"] == mu}
+        s["fig14"][str(mu)] = {
+            "distances_m": d,
+            "pid_ekf_vs_no_abs_pct": 100 * (1 - d["pid_ekf"] / d["no_abs"]),
+            "pid_ekf_vs_abs_pct": 100 * (1 - d["pid_ekf"] / d["abs"]),
+            "pid_ekf_vs_pid_ideal_pct": 100 * (1 - d["pid_ekf"] / d["pid_ideal"]),
+        }
+    for r in records:
+        if r["figure"] == "fig15":
+            s["fig15"][r["system"]] = {k: r[k] for k in ("stable", "peak_ax_mps2", "peak_ay_mps2",
+                                                         "stopping_distance_m", "final_y_m")}
+    s["fig13"] = {k: fig13[k] for k in ("max_abs_diff_before_last_0.5s", "max_abs_diff_last_0.5s")}
+    return s
+
+
+def print_summary(s: dict[str, Any]) -> None:
+    print("Fig. 14 (55 mph): report:", REPORT["fig14"])
+    for mu, d in s["fig14"].items():
+        dist = ", ".join(f"{k} {v:.1f} m" for k, v in d["distances_m"].items())
+        print(f"  mu {mu}: {dist}")
+        print(f"    PID/EKF vs no ABS {d['pid_ekf_vs_no_abs_pct']:+.1f} % shorter, vs ABS "
+              f"{d['pid_ekf_vs_abs_pct']:+.1f} %, vs PID/ideal {d['pid_ekf_vs_pid_ideal_pct']:+.1f} %")
+    print("Fig. 15 (Tb 4700 N m, steer 0.15 rad, mu 0.85): report:", REPORT["fig15"])
+    for k, v in s["fig15"].items():
+        print(f"  {k:16s} stable {v['stable']!s:5s} peak ax {v['peak_ax_mps2'] / 9.81:.2f} g "
+              f"peak ay {v['peak_ay_mps2'] / 9.81:.2f} g")
+    print(f"Fig. 13: |est - actual| peak slip: {s['fig13']['max_abs_diff_before_last_0.5s']:.4f} before the last "
+          f"0.5 s, {s['fig13']['max_abs_diff_last_0.5s']:.4f} in it (report: follows until the last 0.5 s)")
+
+
+def plot(records: list[dict[str, Any]], paths: dict[str, Any], fig13: dict[str, Any], out: pathlib.Path) -> None:
+    plt = pyplot()
+    out.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    for k, mu in enumerate((0.3, 0.85)):
+        d = [r for r in records if r["figure"] == "fig14" and r["mu"] == mu]
+        ax[k].bar([r["system"] for r in d], [r["stopping_distance_m"] for r in d])
+        ax[k].set_title(f"Fig. 14: stopping distance from 55 mph, mu {mu}")
+        ax[k].set_ylabel("m")
+        ax[k].tick_params(axis="x", rotation=30)
+    fig.tight_layout()
+    fig.savefig(out / "fig14_stopping_distance.png", dpi=100)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for k, (x, y) in paths.items():
+        if k.startswith("fig15_"):
+            ax.plot(x, y, label=k.replace("fig15_", ""))
+    ax.set_xlabel("X [m]")
+    ax.set_ylabel("Y [m]")
+    ax.set_title("Fig. 15: paths, Tb 4700 N m, steer 0.15 rad, mu 0.85")
+    ax.legend()
+    ax.axis("equal")
+    fig.savefig(out / "fig15_paths.png", dpi=100)
+    plt.close(fig)
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    for k, mu in enumerate((0.3, 0.85)):
+        for sysname in ("pid_ideal", "pid_ekf"):
+            d = [r for r in records if r["figure"] == "fig16" and r["mu"] == mu and r["system"] == sysname]
+            ax[k].plot([r["peak_ax_mps2"] for r in d], [r["peak_ay_mps2"] for r in d], "o-", label=sysname)
+            for r in d:
+                ax[k].annotate(f"{int(r['setpoint_pct'])}", (r["peak_ax_mps2"], r["peak_ay_mps2"]), fontsize=7)
+        ax[k].set_xlabel("peak |ax| [m/s^2]")
+        ax[k].set_ylabel("peak |ay| [m/s^2]")
+        ax[k].set_title(f"Fig. 16: set-point % of peak slip, mu {mu}")
+        ax[k].legend()
+    fig.tight_layout()
+    fig.savefig(out / "fig16_setpoint_tradeoff.png", dpi=100)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(fig13["t_s"], fig13["peak_slip_actual_front"], "k-", label="actual (tyre model at true mu)")
+    ax.plot(fig13["t_s"], fig13["peak_slip_est_front"], "r--", label="estimated (at mu-hat)")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("front peak slip")
+    ax.set_title("Fig. 13: PID/EKF braking on mu 0.5")
+    ax.legend()
+    fig.savefig(out / "fig13_peak_slip.png", dpi=100)
+    plt.close(fig)
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("stopping_distance", help="Figs. 13-16 and a mu x speed sweep as env rollouts")
+    p.add_argument("--json")
+    p.add_argument("--plots")
+    p.set_defaults(func=run)
