@@ -6,7 +6,7 @@
 | :class:`NoABS` | total_torque | any | none: constant Tb through the 70/30 valve |
 | :class:`IdealABS` | wheel_torque | any | true slip (``info["slip_true"]``), the report's idealised ABS |
 | :class:`WheelDecelABS` | wheel_torque | estimated/oracle | measured wheel speeds only (obs 5-8) |
-| :class:`PIDSlip` | slip_setpoint | oracle -> PID/ideal, estimated -> PID/EKF | set-point = pct x peak slip from the obs |
+| :class:`PIDSlip` | slip_setpoint | oracle: PID/ideal; estimated: PID/EKF | pct x peak slip from the obs |
 
 ABS thresholds and the wheel-deceleration logic are project choices (the report's ABS is
 "idealised ... cycles between two slip values"; real ABS logic is proprietary); see

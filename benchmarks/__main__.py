@@ -6,7 +6,9 @@ import argparse
 import importlib
 import sys
 
-SUBCOMMANDS = ["throughput", "vehicle_core", "mu_tracking", "robustness", "decision_params", "stopping_distance", "soak", "report"]
+SUBCOMMANDS = ["throughput", "vehicle_core", "mu_tracking", "robustness", "decision_params", "stopping_distance",
+               "soak", "report"]
+               "report"]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             obs, rew, te, tr, info = v.step(a)
             bad_obs += int(np.sum(~np.isfinite(obs)))
             bad_rew += int(np.sum(~np.isfinite(rew)))
-            for key, val in info.items():
+            for val in info.values():
                 arr = np.asarray(val)
                 if arr.dtype.kind == "f":
                     bad_info += int(np.sum(~np.isfinite(arr)))

@@ -23,7 +23,7 @@ REPORT = {
 }
 
 
-def systems(tb: float = 12000.0, pct: float = 100.0) -> list[tuple[str, Any, dict[str, str]]]:
+def systems(tb: float = 12000.0, pct: float = 100.0) -> list[tuple[str, Any, dict[str, Any]]]:
     from agents.braking import IdealABS, NoABS, PIDSlip, WheelDecelABS
 
     return [
@@ -36,7 +36,7 @@ def systems(tb: float = 12000.0, pct: float = 100.0) -> list[tuple[str, Any, dic
     ]
 
 
-def rollout(system: str, agent: Any, kw: dict[str, str], figure: str, mu: float, v0: float, steer: float = 0.0,
+def rollout(system: str, agent: Any, kw: dict[str, Any], figure: str, mu: float, v0: float, steer: float = 0.0,
             pct: float | None = None, seed: int = 0) -> tuple[dict[str, Any], dict[str, Any]]:
     import gymnasium as gym
 
@@ -103,7 +103,7 @@ def fig13_series() -> dict[str, Any]:
                    obs_mode="estimated", max_time_s=30.0)
     obs, info = env.reset(seed=0)
     agent = PIDSlip()
-    e = env.unwrapped.engine
+    e = env.unwrapped.engine  # type: ignore[attr-defined]
     J = e.J
     t, est_f, act_f, v = [], [], [], []
     while True:
@@ -171,9 +171,9 @@ def plot(records: list[dict[str, Any]], paths: dict[str, Any], fig13: dict[str, 
     fig.savefig(out / "fig14_stopping_distance.png", dpi=100)
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(7, 5))
-    for k, (x, y) in paths.items():
-        if k.startswith("fig15_"):
-            ax.plot(x, y, label=k.replace("fig15_", ""))
+    for name, (x, y) in paths.items():
+        if name.startswith("fig15_"):
+            ax.plot(x, y, label=name.replace("fig15_", ""))
     ax.set_xlabel("X [m]")
     ax.set_ylabel("Y [m]")
     ax.set_title("Fig. 15: paths, Tb 4700 N m, steer 0.15 rad, mu 0.85")

@@ -89,8 +89,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     res.update(envt)
     print(f"Braking-v0 single env (truth 1 kHz + sensors + EKF + {13} hypotheses): "
           f"{envt['braking_env_steps_per_s']:.0f} steps/s (floor 10 000, goal 20 000)")
-    print("native vector env steps/s: " + ", ".join(f"N={k}: {v:.0f}" for k, v in envt["vector_env_steps_per_s"].items())
-          + f"; N=256 / single = {envt['vector_256_over_single']:.2f} (floor 1.5)")
+    vec = ", ".join(f"N={k}: {v:.0f}" for k, v in envt["vector_env_steps_per_s"].items())
+    print(f"native vector env steps/s: {vec}; N=256 / single = {envt['vector_256_over_single']:.2f} (floor 1.5)")
     if envt["highway_fast_steps_per_s"]:
         print(f"highway-env highway-fast-v0, random actions: {envt['highway_fast_steps_per_s']:.0f} steps/s; "
               f"Braking-v0 / highway-fast = {envt['braking_over_highway_fast']:.0f}x")
