@@ -8,7 +8,6 @@ import sys
 
 SUBCOMMANDS = ["throughput", "vehicle_core", "mu_tracking", "robustness", "decision_params", "stopping_distance",
                "soak", "report"]
-               "report"]
 
 
 def main(argv: list[str] | None = None) -> int:
