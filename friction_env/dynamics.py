@@ -311,6 +311,13 @@ def step_batch(X, U, t, dt, n_sub, Pm, kinds, TP, RA, RB, RL, RR, RY, D_out):
 
 
 @jit
+def step_and_outputs(X, U, t, dt, n_sub, Pm, kinds, TP, RA, RB, RL, RR, RY, D_out, DX_out):
+    """:func:`step_batch` then :func:`outputs_batch` (outputs at the final states), one call."""
+    step_batch(X, U, t, dt, n_sub, Pm, kinds, TP, RA, RB, RL, RR, RY, D_out)
+    outputs_batch(X, U, t, Pm, kinds, TP, RA, RB, RL, RR, RY, D_out, DX_out)
+
+
+@jit
 def outputs_batch(X, U, t, Pm, kinds, TP, RA, RB, RL, RR, RY, D_out, DX_out):
     """Evaluate the truth outputs (forces, slips, loads, accelerations) at each car's state."""
     for c in range(X.shape[0]):

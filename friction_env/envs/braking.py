@@ -112,7 +112,8 @@ class BrakingEnv(gym.Env):
         e.advance()
         r, term, trunc, _cost, info = e.reward_and_done(0)
         self._last_info = info
-        self._path.append((float(e.X[0, 13]), float(e.X[0, 14])))
+        if self.render_mode is not None:
+            self._path.append((float(e.X[0, 13]), float(e.X[0, 14])))
         obs = e.observe(0)
         if self.render_mode == "human":
             self.render()

@@ -294,7 +294,7 @@ class BrakingEngine:
         self.mu_road = np.zeros(nn)
         self.active = np.ones(nn, dtype=bool)
         self.need_est = config.obs_mode == "estimated" or config.action_mode == "slip_setpoint"
-        self.steps = np.zeros(nn, dtype=np.int64)
+        self._all_idx = np.arange(nn)
 
     # ---------------------------------------------------------------- reset
     def reset(self, i: int, seed: int | None) -> None:
@@ -316,7 +316,6 @@ class BrakingEngine:
         self.U[i] = 0.0
         self.U[i, D.U_DELTA] = self.steer_at(0.0)
         self.integ[i] = 0.0
-        self.steps[i] = 0
         D.outputs_batch(self.X[i:i + 1], self.U[i:i + 1], self.t[i:i + 1], self.P_all[i:i + 1], self.kinds[i:i + 1],
                         self.TP[i:i + 1], self.RA[i:i + 1], self.RB[i:i + 1], self.RL[i:i + 1], self.RR[i:i + 1],
                         self.RY[i:i + 1], self.DG[i:i + 1], self.DX[i:i + 1])
@@ -394,24 +393,21 @@ class BrakingEngine:
     def advance(self) -> None:
         """Truth over one control period for every active car, then sensors and estimators."""
         act = self.active
-        idx = np.nonzero(act)[0]
+        full = bool(act.all())
+        idx = self._all_idx if full else np.nonzero(act)[0]
         st = self.cfg.steer
-        self.U[idx, D.U_DELTA] = st(self.t[idx]) if isinstance(st, Profile) else float(st)
+        if isinstance(st, Profile):
+            self.U[idx, D.U_DELTA] = st(self.t[idx])
         self.x_start[:] = self.X[:, D.X_X]
-        if idx.size == self.n:
-            D.step_batch(self.X, self.U, self.t, M.TRUTH_DT_S, self.n_sub, self.P_all, self.kinds, self.TP, self.RA,
-                         self.RB, self.RL, self.RR, self.RY, self.DG)
-            D.outputs_batch(self.X, self.U, self.t, self.P_all, self.kinds, self.TP, self.RA, self.RB, self.RL,
-                            self.RR, self.RY, self.DG, self.DX)
+        if full:
+            D.step_and_outputs(self.X, self.U, self.t, M.TRUTH_DT_S, self.n_sub, self.P_all, self.kinds, self.TP,
+                               self.RA, self.RB, self.RL, self.RR, self.RY, self.DG, self.DX)
         else:
             sl = idx
             X, U, t, DG, DX = self.X[sl], self.U[sl], self.t[sl], self.DG[sl], self.DX[sl]
-            args = (self.P_all[sl], self.kinds[sl], self.TP[sl], self.RA[sl], self.RB[sl], self.RL[sl], self.RR[sl],
-                    self.RY[sl])
-            D.step_batch(X, U, t, M.TRUTH_DT_S, self.n_sub, *args, DG)
-            D.outputs_batch(X, U, t, *args, DG, DX)
+            D.step_and_outputs(X, U, t, M.TRUTH_DT_S, self.n_sub, self.P_all[sl], self.kinds[sl], self.TP[sl],
+                               self.RA[sl], self.RB[sl], self.RL[sl], self.RR[sl], self.RY[sl], DG, DX)
             self.X[sl], self.t[sl], self.DG[sl] = X, t, DG
-        self.steps[idx] += 1
         self._measure(idx)
         if self.need_est:
             e = self.est
@@ -419,7 +415,10 @@ class BrakingEngine:
                                     self.cfg.control_dt_s, True, act, e.p_model, e.p_fz, e.q, e.rdiag,
                                     e.ekf.wheel_lock_radps, e.ekf.n_substeps, self.hyps, self.tire.kind, self.tp,
                                     e.pinv, e.use6, e.mu.eps, e.mode, e.mu.min_speed_mps, *self.ws, self.OUT)
-        self.UP[act] = self.UM[act]
+        if full:
+            self.UP[:] = self.UM
+        else:
+            self.UP[act] = self.UM[act]
 
     # ---------------------------------------------------------------- observations
     def obs_size(self) -> int:
