@@ -178,7 +178,7 @@ def test_nis_consistent_on_simulated_data():
     nis = np.asarray(nis)
     lo, hi = chi2.ppf([0.025, 0.975], 8)
     inside = np.mean((nis >= lo) & (nis <= hi))
-    assert inside >= 0.90, inside
+    assert inside >= 0.93, inside  # expected 0.95; measured 0.94
     assert 0.8 * 8 < nis.mean() < 1.2 * 8
 
 

@@ -115,7 +115,7 @@ def estimator_step(
     LL,
     out,
 ):
-    """Advance the estimator from t_{k-1} to t_k: propagate with the inputs held at u_prev,
+    """Advance the estimator from t_{k-1} to t_k: propagate with the inputs interpolated from u_prev to u_k,
     update with z_k (channels where zvalid) if do_update, then derive slips, loads and mu."""
     dx = V[0]
     # F evaluated at the start of the interval (x_{k-1}(+)), held over it for eq. (A.22)
