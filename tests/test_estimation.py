@@ -299,3 +299,23 @@ def test_unknown_config_keys_rejected():
         MuIdConfig(weights="bogus")
     with pytest.raises(fe.ConfigError, match="hypotheses"):
         MuIdConfig(hypotheses=(0.5, 0.4))
+
+
+def test_sample_time_up_to_0p1s_and_divergence_is_flagged_not_nan():
+    from friction_env.sensors import SIMULATION
+
+    truth = fe.simulate(road=fe.FIG2_ROAD, brake_torque_Nm=3000.0, steer_rad=0.15, duration_s=3.0)
+    sens = SIMULATION.replace(sample_dt_s=0.1)
+    cfg = EKFConfig(sample_dt_s=0.1)
+    assert cfg.n_substeps == 4
+    df = Estimator(sensors=sens, ekf=cfg).run_log(sensor_log(truth, sens, seed=0), x0_truth=X0)
+    for t_end, mu in [(0.5, 0.3), (1.5, 0.85), (2.25, 0.3), (3.0, 0.5)]:
+        k = np.searchsorted(df.t_s, t_end - 1e-9) - 1
+        assert abs(df.mu_hat[k] - mu) <= 0.05
+    assert not df.diverged.any()
+    # one RK4 step per 0.1 s sample is not enough: the filter diverges, is re-initialised from
+    # the measurement and flags it, and nothing non-finite comes out
+    bad = Estimator(sensors=sens, ekf=EKFConfig(sample_dt_s=0.1, n_substeps=1)).run_log(
+        sensor_log(truth, sens, seed=0), x0_truth=X0)
+    assert bad.diverged.any()
+    assert np.isfinite(bad.drop(columns=["nis"]).to_numpy(dtype=float)).all()

@@ -57,6 +57,36 @@ def new_workspace(n_hyp: int) -> tuple[np.ndarray, ...]:
 
 
 @jit
+def reinit_from_measurement(xa, Pm, z, p, p0):
+    """Restart the filter from one measurement: vx from the mean wheel speed, rates and
+    wheel speeds measured, forces from the accelerometers, covariance p0 (diagonal)."""
+    rw = p[P.P_RW]
+    m = p[P.P_M]
+    w = 0.0
+    for i in range(4):
+        w += max(z[2 + i], 0.0)
+    for i in range(N_E):
+        xa[i] = 0.0
+        for j in range(N_E):
+            Pm[i, j] = 0.0
+        Pm[i, i] = p0[i]
+    xa[0] = 0.25 * w * rw
+    xa[2] = z[0]
+    xa[3] = z[1]
+    for i in range(4):
+        xa[E_W + i] = max(z[2 + i], 0.0)
+    fzf = p[P.P_FZ0_F]
+    fzr = p[P.P_FZ0_R]
+    tot = 2.0 * (fzf + fzr)
+    for i in range(4):
+        fz = fzf if i < 2 else fzr
+        xa[E_FX + i] = -m * z[6] * fz / tot
+    L = p[P.P_LF] + p[P.P_LR]
+    xa[E_FX + 4] = m * z[7] * p[P.P_LR] / L
+    xa[E_FX + 5] = m * z[7] * p[P.P_LF] / L
+
+
+@jit
 def slip_uncertainty(xa, Pm, p, s, sig_s, sig_ta):
     """First-order standard deviations of each wheel's slip and tan(slip angle) from the EKF
     covariance: s = 1 - omega R / v (braking), tan(alpha) ~ -(vy + x_i r) / v."""
@@ -103,6 +133,7 @@ def estimator_step(
     eps,
     mode,
     min_speed,
+    p0,
     M,
     V,
     FI,
@@ -137,6 +168,13 @@ def estimator_step(
                 m_used += 1
         nis = joseph_update(xa, Pm, nu, HI[0], HI[1], HV, nh, rdiag, zvalid, U, S, V[5])
         updated = 1.0 if nis >= 0.0 else 0.0
+    # a non-finite state or covariance is re-initialised from this measurement (and flagged)
+    finite = True
+    for i in range(N_E):
+        if not math.isfinite(xa[i]) or not math.isfinite(Pm[i, i]) or Pm[i, i] < 0.0:
+            finite = False
+    if not finite:
+        reinit_from_measurement(xa, Pm, z_k, p_model, p0)
     # derived quantities at the posterior
     s = np.empty(4)
     ta = np.empty(4)
@@ -171,10 +209,6 @@ def estimator_step(
             var += prob[j] * (hyps[j] - mu_hat) ** 2
         mu_std = math.sqrt(var)
     # health: NIS EWMA normalised by its degrees of freedom; non-finite state = diverged
-    finite = True
-    for i in range(N_E):
-        if not math.isfinite(xa[i]) or not math.isfinite(Pm[i, i]) or Pm[i, i] < 0.0:
-            finite = False
     if updated > 0.0 and m_used > 0:
         a = 1.0 / NIS_AVG_SAMPLES if hs[H_COUNT] >= NIS_AVG_SAMPLES else 1.0 / (hs[H_COUNT] + 1.0)
         hs[H_NIS_AVG] += a * (nis / m_used - hs[H_NIS_AVG])
@@ -226,6 +260,7 @@ def estimate_log(
     eps,
     mode,
     min_speed,
+    p0,
     M,
     V,
     FI,
@@ -270,6 +305,7 @@ def estimate_log(
             eps,
             mode,
             min_speed,
+            p0,
             M,
             V,
             FI,
@@ -293,11 +329,11 @@ def estimate_log(
 
 @jit
 def estimator_step_batch(XA, PM, PROB, HS, UP, UK, Z, ZV, dt, do_update, active, p_model, p_fz, q, rdiag, w_lock,
-                         n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, M, V, FI, FV, HI, HV, U, S, T, LL,
+                         n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0, M, V, FI, FV, HI, HV, U, S, T, LL,
                          OUT):
     """:func:`estimator_step` for N cars (rows of every array; cars with active False are skipped)."""
     for c in range(XA.shape[0]):
         if active[c]:
             estimator_step(XA[c], PM[c], PROB[c], HS[c], UP[c], UK[c], Z[c], ZV[c], dt, do_update, p_model, p_fz, q,
-                           rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, M, V, FI, FV, HI,
+                           rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0, M, V, FI, FV, HI,
                            HV, U, S, T, LL, OUT[c])

@@ -67,7 +67,9 @@ class EKFConfig:
     init_std_force: float = 3000.0
     init_std_force_rate: float = 30000.0
     wheel_lock_radps: float = 1.0
-    n_substeps: int = 1
+    #: RK4 steps per sample for the state and the Riccati equation; None: ceil(sample_dt_s /
+    #: 0.025 s), since one 0.1 s step lets P lose positive definiteness (measured: diverges)
+    n_substeps: int | None = None
 
     def __post_init__(self) -> None:
         check_range("sample_dt_s", self.sample_dt_s, 0.001, 0.1, unit="s")
@@ -75,6 +77,8 @@ class EKFConfig:
             if f.name.startswith(("q_", "init_std_")):
                 check_positive(f.name, getattr(self, f.name))
         check_range("wheel_lock_radps", self.wheel_lock_radps, 0.0, 20.0, unit="rad/s")
+        if self.n_substeps is None:
+            object.__setattr__(self, "n_substeps", max(1, int(np.ceil(self.sample_dt_s / 0.025 - 1e-9))))
         if not isinstance(self.n_substeps, int) or not 1 <= self.n_substeps <= 50:
             raise ConfigError(f"n_substeps = {self.n_substeps!r} must be an integer in [1, 50]")
 
@@ -204,6 +208,7 @@ class Estimator:
         else:
             self.p_fz = self.p_model
         self.q = self.ekf.q_diag()
+        self.p0 = self.ekf.p0_diag()
         self.rdiag = self.sensors.z_variances.copy()
         w = self.mu.weight_diag()
         self.pinv = 1.0 / w
@@ -262,7 +267,7 @@ class Estimator:
         C.estimator_step(self.xa, self.P, self.prob, self.health, self.u_prev, u6, zz, vv, dt, bool(update),
                          self.p_model, self.p_fz, self.q, self.rdiag, self.ekf.wheel_lock_radps,
                          self.ekf.n_substeps, self.hypotheses, self.tire.kind, self.tire.to_array(), self.pinv,
-                         self.use6, self.mu.eps, self.mode, self.mu.min_speed_mps, *ws, self._out)
+                         self.use6, self.mu.eps, self.mode, self.mu.min_speed_mps, self.p0, *ws, self._out)
         self.u_prev = u6
         o = self._out
         return EstimatorOutput(self.xa.copy(), float(o[C.O_MU_HAT]), float(o[C.O_MU_STD]), self.prob.copy(),
@@ -321,7 +326,7 @@ class Estimator:
             C.estimate_log(self.xa, self.P, self.prob, self.health, Ue[sl], Ze[sl], Ve[sl], dts[sl], upd_a[sl],
                            self.p_model, self.p_fz, self.q, self.rdiag, self.ekf.wheel_lock_radps,
                            self.ekf.n_substeps, self.hypotheses, self.tire.kind, tp, self.pinv, self.use6,
-                           self.mu.eps, self.mode, self.mu.min_speed_mps, *self._ws, X_out[sl],
+                           self.mu.eps, self.mode, self.mu.min_speed_mps, self.p0, *self._ws, X_out[sl],
                            P_out[sl], PR[sl], O[sl])
             if progress is not None:
                 progress.update(b - a)
