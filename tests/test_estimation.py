@@ -214,7 +214,13 @@ def test_decision_parameters_closed_forms():
     sd = dec.stopping_distance(v0, 0.5)
     assert sd.lo < sd.value < sd.hi
     a_mid = dec.max_deceleration(0.5, v_mps=v0 / 2)
-    assert sd.value == pytest.approx(v0**2 / (2 * a_mid) + v0 * tau - a_mid * tau**2 / 2)
+    c = 0.5 * 1.225 * fe.TAURUS_1990_SIM.drag_area_m2 / fe.TAURUS_1990_SIM.mass_total_kg
+    assert sd.value == pytest.approx(np.log1p(c * v0**2 / a_mid) / (2 * c) + v0 * tau - a_mid * tau**2 / 2)
+    # the drag term is the integral of v dv / (A + c v^2): compare with quadrature
+    from scipy.integrate import quad
+
+    assert dec.stopping_distance_from_decel(v0, a, 0.0, c) == pytest.approx(
+        quad(lambda v: v / (a + c * v * v), 0, v0)[0], rel=1e-9)
     v, dx = 13.41, 75.0
     br = dec.brake_ratio(v0, v, dx, 0.3)
     a3 = dec.max_deceleration(0.3, v_mps=(v0 + v) / 2)
@@ -222,7 +228,7 @@ def test_decision_parameters_closed_forms():
     assert br.lo < br.value < br.hi
     ss = dec.safe_speed(40.0, 0.6)
     a6 = dec.max_deceleration(0.6)
-    assert dec.stopping_distance_from_decel(ss.value, a6, tau) == pytest.approx(40.0)
+    assert dec.stopping_distance_from_decel(ss.value, a6, tau, c) == pytest.approx(40.0)
     ps = dec.peak_slip_setpoint(0.5, 4500.0)
     assert ps.value == pytest.approx(peak_slip("sti", 0.5, 4500.0, 0.0, 20.0))
     with pytest.raises(fe.ConfigError, match="mu"):

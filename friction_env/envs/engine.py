@@ -20,7 +20,14 @@ from .. import maneuver as M
 from .._jit import jit
 from .._validate import ConfigError, check_mu, check_range
 from ..estimation import core as EC
-from ..estimation.decision import FZ_TABLE, MU_TABLE, decision_tables, interp_tables
+from ..estimation.decision import (
+    FZ_TABLE,
+    MU_TABLE,
+    decision_tables,
+    drag_per_mass,
+    interp_tables,
+    stopping_distance_core,
+)
 from ..estimation.estimator import Estimator, MuIdConfig
 from ..params import G_MPS2, get_vehicle
 from ..profiles import Profile
@@ -152,7 +159,7 @@ def _assemble(state9, scale9, slip, alpha, fx, fy, mu, mu_std, prob, sd, psf, ps
 
 
 @jit
-def observe_batch(oracle, X, DG, XA, OUT, PROB, hyps, eta_tab, ps_tab, mus, fzs, scale9, tau, g, out):
+def observe_batch(oracle, X, DG, XA, OUT, PROB, hyps, eta_tab, ps_tab, mus, fzs, scale9, tau, cdrag, g, out):
     """Observations of every car (estimated or oracle layout) into out (N, 28 + J)."""
     n = X.shape[0]
     J = hyps.shape[0]
@@ -203,11 +210,7 @@ def observe_batch(oracle, X, DG, XA, OUT, PROB, hyps, eta_tab, ps_tab, mus, fzs,
         v = state9[0]
         mu_c = min(max(mu, 0.05), 1.5)
         eta, psf, psr = interp_tables(eta_tab, ps_tab, mus, fzs, mu_c, 0.5 * (fz[0] + fz[1]), 0.5 * (fz[2] + fz[3]))
-        if v > 0.1:
-            a = eta * mu_c * g
-            sd = v * v / (2.0 * a) + v * tau - 0.5 * a * tau * tau  # decision.stopping_distance_from_decel
-        else:
-            sd = 0.0
+        sd = stopping_distance_core(v, eta * mu_c * g, tau, cdrag) if v > 0.1 else 0.0
         _assemble(state9, scale9, slip, alpha, fx, fy, mu, mu_std, prob, sd, psf, psr, out[c])
 
 
@@ -430,12 +433,8 @@ class BrakingEngine:
         """(minimum stopping distance [m], peak slip front, rear) from mu (tables, see __init__)."""
         mu = min(max(mu, 0.05), 1.5)
         eta, psf, psr = interp_tables(self.eta_tab, self.ps_tab, MU_TABLE, FZ_TABLE, mu, fz_front, fz_rear)
-        if v > 0.1:
-            a = eta * mu * G_MPS2
-            tau = self.vehicle.brake_time_constant_s
-            sd = v * v / (2.0 * a) + v * tau - 0.5 * a * tau * tau  # decision.stopping_distance_from_decel
-        else:
-            sd = 0.0
+        sd = stopping_distance_core(v, eta * mu * G_MPS2, self.vehicle.brake_time_constant_s,
+                                    drag_per_mass(self.vehicle)) if v > 0.1 else 0.0
         return sd, psf, psr
 
     def observe_all(self) -> np.ndarray:
@@ -455,7 +454,7 @@ class BrakingEngine:
         out = np.empty((self.n, self.obs_size()))
         observe_batch(cfg.obs_mode == "oracle", self.X, self.DG, self.XA, self.OUT, self.PROB, self.hyps,
                       self.eta_tab, self.ps_tab, MU_TABLE, FZ_TABLE, self.scale9, self.vehicle.brake_time_constant_s,
-                      G_MPS2, out)
+                      drag_per_mass(self.vehicle), G_MPS2, out)
         return out.astype(np.float32)
 
     def observe(self, i: int) -> np.ndarray:

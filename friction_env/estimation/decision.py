@@ -3,9 +3,11 @@
 Point-mass kinematics: the maximum deceleration of a slip-controlled stop is
 ``A(mu) = eta(mu) mu g``, where ``eta`` is the tyre model's peak longitudinal force over
 ``mu Fz`` at the static loads (``eta`` < 1: the STI f(sigma) < 1 and friction falls with the
-sliding speed). With first-order brakes of time constant tau the deceleration builds as
-``A (1 - exp(-t/tau))``, which adds ``v0 tau - A tau^2 / 2`` to the classic ``v0^2 / (2A)``
-(exact up to terms in exp(-T/tau), T the stopping time).
+sliding speed). Aerodynamic drag ``c v^2`` (c = rho C_d A / (2 m)) adds to it, so the braking
+distance is ``ln(1 + c v0^2 / A) / (2c)`` (``v0^2 / (2A)`` when c = 0). With first-order brakes
+of time constant tau the deceleration builds as ``A (1 - exp(-t/tau))``, which adds
+``v0 tau - A tau^2 / 2`` (exact up to terms in exp(-T/tau), T the stopping time; drag during the
+lag neglected).
 
 Bands: ``band="hypothesis"`` evaluates at mu -/+ one hypothesis step (0.05, as the report's
 Fig. 17); ``band="posterior"`` at mu -/+ the posterior standard deviation.
@@ -20,7 +22,7 @@ import numpy as np
 
 from .._jit import jit
 from .._validate import ConfigError, check_positive, check_range
-from ..params import G_MPS2, VehicleParams, get_vehicle
+from ..params import AIR_DENSITY_KGPM3, G_MPS2, VehicleParams, get_vehicle
 from ..tires import TireParams, get_tire, peak_slip, peak_slip_core, tire_force
 
 
@@ -98,14 +100,29 @@ def max_deceleration(mu: float, vehicle: str | VehicleParams = "taurus-1990-sim"
     return peak_force_ratio(mu, vehicle, tire, v_mps) * _mu(mu) * G_MPS2
 
 
-def stopping_distance_from_decel(v0_mps: float, decel_mps2: float, brake_lag_s: float = 0.0) -> float:
-    """v0^2 / (2A) + v0 tau - A tau^2 / 2 [m]."""
+@jit
+def stopping_distance_core(v0, a, tau, c):
+    """ln(1 + c v0^2 / A) / (2c) + v0 tau - A tau^2 / 2 [m] (v0^2 / (2A) for c = 0)."""
+    if v0 <= 0.0:
+        return 0.0
+    x = c * v0 * v0 / a
+    brake = v0 * v0 / (2.0 * a) if x < 1e-12 else math.log1p(x) / (2.0 * c)
+    return brake + v0 * tau - 0.5 * a * tau * tau
+
+
+def stopping_distance_from_decel(v0_mps: float, decel_mps2: float, brake_lag_s: float = 0.0,
+                                 drag_per_mass_per_m: float = 0.0) -> float:
+    """Stopping distance [m] for tyre deceleration A, brake lag tau and drag c v^2 (c in 1/m)."""
     v0 = check_range("v0_mps", v0_mps, 0.0, 100.0, unit="m/s")
     a = check_positive("decel_mps2", decel_mps2, "m/s^2")
     tau = check_range("brake_lag_s", brake_lag_s, 0.0, 2.0, unit="s")
-    if v0 == 0.0:
-        return 0.0
-    return v0 * v0 / (2.0 * a) + v0 * tau - 0.5 * a * tau * tau
+    c = check_range("drag_per_mass_per_m", drag_per_mass_per_m, 0.0, 0.1, unit="1/m")
+    return float(stopping_distance_core(v0, a, tau, c))
+
+
+def drag_per_mass(vehicle: VehicleParams) -> float:
+    """c = rho C_d A / (2 m) [1/m]."""
+    return 0.5 * AIR_DENSITY_KGPM3 * vehicle.drag_area_m2 / vehicle.mass_total_kg
 
 
 def _band_mus(mu: float, mu_std: float | None, band: str, step: float) -> tuple[float, float]:
@@ -128,7 +145,9 @@ def stopping_distance(v0_mps: float, mu: float, mu_std: float | None = None, *, 
     veh = get_vehicle(vehicle)
     tau = veh.brake_time_constant_s if brake_lag_s is None else brake_lag_s
     lo_mu, hi_mu = _band_mus(_mu(mu), mu_std, band, step)
-    f = lambda m: stopping_distance_from_decel(v0_mps, max_deceleration(m, veh, tire, max(v0_mps / 2, 1.0)), tau)  # noqa: E731
+    c = drag_per_mass(veh)
+    f = lambda m: stopping_distance_from_decel(v0_mps, max_deceleration(m, veh, tire, max(v0_mps / 2, 1.0)), tau,  # noqa: E731
+                                               c)
     return Banded(f(mu), f(hi_mu), f(lo_mu))
 
 
@@ -148,16 +167,25 @@ def brake_ratio(v0_mps: float, v_target_mps: float, gap_m: float, mu: float, mu_
 def safe_speed(gap_m: float, mu: float, mu_std: float | None = None, *, band: str = "hypothesis",
                step: float = 0.05, vehicle: str | VehicleParams = "taurus-1990-sim", tire: str | TireParams = "sti",
                brake_lag_s: float | None = None) -> Banded:
-    """Largest speed [m/s] whose minimum stopping distance fits in gap_m (inverse of
-    :func:`stopping_distance`: v tau + v^2/(2A) - A tau^2/2 = gap)."""
+    """Largest speed [m/s] whose minimum stopping distance fits in gap_m (the inverse of
+    :func:`stopping_distance`, by bisection)."""
     gap = check_positive("gap_m", gap_m, "m")
     veh = get_vehicle(vehicle)
     tau = veh.brake_time_constant_s if brake_lag_s is None else brake_lag_s
     lo_mu, hi_mu = _band_mus(_mu(mu), mu_std, band, step)
 
+    c = drag_per_mass(veh)
+
     def f(m: float) -> float:
         a = max_deceleration(m, veh, tire)
-        return a * (-tau + math.sqrt(tau * tau + 2.0 * (gap + 0.5 * a * tau * tau) / a))
+        lo, hi = 0.0, 100.0  # bisection on the monotone stopping distance (drag included)
+        for _ in range(80):
+            mid = 0.5 * (lo + hi)
+            if stopping_distance_core(mid, a, tau, c) > gap:
+                hi = mid
+            else:
+                lo = mid
+        return 0.5 * (lo + hi)
 
     return Banded(f(mu), f(lo_mu), f(hi_mu))
 
