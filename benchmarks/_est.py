@@ -75,11 +75,12 @@ def metrics(case: str, df: pd.DataFrame, tr: pd.DataFrame, extra: dict[str, Any]
 def plot_case(plt: Any, df: pd.DataFrame, tr: pd.DataFrame, title: str, path: str, hyps: Any = None) -> None:
     fig, ax = plt.subplots(3, 2, figsize=(12, 9), sharex=True)
     t = df.t_s
-    for w in WHEELS:
-        ax[0, 0].plot(tr.t_s, tr[f"slip_{w}"], "-", lw=1)
-        ax[0, 0].plot(t, df[f"slip_{w}_hat"], "--", lw=1)
-        ax[1, 0].plot(tr.t_s, tr[f"Fx_{w}_N"], "-", lw=1, label=f"{w}")
-        ax[1, 0].plot(t, df[f"Fx_{w}_hat_N"], "--", lw=1)
+    for k, w in enumerate(WHEELS):
+        col = f"C{k}"
+        ax[0, 0].plot(tr.t_s, tr[f"slip_{w}"], "-", color=col, lw=1)
+        ax[0, 0].plot(t, df[f"slip_{w}_hat"], "--", color=col, lw=1)
+        ax[1, 0].plot(tr.t_s, tr[f"Fx_{w}_N"], "-", color=col, lw=1, label=f"{w}")
+        ax[1, 0].plot(t, df[f"Fx_{w}_hat_N"], "--", color=col, lw=1)
     ax[0, 0].set_ylabel("slip (solid true, dashed EKF)")
     ax[1, 0].set_ylabel("Fx [N]")
     ax[1, 0].legend(fontsize=7, ncol=4)

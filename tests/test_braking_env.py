@@ -159,12 +159,14 @@ def test_bad_config(kwargs, match):
 
 @pytest.mark.parametrize("action, match", [
     (np.array([np.nan], np.float32), "finite"),
+    (np.array([0.5, np.nan, 0.1, 0.0], np.float32), "finite"),
     (np.array([np.inf], np.float32), "finite"),
     (np.array([0.1, 0.2], np.float32), "shape"),
     (np.array([1.5], np.float32), r"\[-1, 1\]"),
 ])
 def test_bad_actions(action, match):
-    env = gym.make("friction_env/Braking-v0").unwrapped
+    mode = "wheel_torque" if action.shape == (4,) else "total_torque"
+    env = gym.make("friction_env/Braking-v0", action_mode=mode).unwrapped
     env.reset(seed=0)
     with pytest.raises(fe.ConfigError, match=match):
         env.step(action)

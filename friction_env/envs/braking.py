@@ -67,8 +67,7 @@ def _check_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
     a = np.asarray(action, dtype=np.float64)
     if a.shape != shape:
         raise ConfigError(f"action must have shape {shape}, got {a.shape}")
-    m = float(np.max(np.abs(a)))
-    if not m <= 1.0 + 1e-6:  # NaN fails this comparison too
+    if not all(abs(x) <= 1.0 + 1e-6 for x in a.ravel().tolist()):  # NaN fails the comparison too
         if not np.all(np.isfinite(a)):
             raise ConfigError(f"action must be finite, got {a.tolist()}")
         raise ConfigError(f"action must lie in [-1, 1], got {a.tolist()}")

@@ -298,6 +298,9 @@ class BrakingEngine:
         self.active = np.ones(nn, dtype=bool)
         self.need_est = config.obs_mode == "estimated" or config.action_mode == "slip_setpoint"
         self._all_idx = np.arange(nn)
+        ff = self.vehicle.brake_front_fraction
+        self.valve_shares = np.array([[0.5 * ff, 0.5 * ff, 0.5 * (1 - ff), 0.5 * (1 - ff)]])
+        self.steer_profile = isinstance(config.steer, Profile)
 
     # ---------------------------------------------------------------- reset
     def reset(self, i: int, seed: int | None) -> None:
@@ -375,10 +378,7 @@ class BrakingEngine:
         a = np.asarray(actions, dtype=float)
         act = self.active
         if cfg.action_mode == "total_torque":
-            tb = 0.5 * (a[:, 0] + 1.0) * cfg.max_total_torque_Nm
-            ff = self.vehicle.brake_front_fraction
-            shares = np.array([0.5 * ff, 0.5 * ff, 0.5 * (1 - ff), 0.5 * (1 - ff)])
-            tq = tb[:, None] * shares[None, :]
+            tq = (0.5 * cfg.max_total_torque_Nm) * (a[:, 0:1] + 1.0) * self.valve_shares
         elif cfg.action_mode == "wheel_torque":
             tq = 0.5 * (a + 1.0) * cfg.max_wheel_torque_Nm
         else:
@@ -391,16 +391,18 @@ class BrakingEngine:
             keep = ((tq >= cfg.max_wheel_torque_Nm) & (e > 0)) | ((tq <= 0.0) & (e < 0))
             self.integ[act] = np.where(keep, self.integ, trial)[act]
             tq = np.clip(tq, 0.0, cfg.max_wheel_torque_Nm)
-        self.U[act, D.U_T:D.U_T + 4] = tq[act]
+        if act.all():
+            self.U[:, D.U_T:D.U_T + 4] = tq
+        else:
+            self.U[act, D.U_T:D.U_T + 4] = tq[act]
 
     def advance(self) -> None:
         """Truth over one control period for every active car, then sensors and estimators."""
         act = self.active
         full = bool(act.all())
         idx = self._all_idx if full else np.nonzero(act)[0]
-        st = self.cfg.steer
-        if isinstance(st, Profile):
-            self.U[idx, D.U_DELTA] = st(self.t[idx])
+        if self.steer_profile:
+            self.U[idx, D.U_DELTA] = self.cfg.steer(self.t[idx])
         self.x_start[:] = self.X[:, D.X_X]
         if full:
             D.step_and_outputs(self.X, self.U, self.t, M.TRUTH_DT_S, self.n_sub, self.P_all, self.kinds, self.TP,
@@ -495,7 +497,8 @@ class BrakingEngine:
         x = self.X[i]
         d = self.DG[i].copy()
         info = {
-            "mu_true": float(d[D.D_MU:D.D_MU + 4].mean()), "slip_true": d[D.D_S:D.D_S + 4],
+            "mu_true": 0.25 * (d[D.D_MU] + d[D.D_MU + 1] + d[D.D_MU + 2] + d[D.D_MU + 3]),
+            "slip_true": d[D.D_S:D.D_S + 4],
             "Fx_true_N": d[D.D_FX:D.D_FX + 4], "Fy_true_N": d[D.D_FY:D.D_FY + 4],
             "position_m": x[D.X_X:D.X_Y + 1].copy(), "speed_mps": float(x[D.X_VX]),
             "mu_hat": float(self.OUT[i, EC.O_MU_HAT]), "mu_std": float(self.OUT[i, EC.O_MU_STD]),
