@@ -34,8 +34,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     for mu in np.round(np.arange(0.3, 0.8501, 0.05), 3):
         sim = controlled_stop(float(mu), v0_mps=v0)
         pred = dec.stopping_distance(v0, float(mu)).value
-        stops.append({"mu": float(mu), "v0_mps": v0, "simulated_m": float(sim["x_m"][-1]), "predicted_m": pred,
-                      "error_m": pred - float(sim["x_m"][-1])})
+        dist = float(sim["distance_x_m"])
+        stops.append({"mu": float(mu), "v0_mps": v0, "simulated_m": dist, "predicted_m": pred, "error_m": pred - dist})
     max_err = max(abs(s["error_m"]) for s in stops)
     v_t = 30 * MPH
     br = {}

@@ -325,3 +325,13 @@ def test_sample_time_up_to_0p1s_and_divergence_is_flagged_not_nan():
         sensor_log(truth, sens, seed=0), x0_truth=X0)
     assert bad.diverged.any()
     assert np.isfinite(bad.drop(columns=["nis"]).to_numpy(dtype=float)).all()
+
+
+def test_stopping_distance_prediction_matches_controlled_stop():
+    from agents.slip_control import controlled_stop
+
+    v0 = 55 * 0.44704
+    sim = controlled_stop(0.5, v0_mps=v0)
+    assert sim["stopped"] and sim["stable"]
+    pred = dec.stopping_distance(v0, 0.5).value
+    assert abs(pred - sim["distance_x_m"]) <= 0.93  # the report's maximum prediction error
