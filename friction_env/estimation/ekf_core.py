@@ -279,10 +279,10 @@ def propagate_state(xa, u0, u1, p, w_lock, dt, n_sub, k1, k2, k3, k4, xt, um):
 
 
 @jit
-def _riccati_rhs(Pm, fr, fc, fv, nnz, q, out, FP):
-    """out = F P + (F P)^T + diag(q), F sparse (COO)."""
+def _riccati_rhs(Pm, fr, fc, fv, nnz, q, out, FP, nr):
+    """out = F P + (F P)^T + diag(q), F sparse (COO) with no entries in rows >= nr."""
     n = Pm.shape[0]
-    for i in range(n):
+    for i in range(nr):
         for j in range(n):
             FP[i, j] = 0.0
     for k in range(nnz):
@@ -293,7 +293,11 @@ def _riccati_rhs(Pm, fr, fc, fv, nnz, q, out, FP):
             FP[i, j] += v * Pm[c, j]
     for i in range(n):
         for j in range(i, n):
-            s = FP[i, j] + FP[j, i]
+            s = 0.0
+            if i < nr:
+                s += FP[i, j]
+            if j < nr:
+                s += FP[j, i]
             out[i, j] = s
             out[j, i] = s
         out[i, i] += q[i]
@@ -304,20 +308,24 @@ def propagate_covariance(Pm, fr, fc, fv, nnz, q, dt, n_sub, K1, K2, K3, K4, Pt, 
     """RK4 integration of the continuous Riccati equation (eq. A.22) over dt, in place."""
     n = Pm.shape[0]
     h = dt / n_sub
+    nr = 0
+    for k in range(nnz):
+        if fr[k] + 1 > nr:
+            nr = fr[k] + 1
     for _ in range(n_sub):
-        _riccati_rhs(Pm, fr, fc, fv, nnz, q, K1, FP)
+        _riccati_rhs(Pm, fr, fc, fv, nnz, q, K1, FP, nr)
         for i in range(n):
             for j in range(n):
                 Pt[i, j] = Pm[i, j] + 0.5 * h * K1[i, j]
-        _riccati_rhs(Pt, fr, fc, fv, nnz, q, K2, FP)
+        _riccati_rhs(Pt, fr, fc, fv, nnz, q, K2, FP, nr)
         for i in range(n):
             for j in range(n):
                 Pt[i, j] = Pm[i, j] + 0.5 * h * K2[i, j]
-        _riccati_rhs(Pt, fr, fc, fv, nnz, q, K3, FP)
+        _riccati_rhs(Pt, fr, fc, fv, nnz, q, K3, FP, nr)
         for i in range(n):
             for j in range(n):
                 Pt[i, j] = Pm[i, j] + h * K3[i, j]
-        _riccati_rhs(Pt, fr, fc, fv, nnz, q, K4, FP)
+        _riccati_rhs(Pt, fr, fc, fv, nnz, q, K4, FP, nr)
         for i in range(n):
             for j in range(n):
                 Pm[i, j] += h / 6.0 * (K1[i, j] + 2.0 * K2[i, j] + 2.0 * K3[i, j] + K4[i, j])
@@ -428,20 +436,25 @@ def joseph_update(xa, Pm, nu, hr, hc, hv, nnz_h, rdiag, use, U, S, W):
         xa[i] += s
     # Joseph form expanded: P+ = P - K U^T - U K^T + K S K^T (K = W^T, U = P H^T); for the
     # optimal K this is P - U S^-1 U^T, and written this way it stays symmetric under round-off.
+    Kg = np.empty((n, m))
     KS = np.empty((n, m))
+    for i in range(n):
+        for a in range(m):
+            Kg[i, a] = Wm[a, i]
     for i in range(n):
         for b in range(m):
             s = 0.0
             for a in range(m):
-                s += Wm[a, i] * S[a, b]
+                s += Kg[i, a] * S[a, b]
             KS[i, b] = s
     for i in range(n):
         for j in range(i, n):
-            acc = Pm[i, j]
+            acc = 0.0
             for a in range(m):
-                acc += -Wm[a, i] * U[j, a] - U[i, a] * Wm[a, j] + KS[i, a] * Wm[a, j]
-            Pm[i, j] = acc
-            Pm[j, i] = acc
+                acc += Kg[i, a] * U[j, a] + U[i, a] * Kg[j, a] - KS[i, a] * Kg[j, a]
+            v = Pm[i, j] - acc
+            Pm[i, j] = v
+            Pm[j, i] = v
     return nis
 
 
