@@ -417,9 +417,7 @@ class BrakingEngine:
         if self.need_est:
             e = self.est
             EC.estimator_step_batch(self.XA, self.PM, self.PROB, self.HS, self.UP, self.UM, self.Z, self.ZV,
-                                    self.cfg.control_dt_s, True, act, e.p_model, e.p_fz, e.q, e.rdiag,
-                                    e.ekf.wheel_lock_radps, e.ekf.n_substeps, self.hyps, self.tire.kind, self.tp,
-                                    e.pinv, e.use6, e.mu.eps, e.mode, e.mu.min_speed_mps, e.p0, *self.ws, self.OUT)
+                                    self.cfg.control_dt_s, True, act, e.model, self.ws, self.OUT)
         if full:
             self.UP[:] = self.UM
         else:

@@ -40,6 +40,16 @@ NIS_AVG_SAMPLES = 40.0  #: EWMA length of the NIS health average (1 s at 40 Hz)
 NIS_DIVERGED = 4.0  #: diverged when the NIS average exceeds this multiple of its dof
 
 
+def model_tuple(p_model, p_fz, q, rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0) -> tuple:
+    """The constants of one estimator, in the order :func:`estimator_step` unpacks them."""
+    return (np.ascontiguousarray(p_model, dtype=np.float64), np.ascontiguousarray(p_fz, dtype=np.float64),
+            np.ascontiguousarray(q, dtype=np.float64), np.ascontiguousarray(rdiag, dtype=np.float64),
+            float(w_lock), int(n_sub), np.ascontiguousarray(hyps, dtype=np.float64), int(kind),
+            np.ascontiguousarray(tp, dtype=np.float64), np.ascontiguousarray(pinv, dtype=np.float64),
+            np.ascontiguousarray(use6, dtype=np.bool_), float(eps), int(mode), float(min_speed),
+            np.ascontiguousarray(p0, dtype=np.float64))
+
+
 def new_workspace(n_hyp: int) -> tuple[np.ndarray, ...]:
     """Scratch arrays for :func:`estimator_step` (allocated once per estimator)."""
     return (
@@ -108,46 +118,15 @@ def slip_uncertainty(xa, Pm, p, s, sig_s, sig_ta):
 
 
 @jit
-def estimator_step(
-    xa,
-    Pm,
-    prob,
-    hs,
-    u_prev,
-    u_k,
-    z_k,
-    zvalid,
-    dt,
-    do_update,
-    p_model,
-    p_fz,
-    q,
-    rdiag,
-    w_lock,
-    n_sub,
-    hyps,
-    kind,
-    tp,
-    pinv,
-    use6,
-    eps,
-    mode,
-    min_speed,
-    p0,
-    M,
-    V,
-    FI,
-    FV,
-    HI,
-    HV,
-    U,
-    S,
-    T,
-    LL,
-    out,
-):
+def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, model, ws, out):
     """Advance the estimator from t_{k-1} to t_k: propagate with the inputs interpolated from u_prev to u_k,
-    update with z_k (channels where zvalid) if do_update, then derive slips, loads and mu."""
+    update with z_k (channels where zvalid) if do_update, then derive slips, loads and mu.
+
+    model: the tuple from :func:`model_tuple` (vehicle, tyre, noise and identification
+    constants); ws: the scratch tuple from :func:`new_workspace`.
+    """
+    p_model, p_fz, q, rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0 = model
+    M, V, FI, FV, HI, HV, U, S, T, LL = ws
     dx = V[0]
     # F evaluated at the start of the interval (x_{k-1}(+)), held over it for eq. (A.22)
     nnz, _nh, _ax, _ay = model_and_jacobian(xa, u_prev, p_model, w_lock, dx, True, FI[0], FI[1], FV, HI[0], HI[1], HV)
@@ -236,104 +215,24 @@ def estimator_step(
 
 
 @jit
-def estimate_log(
-    xa,
-    Pm,
-    prob,
-    hs,
-    Ulog,
-    Zlog,
-    Vlog,
-    dts,
-    do_upd,
-    p_model,
-    p_fz,
-    q,
-    rdiag,
-    w_lock,
-    n_sub,
-    hyps,
-    kind,
-    tp,
-    pinv,
-    use6,
-    eps,
-    mode,
-    min_speed,
-    p0,
-    M,
-    V,
-    FI,
-    FV,
-    HI,
-    HV,
-    U,
-    S,
-    T,
-    LL,
-    X_out,
-    P_out,
-    PR_out,
-    O_out,
-):
+def estimate_log(xa, Pm, prob, hs, Ulog, Zlog, Vlog, dts, do_upd, model, ws, X_out, P_out, PR_out, O_out):
     """Run :func:`estimator_step` over a log (row 0 initialises; rows k >= 1 step from k-1)."""
     n = Zlog.shape[0]
     out = np.zeros(N_OUT)
     for k in range(1, n):
-        estimator_step(
-            xa,
-            Pm,
-            prob,
-            hs,
-            Ulog[k - 1],
-            Ulog[k],
-            Zlog[k],
-            Vlog[k],
-            dts[k],
-            do_upd[k],
-            p_model,
-            p_fz,
-            q,
-            rdiag,
-            w_lock,
-            n_sub,
-            hyps,
-            kind,
-            tp,
-            pinv,
-            use6,
-            eps,
-            mode,
-            min_speed,
-            p0,
-            M,
-            V,
-            FI,
-            FV,
-            HI,
-            HV,
-            U,
-            S,
-            T,
-            LL,
-            out,
-        )
+        estimator_step(xa, Pm, prob, hs, Ulog[k - 1], Ulog[k], Zlog[k], Vlog[k], dts[k], do_upd[k], model, ws, out)
         for j in range(N_E):
             X_out[k, j] = xa[j]
             P_out[k, j] = Pm[j, j]
-        for j in range(hyps.shape[0]):
+        for j in range(prob.shape[0]):
             PR_out[k, j] = prob[j]
         for j in range(N_OUT):
             O_out[k, j] = out[j]
 
 
 @jit
-def estimator_step_batch(XA, PM, PROB, HS, UP, UK, Z, ZV, dt, do_update, active, p_model, p_fz, q, rdiag, w_lock,
-                         n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0, M, V, FI, FV, HI, HV, U, S, T, LL,
-                         OUT):
+def estimator_step_batch(XA, PM, PROB, HS, UP, UK, Z, ZV, dt, do_update, active, model, ws, OUT):
     """:func:`estimator_step` for N cars (rows of every array; cars with active False are skipped)."""
     for c in range(XA.shape[0]):
         if active[c]:
-            estimator_step(XA[c], PM[c], PROB[c], HS[c], UP[c], UK[c], Z[c], ZV[c], dt, do_update, p_model, p_fz, q,
-                           rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0, M, V, FI, FV, HI,
-                           HV, U, S, T, LL, OUT[c])
+            estimator_step(XA[c], PM[c], PROB[c], HS[c], UP[c], UK[c], Z[c], ZV[c], dt, do_update, model, ws, OUT[c])

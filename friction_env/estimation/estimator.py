@@ -216,6 +216,9 @@ class Estimator:
         self.use6 = np.array([D.WHEELS[i] not in bad for i in range(4)] + [True, True])
         self.mode = MODE_EXCITATION if self.mu.mode == "excitation" else MODE_FIXED
         self._ws = C.new_workspace(len(self.hypotheses))
+        self.model = C.model_tuple(self.p_model, self.p_fz, self.q, self.rdiag, self.ekf.wheel_lock_radps,
+                                   self.ekf.n_substeps, self.hypotheses, self.tire.kind, self.tire.to_array(),
+                                   self.pinv, self.use6, self.mu.eps, self.mode, self.mu.min_speed_mps, self.p0)
         self._out = np.zeros(C.N_OUT)
         self.reset()
 
@@ -265,9 +268,7 @@ class Estimator:
         dt = self.ekf.sample_dt_s if dt_s is None else float(dt_s)
         ws = self._ws
         C.estimator_step(self.xa, self.P, self.prob, self.health, self.u_prev, u6, zz, vv, dt, bool(update),
-                         self.p_model, self.p_fz, self.q, self.rdiag, self.ekf.wheel_lock_radps,
-                         self.ekf.n_substeps, self.hypotheses, self.tire.kind, self.tire.to_array(), self.pinv,
-                         self.use6, self.mu.eps, self.mode, self.mu.min_speed_mps, self.p0, *ws, self._out)
+                         self.model, ws, self._out)
         self.u_prev = u6
         o = self._out
         return EstimatorOutput(self.xa.copy(), float(o[C.O_MU_HAT]), float(o[C.O_MU_STD]), self.prob.copy(),
@@ -318,16 +319,12 @@ class Estimator:
         O[0, C.O_MU_HAT] = float(self.prob @ self.hypotheses)
         O[0, C.O_NIS] = np.nan
         upd_a = np.asarray(upd)
-        tp = self.tire.to_array()
         step = n if chunk is None else max(int(chunk), 1)
         for a in range(1, n, step):
             b = min(n, a + step)
             sl = slice(a - 1, b)
             C.estimate_log(self.xa, self.P, self.prob, self.health, Ue[sl], Ze[sl], Ve[sl], dts[sl], upd_a[sl],
-                           self.p_model, self.p_fz, self.q, self.rdiag, self.ekf.wheel_lock_radps,
-                           self.ekf.n_substeps, self.hypotheses, self.tire.kind, tp, self.pinv, self.use6,
-                           self.mu.eps, self.mode, self.mu.min_speed_mps, self.p0, *self._ws, X_out[sl],
-                           P_out[sl], PR[sl], O[sl])
+                           self.model, self._ws, X_out[sl], P_out[sl], PR[sl], O[sl])
             if progress is not None:
                 progress.update(b - a)
         self.u_prev = Ue[-1].copy()
