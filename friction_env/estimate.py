@@ -33,6 +33,13 @@ MAX_WHEEL_SPEED_RADPS = 350.0  # 112 m/s at R_w = 0.32 m: anything above is not 
 MAX_RATE_RADPS = 3.0  # yaw or roll rate above ~170 deg/s: deg/s mistaken for rad/s
 MAX_ACCEL_MPS2 = 30.0  # ~3 g: probably g-units mixed up or a broken channel
 CHUNK = 20_000
+#: (columns, limit, unit, hint): a value above the limit means the column is in the wrong units
+UNIT_CHECKS = (
+    (tuple(f"omega_{w}_radps" for w in WHEELS), MAX_WHEEL_SPEED_RADPS, "rad/s",
+     "wheel speeds must be in rad/s (rpm? divide by 9.549)"),
+    (("r_radps", "p_radps"), MAX_RATE_RADPS, "rad/s", "rates must be in rad/s (deg/s? multiply by 0.01745)"),
+    (("ax_mps2", "ay_mps2"), MAX_ACCEL_MPS2, "m/s^2", "accelerations must be in m/s^2"),
+)
 
 
 class LogError(ConfigError):
@@ -57,26 +64,13 @@ def validate_log(log: pd.DataFrame) -> dict[str, object]:
     if np.any(d <= 0):
         k = int(np.argmax(d <= 0)) + 1
         raise LogError(f"column 't_s' must be strictly increasing; row {k} has t = {t[k]:g} <= {t[k-1]:g}")
-    for w in WHEELS:
-        c = f"omega_{w}_radps"
-        a = np.abs(log[c].to_numpy(dtype=float))
-        big = a > MAX_WHEEL_SPEED_RADPS
-        if np.nanmax(a) > MAX_WHEEL_SPEED_RADPS:
-            k = int(np.argmax(big))
-            raise LogError(f"column {c!r} row {k}: {a[k]:g} exceeds {MAX_WHEEL_SPEED_RADPS:g} rad/s; "
-                           "wheel speeds must be in rad/s (rpm? divide by 9.549)")
-    for c in ("r_radps", "p_radps"):
-        a = np.abs(log[c].to_numpy(dtype=float))
-        if np.nanmax(a) > MAX_RATE_RADPS:
-            k = int(np.argmax(a > MAX_RATE_RADPS))
-            raise LogError(f"column {c!r} row {k}: {a[k]:g} exceeds {MAX_RATE_RADPS:g} rad/s; rates must be in "
-                           "rad/s (deg/s? multiply by 0.01745)")
-    for c in ("ax_mps2", "ay_mps2"):
-        a = np.abs(log[c].to_numpy(dtype=float))
-        if np.nanmax(a) > MAX_ACCEL_MPS2:
-            k = int(np.argmax(a > MAX_ACCEL_MPS2))
-            raise LogError(f"column {c!r} row {k}: {a[k]:g} exceeds {MAX_ACCEL_MPS2:g} m/s^2; accelerations "
-                           "must be in m/s^2")
+    for cols, limit, unit, hint in UNIT_CHECKS:
+        for c in cols:
+            a = np.abs(log[c].to_numpy(dtype=float))
+            big = a > limit  # NaN compares False: NaN samples are handled below, not here
+            if big.any():
+                k = int(np.argmax(big))
+                raise LogError(f"column {c!r} row {k}: {a[k]:g} exceeds {limit:g} {unit}; {hint}")
     nan_z = {c: int(np.sum(~np.isfinite(log[c].to_numpy(dtype=float)))) for c in Z_NAMES}
     notes["nan_samples_per_channel"] = {c: n for c, n in nan_z.items() if n}
     dt = float(np.median(d))
