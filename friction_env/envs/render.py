@@ -25,7 +25,7 @@ def draw(engine: Any, i: int, path: list[tuple[float, float]], info: dict, fig: 
     ax = fig.add_subplot(111)
     # road coloured by mu around the car
     xs = np.linspace(X - 15, X + 35, 60)
-    ys = np.linspace(Y - 8, Y + 8, 20)
+    ys = np.linspace(Y - 15, Y + 15, 24)
     from ..road import mu_at
 
     mu = np.array([[mu_at(engine.RA[i], engine.RB[i], engine.RL[i], engine.RR[i], engine.RY[i], engine.t[i], xx, yy)
@@ -46,6 +46,7 @@ def draw(engine: Any, i: int, path: list[tuple[float, float]], info: dict, fig: 
     ax.set_title(txt, fontsize=8)
     ax.set_xlim(xs[0], xs[-1])
     ax.set_ylim(ys[0], ys[-1])
+    ax.set_aspect("equal", adjustable="box")  # metres the same both ways, so the car is not skewed
     ax.set_xlabel("X [m]")
     ax.set_ylabel("Y [m]")
     fig.tight_layout()
