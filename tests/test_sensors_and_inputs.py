@@ -125,3 +125,35 @@ def test_bad_road_breakpoints():
         fe.PiecewiseTimeRoad((0.5,), (0.3, 2.0))
     with pytest.raises(fe.ConfigError, match="road.mu_left"):
         fe.SplitMuRoad(0.0, 0.5)
+
+
+def test_step_profile_and_road_helpers():
+    p = fe.Profile((0.0, 1.0, 2.0), (0.0, 10.0, 20.0), interp="step")
+    np.testing.assert_array_equal(p(np.array([-1.0, 0.5, 1.0, 1.99, 5.0])), [0.0, 0.0, 10.0, 10.0, 20.0])
+    lin = fe.Profile((0.0, 1.0), (0.0, 10.0))
+    np.testing.assert_allclose(lin(np.array([0.25, 2.0])), [2.5, 10.0])
+    with pytest.raises(fe.ConfigError, match="interp"):
+        fe.Profile((0.0,), (1.0,), interp="cubic")
+    from friction_env.road import mu_profile
+
+    np.testing.assert_array_equal(mu_profile(fe.FIG2_ROAD, [0.0, 0.5, 1.6, 2.9], 0.0), [0.3, 0.85, 0.3, 0.5])
+    np.testing.assert_array_equal(mu_profile(fe.SplitMuRoad(0.2, 0.8, y_split_m=1.0), 0.0, 0.0, [2.0, 0.0]),
+                                  [0.2, 0.8])
+    draws = [fe.RandomConstantRoad(1.45, 0.2).draw(np.random.default_rng(s)).mu for s in range(200)]
+    assert max(draws) <= 1.5 and min(draws) > 0.0  # truncated to (0, 1.5] by redrawing
+    with pytest.raises(fe.ConfigError, match="draw"):
+        mu_profile(fe.RandomConstantRoad(0.5), 0.0, 0.0)
+
+
+def test_reaction_torque_signal_on_a_locked_wheel():
+    truth = fe.simulate(road=0.3, brake_torque_Nm=6000.0, duration_s=1.5)
+    late = truth.iloc[-1]
+    assert late.slip_fl > 0.99
+    # the brake reacts only the tyre torque of a stopped wheel, less than the actuator torque
+    assert late.Treact_fl_Nm < 0.5 * late.T_fl_Nm
+    assert late.Treact_fl_Nm == pytest.approx(late.Fx_fl_N * fe.TAURUS_1990_SIM.R_w_m, rel=1e-9)
+    cfg = SensorConfig(torque_signal="reaction", steer_variance=0.0)
+    log = sensor_log(truth, cfg, seed=0)
+    assert log.T_fl_Nm.iloc[-1] == pytest.approx(truth.Treact_fl_Nm.iloc[-1 - (len(truth) - 1) % 25], rel=1e-9)
+    with pytest.raises(fe.ConfigError, match="torque_signal"):
+        SensorConfig(torque_signal="pedal")
