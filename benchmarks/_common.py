@@ -33,12 +33,25 @@ def _default(o: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
+def _finite(o: Any) -> Any:
+    """Strict JSON: non-finite floats (e.g. a settling time that never happened) become null."""
+    if isinstance(o, dict):
+        return {k: _finite(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_finite(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _finite(o.tolist())
+    if isinstance(o, (float, np.floating)):
+        return float(o) if np.isfinite(o) else None
+    return o
+
+
 def write_json(path: str | None, obj: dict[str, Any]) -> None:
     if not path:
         return
     p = pathlib.Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text(json.dumps(obj, indent=2, default=_default) + "\n")
+    p.write_text(json.dumps(_finite(obj), indent=2, default=_default, allow_nan=False) + "\n")
     print(f"wrote {p}")
 
 

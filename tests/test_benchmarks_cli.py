@@ -1,0 +1,27 @@
+"""The benchmarks CLI: subcommands exist and write strict JSON."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from benchmarks._common import write_json
+
+
+def test_write_json_is_strict(tmp_path):
+    p = tmp_path / "x.json"
+    write_json(str(p), {"a": float("nan"), "b": [1.0, np.inf], "c": np.float64(2.5), "d": np.array([1, 2])})
+    d = json.loads(p.read_text())
+    assert d == {"a": None, "b": [1.0, None], "c": 2.5, "d": [1, 2]}
+
+
+def test_vehicle_core_subcommand_json(tmp_path):
+    out = tmp_path / "vc.json"
+    r = subprocess.run([sys.executable, "-m", "benchmarks", "vehicle_core", "--json", str(out)], capture_output=True,
+                       text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(out.read_text())
+    seg = d["fig2_segments"]
+    assert [s["mu"] for s in seg] == [0.3, 0.85, 0.3, 0.5]
+    assert seg[2]["all_four_lock"]
