@@ -296,7 +296,8 @@ class BrakingEngine:
         self.v0 = np.zeros(nn)
         self.mu_road = np.zeros(nn)
         self.active = np.ones(nn, dtype=bool)
-        self.need_est = config.obs_mode == "estimated" or config.action_mode == "slip_setpoint"
+        # the estimator always runs: info["mu_hat"] and the slip loop need it in every obs mode
+        self.need_est = True
         self._all_idx = np.arange(nn)
         ff = self.vehicle.brake_front_fraction
         self.valve_shares = np.array([[0.5 * ff, 0.5 * ff, 0.5 * (1 - ff), 0.5 * (1 - ff)]])
