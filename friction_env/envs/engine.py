@@ -296,8 +296,6 @@ class BrakingEngine:
         self.v0 = np.zeros(nn)
         self.mu_road = np.zeros(nn)
         self.active = np.ones(nn, dtype=bool)
-        # the estimator always runs: info["mu_hat"] and the slip loop need it in every obs mode
-        self.need_est = True
         self._all_idx = np.arange(nn)
         ff = self.vehicle.brake_front_fraction
         self.valve_shares = np.array([[0.5 * ff, 0.5 * ff, 0.5 * (1 - ff), 0.5 * (1 - ff)]])
@@ -415,10 +413,9 @@ class BrakingEngine:
                                self.RA[sl], self.RB[sl], self.RL[sl], self.RR[sl], self.RY[sl], DG, DX)
             self.X[sl], self.t[sl], self.DG[sl] = X, t, DG
         self._measure(idx)
-        if self.need_est:
-            e = self.est
-            EC.estimator_step_batch(self.XA, self.PM, self.PROB, self.HS, self.UP, self.UM, self.Z, self.ZV,
-                                    self.cfg.control_dt_s, True, act, e.model, self.ws, self.OUT)
+        # the estimator runs in every obs mode: info["mu_hat"] and the slip loop need it
+        EC.estimator_step_batch(self.XA, self.PM, self.PROB, self.HS, self.UP, self.UM, self.Z, self.ZV,
+                                self.cfg.control_dt_s, True, act, self.est.model, self.ws, self.OUT)
         if full:
             self.UP[:] = self.UM
         else:
