@@ -14,6 +14,7 @@ from .ekf_core import (
     E_FX,
     E_P,
     E_PHI,
+    E_R,
     E_W,
     MAX_NNZ_F,
     MAX_NNZ_H,
@@ -138,8 +139,13 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, mo
     updated = 0.0
     if do_update:
         zhat = np.empty(N_Z)
-        _nf, nh, _ax2, _ay2 = model_and_jacobian(xa, u_k, p_model, w_lock, dx, True, FI[0], FI[1], FV, HI[0], HI[1], HV)
-        measurement(xa, u_k, p_model, w_lock, zhat, V[5])
+        _nf, nh, ax2, ay2 = model_and_jacobian(xa, u_k, p_model, w_lock, dx, True, FI[0], FI[1], FV, HI[0], HI[1], HV)
+        zhat[0] = xa[E_R]  # h_A(x(-), u_k), eq. (A.20), from the same model evaluation as H
+        zhat[1] = xa[E_P]
+        for i in range(4):
+            zhat[2 + i] = xa[E_W + i]
+        zhat[6] = ax2
+        zhat[7] = ay2
         nu = np.empty(N_Z)
         for i in range(N_Z):
             nu[i] = z_k[i] - zhat[i]
