@@ -198,3 +198,17 @@ def test_short_ppo_training_runs(route):
     obs = venv.reset()
     act, _ = model.predict(obs, deterministic=True)
     assert act.shape == (venv.num_envs, 1)
+
+
+def test_learned_agent_trains_and_runs_through_the_agent_interface():
+    from agents.braking import run_episode
+    from agents.learned import SB3Agent, train_braking
+
+    model = train_braking("PPO", total_timesteps=1024, num_envs=4, v0_mps=(10.0, 20.0),
+                          algo_kwargs=dict(n_steps=128, batch_size=128, n_epochs=1))
+    env = gym.make("friction_env/Braking-v0", v0_mps=15.0)
+    r = run_episode(env, SB3Agent(model), seed=0)
+    assert r["terminated"] or r["truncated"]
+    assert np.isfinite(r["stopping_distance_m"])
+    with pytest.raises(fe.ConfigError, match="algo"):
+        train_braking("DQN")
