@@ -36,6 +36,16 @@ def systems(tb: float = 12000.0, pct: float = 100.0) -> list[tuple[str, Any, dic
     ]
 
 
+def _mean_while_moving(r: dict[str, Any], key: str, v_min: float = 5.0) -> float:
+    """Mean |a| over the maneuver until the speed falls below v_min (peaks are noise-sensitive)."""
+    x = np.asarray(r["x_m"])
+    t = np.asarray(r["t_s"])
+    v = np.gradient(x, t) if len(t) > 2 else np.full(len(t), np.inf)
+    m = v > v_min
+    a = np.abs(np.asarray(r[key]))
+    return float(a[m].mean()) if m.any() else float(a.mean())
+
+
 def rollout(system: str, agent: Any, kw: dict[str, Any], figure: str, mu: float, v0: float, steer: float = 0.0,
             pct: float | None = None, seed: int = 0) -> tuple[dict[str, Any], dict[str, Any]]:
     import gymnasium as gym
@@ -48,6 +58,7 @@ def rollout(system: str, agent: Any, kw: dict[str, Any], figure: str, mu: float,
            "setpoint_pct": pct if system.startswith("pid") else None, "stopping_distance_m": r["distance_x_m"],
            "path_length_end_m": r["stopping_distance_m"], "stable": r["stable"], "stopped": r["stopped"],
            "peak_ax_mps2": float(np.max(np.abs(r["ax_mps2"]))), "peak_ay_mps2": float(np.max(np.abs(r["ay_mps2"]))),
+           "mean_ax_mps2": _mean_while_moving(r, "ax_mps2"), "mean_ay_mps2": _mean_while_moving(r, "ay_mps2"),
            "final_y_m": float(r["y_m"][-1])}
     return rec, r
 
@@ -185,11 +196,11 @@ def plot(records: list[dict[str, Any]], paths: dict[str, Any], fig13: dict[str, 
     for k, mu in enumerate((0.3, 0.85)):
         for sysname in ("pid_ideal", "pid_ekf"):
             d = [r for r in records if r["figure"] == "fig16" and r["mu"] == mu and r["system"] == sysname]
-            ax[k].plot([r["peak_ax_mps2"] for r in d], [r["peak_ay_mps2"] for r in d], "o-", label=sysname)
+            ax[k].plot([r["mean_ax_mps2"] for r in d], [r["mean_ay_mps2"] for r in d], "o-", label=sysname)
             for r in d:
-                ax[k].annotate(f"{int(r['setpoint_pct'])}", (r["peak_ax_mps2"], r["peak_ay_mps2"]), fontsize=7)
-        ax[k].set_xlabel("peak |ax| [m/s^2]")
-        ax[k].set_ylabel("peak |ay| [m/s^2]")
+                ax[k].annotate(f"{int(r['setpoint_pct'])}", (r["mean_ax_mps2"], r["mean_ay_mps2"]), fontsize=7)
+        ax[k].set_xlabel("mean |ax| while v > 5 m/s [m/s^2]")
+        ax[k].set_ylabel("mean |ay| while v > 5 m/s [m/s^2]")
         ax[k].set_title(f"Fig. 16: set-point % of peak slip, mu {mu}")
         ax[k].legend()
     fig.tight_layout()
