@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from friction_env._validate import ConfigError, check_range
+from friction_env.params import valve_shares
 
 
 def _to_action(value: np.ndarray, max_value: float) -> np.ndarray:
@@ -71,9 +72,7 @@ class IdealABS(Agent):
         self.applying = np.ones(4, dtype=bool)
 
     def driver_share(self) -> np.ndarray:
-        f = self.front_fraction
-        tb = self.brake_torque_Nm
-        return np.minimum(np.array([f, f, 1 - f, 1 - f]) * 0.5 * tb, self.max_wheel_torque_Nm)
+        return np.minimum(valve_shares(self.front_fraction) * self.brake_torque_Nm, self.max_wheel_torque_Nm)
 
     def slip(self, obs, info) -> np.ndarray:
         return np.asarray(info["slip_true"], float)

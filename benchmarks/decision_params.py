@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from ._common import machine, pyplot, write_json
+from ._common import machine, plots_dir, pyplot, write_json
 
 MPH = 0.44704
 REPORT = {"max_prediction_error_m": 0.93, "br_mu0.3_dx75": (0.77, 1.05), "br_mu0.3_large_gap": (0.46, 0.63)}
@@ -55,10 +55,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     res = {"machine": machine(), "stopping_distance_curves": curves, "controlled_stops": stops,
            "max_prediction_error_m": max_err, "brake_ratio_mu0.3": br, "report": REPORT,
            "report_implied_decel_mps2": d_implied}
-    if args.plots:
+    p = plots_dir(args)
+    if p is not None:
         plt = pyplot()
-        p = pathlib.Path(args.plots)
-        p.mkdir(parents=True, exist_ok=True)
         fig, ax = plt.subplots(1, 2, figsize=(12, 5))
         for v in speeds:
             c = [r for r in curves if r["v0_mps"] == v]

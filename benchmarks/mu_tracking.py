@@ -4,12 +4,11 @@ report's fixed-P identification and our excitation-aware mode side by side."""
 from __future__ import annotations
 
 import argparse
-import pathlib
 from typing import Any
 
 import numpy as np
 
-from ._common import machine, pyplot, write_json
+from ._common import machine, plots_dir, pyplot, write_json
 from ._est import metrics, plot_case, run_case
 
 REPORT = {
@@ -43,10 +42,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     import friction_env as fe
     from friction_env.estimation import MuIdConfig
 
-    plt = pyplot() if args.plots else None
-    plots = pathlib.Path(args.plots) if args.plots else None
-    if plots:
-        plots.mkdir(parents=True, exist_ok=True)
+    plots = plots_dir(args)
+    plt = pyplot() if plots is not None else None
     records = []
     for c in cases():
         truth = fe.simulate(road=c["road"], brake_torque_Nm=c["tb"], steer_rad=c["steer"], duration_s=c["T"], seed=0)

@@ -5,12 +5,11 @@ for identification, without and with a static load sensor."""
 from __future__ import annotations
 
 import argparse
-import pathlib
 from typing import Any
 
 import numpy as np
 
-from ._common import machine, pyplot, write_json
+from ._common import machine, plots_dir, pyplot, write_json
 from ._est import metrics, plot_case, run_case
 
 REPORT = ("longitudinal forces tracked, lateral forces modestly biased; mu error up to 0.15 without a static "
@@ -23,10 +22,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from friction_env.sensors import SensorConfig
 
     truth = fe.simulate(road=fe.FIG2_ROAD, brake_torque_Nm=3000.0, steer_rad=0.15, duration_s=3.0)
-    plt = pyplot() if args.plots else None
-    plots = pathlib.Path(args.plots) if args.plots else None
-    if plots:
-        plots.mkdir(parents=True, exist_ok=True)
+    plots = plots_dir(args)
+    plt = pyplot() if plots is not None else None
     variants = [
         ("matched", {}, "simulation"),
         ("mismatch_no_load_sensor", {"vehicle": TAURUS_1990_SIM_FULL_LOAD, "tire": "sti-p185-70r13"}, "simulation"),

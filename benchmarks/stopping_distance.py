@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from ._common import machine, pyplot, write_json
+from ._common import machine, plots_dir, pyplot, write_json
 
 MPH55 = 55 * 0.44704
 REPORT = {
@@ -99,8 +99,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     summary = summarise(records, match_pct, fig13)
     print_summary(summary)
     res = {"machine": machine(), "records": records, "summary": summary, "report": REPORT, "fig13": fig13}
-    if args.plots:
-        plot(records, paths, fig13, pathlib.Path(args.plots))
+    p = plots_dir(args)
+    if p is not None:
+        plot(records, paths, fig13, p)
     write_json(args.json, res)
     return res
 

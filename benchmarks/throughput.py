@@ -22,8 +22,7 @@ def _truth_rtf(maneuver: dict[str, Any], duration_s: float) -> dict[str, float]:
     U = np.zeros((n, D.N_U))
     U[:, D.U_DELTA] = maneuver["steer_rad"]
     tb = maneuver["brake_torque_Nm"]
-    U[:, D.U_T:D.U_T + 2] = 0.35 * tb
-    U[:, D.U_T + 2:D.U_T + 4] = 0.15 * tb
+    U[:, D.U_T:D.U_T + 4] = tb * fe.TAURUS_1990_SIM.valve_shares
     X = np.empty((n + 1, D.N_X))
     Dg = np.empty((n + 1, D.N_DIAG))
     x0 = M.initial_state(24.6, fe.TAURUS_1990_SIM.R_w_m)

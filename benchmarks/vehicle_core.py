@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from ._common import machine, pyplot, write_json
+from ._common import machine, plots_dir, pyplot, write_json
 
 WHEELS = ("fl", "fr", "rl", "rr")
 
@@ -68,9 +68,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                           else f"{w} max slip {s[f'max_slip_{w}']:.2f}" for w in WHEELS)
         print(f"Fig. 2 segment {s['segment']} (mu {s['mu']}, {s['t0_s']}-{s['t1_s']} s): {locks}")
     print("report: 'all four wheels lock' on the mu = 0.3 parts")
-    if args.plots:
-        p = pathlib.Path(args.plots)
-        p.mkdir(parents=True, exist_ok=True)
+    p = plots_dir(args)
+    if p is not None:
         res["figures"] = plot_fig2(df, p)
     write_json(args.json, res)
     return res

@@ -25,7 +25,7 @@ import pandas as pd
 
 from ._validate import ConfigError
 from .dynamics import WHEELS
-from .estimation.estimator import Estimator, MuIdConfig, results_frame
+from .estimation.estimator import Estimator, MuIdConfig, log_arrays, results_frame
 from .sensors import INPUT_NAMES, Z_NAMES
 
 REQUIRED = ("t_s",) + Z_NAMES + INPUT_NAMES
@@ -83,17 +83,7 @@ def validate_log(log: pd.DataFrame) -> dict[str, object]:
 def process_log(log: pd.DataFrame, estimator: Estimator, progress: bool = False) -> pd.DataFrame:
     """Estimates for a validated log, in chunks (with an optional progress bar)."""
     notes = validate_log(log)
-    Z = log[list(Z_NAMES)].to_numpy(dtype=float)
-    valid = np.isfinite(Z)
-    Z = np.where(valid, Z, 0.0)
-    for i, w in enumerate(WHEELS):
-        c = f"valid_omega_{w}"
-        if c in log.columns:
-            valid[:, 2 + i] &= log[c].to_numpy(dtype=bool)
-    Uin = log[list(INPUT_NAMES)].to_numpy(dtype=float)
-    if "drive_torque_Nm" in log.columns:
-        Uin = np.column_stack([Uin, log["drive_torque_Nm"].to_numpy(dtype=float)])
-    t = log["t_s"].to_numpy(dtype=float)
+    t, Z, valid, Uin = log_arrays(log)
     bar = None
     if progress:
         from tqdm import tqdm

@@ -160,9 +160,7 @@ def simulate(
             U[:, D.U_T + i] = sample(f"wheel_torque_Nm[{w}]", spec, t, 0.0, MAX_WHEEL_BRAKE_TORQUE_NM, "N m")
     else:
         tb = sample("brake_torque_Nm", brake_torque_Nm, t, 0.0, MAX_TOTAL_BRAKE_TORQUE_NM, "N m")
-        ff = core.vehicle.brake_front_fraction
-        U[:, D.U_T + 0] = U[:, D.U_T + 1] = 0.5 * ff * tb
-        U[:, D.U_T + 2] = U[:, D.U_T + 3] = 0.5 * (1.0 - ff) * tb
+        U[:, D.U_T:D.U_T + 4] = tb[:, None] * core.vehicle.valve_shares[None, :]
     U[:, D.U_TD] = sample("drive_torque_Nm", drive_torque_Nm, t, 0.0, MAX_DRIVE_TORQUE_NM, "N m")
     if x0 is None:
         x_init = initial_state(v0, core.vehicle.R_w_m)

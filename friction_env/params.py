@@ -198,6 +198,12 @@ class VehicleParams:
         r = w * self.L_f_m / self.wheelbase_m / 2.0
         return (f, f, r, r)
 
+    @property
+    def valve_shares(self) -> np.ndarray:
+        """Per-wheel (fl, fr, rl, rr) share of a total brake torque Tb through the proportioning
+        valve (report App. A: 70 % front, 30 % rear, split equally on each axle)."""
+        return valve_shares(self.brake_front_fraction)
+
     def mass_matrix(self) -> np.ndarray:
         """Constant matrix M with M @ [vy_dot, r_dot, p_dot] = rhs of eqs. A.2-A.4."""
         m, ms, h = self.mass_total_kg, self.mass_sprung_kg, self.h_m
@@ -273,6 +279,12 @@ class VehicleParams:
             compliance_steer_Fy_rear_rad_per_N=0.0,
             compliance_steer_Mz_rear_rad_per_Nm=0.0,
         )
+
+
+def valve_shares(front_fraction: float) -> np.ndarray:
+    """(fl, fr, rl, rr) shares of a total brake torque for a given front fraction."""
+    f = float(front_fraction)
+    return np.array([0.5 * f, 0.5 * f, 0.5 * (1.0 - f), 0.5 * (1.0 - f)])
 
 
 #: 1990 Ford Taurus simulation model, Table 1 "Simulation model" column.

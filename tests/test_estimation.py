@@ -87,7 +87,7 @@ def test_hybrid_machinery_equals_textbook_linear_kalman_filter():
     hr_, hc_ = np.nonzero(Cm)
     hr, hc, hv = hr_.astype(np.int64), hc_.astype(np.int64), Cm[hr_, hc_].copy()
     scratch = [np.zeros((n, n)) for _ in range(6)]
-    U, S, W = np.zeros((n, 8)), np.zeros((8, 8)), np.zeros(n)
+    U, S = np.zeros((n, 8)), np.zeros((8, 8))
     use = np.ones(8, dtype=bool)
     truth = rng.normal(0, 1, n)
     for _ in range(30):
@@ -105,7 +105,7 @@ def test_hybrid_machinery_equals_textbook_linear_kalman_filter():
         x = Phi @ x
         K.propagate_covariance(P, fr, fc, fv, len(fv), q, dt, 20, *scratch)
         nu = z - Cm @ x
-        K.joseph_update(x, P, nu, hr, hc, hv, len(hv), r, use, U, S, W)
+        K.joseph_update(x, P, nu, hr, hc, hv, len(hv), r, use, U, S)
     np.testing.assert_allclose(P, P_ref, rtol=1e-7, atol=1e-10)
     np.testing.assert_allclose(x, x_ref, rtol=1e-7, atol=1e-9)
     assert np.allclose(P, P.T) and np.all(np.linalg.eigvalsh(P) > 0)

@@ -294,11 +294,9 @@ class BrakingEngine:
         self.integ = np.zeros((nn, 4))
         self.x_start = np.zeros(nn)
         self.v0 = np.zeros(nn)
-        self.mu_road = np.zeros(nn)
         self.active = np.ones(nn, dtype=bool)
         self._all_idx = np.arange(nn)
-        ff = self.vehicle.brake_front_fraction
-        self.valve_shares = np.array([[0.5 * ff, 0.5 * ff, 0.5 * (1 - ff), 0.5 * (1 - ff)]])
+        self.valve_shares = self.vehicle.valve_shares[None, :]
         self.steer_profile = isinstance(config.steer, Profile)
 
     # ---------------------------------------------------------------- reset
@@ -324,7 +322,6 @@ class BrakingEngine:
         D.outputs_batch(self.X[i:i + 1], self.U[i:i + 1], self.t[i:i + 1], self.P_all[i:i + 1], self.kinds[i:i + 1],
                         self.TP[i:i + 1], self.RA[i:i + 1], self.RB[i:i + 1], self.RL[i:i + 1], self.RR[i:i + 1],
                         self.RY[i:i + 1], self.DG[i:i + 1], self.DX[i:i + 1])
-        self.mu_road[i] = float(np.mean(self.DG[i, D.D_MU:D.D_MU + 4]))
         # estimator initialised with the true state (report), equal priors
         e = self.est
         e.reset(x0_truth=self.X[i])

@@ -151,7 +151,7 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, mo
             nu[i] = z_k[i] - zhat[i]
             if zvalid[i]:
                 m_used += 1
-        nis = joseph_update(xa, Pm, nu, HI[0], HI[1], HV, nh, rdiag, zvalid, U, S, V[5])
+        nis = joseph_update(xa, Pm, nu, HI[0], HI[1], HV, nh, rdiag, zvalid, U, S)
         updated = 1.0 if nis >= 0.0 else 0.0
     # a non-finite state or covariance is re-initialised from this measurement (and flagged)
     finite = True

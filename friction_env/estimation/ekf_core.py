@@ -365,7 +365,7 @@ def _cholesky_solve_inplace(S, B, m):
 
 
 @jit
-def joseph_update(xa, Pm, nu, hr, hc, hv, nnz_h, rdiag, use, U, S, W):
+def joseph_update(xa, Pm, nu, hr, hc, hv, nnz_h, rdiag, use, U, S):
     """Measurement update (eqs. A.23-A.25) with the channels where use[i] is True.
 
     nu: innovation z - h (8,). Returns the normalised innovation squared (NIS) over the used
@@ -415,14 +415,13 @@ def joseph_update(xa, Pm, nu, hr, hc, hv, nnz_h, rdiag, use, U, S, W):
             S[a, b] = s
             S[b, a] = s
         S[a, a] += rdiag[idx[a]]
-    Sm = S[:m, :m].copy()
     # W = S^-1 U^T (m x n); K = W^T
     Wm = np.empty((m, n + 1))
     for a in range(m):
         for i in range(n):
             Wm[a, i] = U[i, a]
         Wm[a, n] = nu[idx[a]]
-    logdet = _cholesky_solve_inplace(Sm, Wm, m)
+    logdet = _cholesky_solve_inplace(S, Wm, m)  # reads S, does not modify it
     if logdet == -np.inf:
         return -1.0
     nis = 0.0

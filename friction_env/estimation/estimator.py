@@ -21,7 +21,7 @@ from ..params import G_MPS2, VehicleParams, get_vehicle
 from ..sensors import SensorConfig, get_sensor_config
 from ..tires import TireParams, get_tire
 from . import core as C
-from .ekf_core import E_FD, E_FX, E_FYF, E_FYR, E_P, E_R, E_VX, E_W, N_E
+from .ekf_core import E_FD, E_FX, E_W, N_E
 from .mu_core import MODE_EXCITATION, MODE_FIXED
 
 #: weight matrices P (diagonal) of eq. (5). ``braking`` is the report's; the others are ours.
@@ -228,23 +228,13 @@ class Estimator:
         """Initialise: from a true 9-state (report: "initialised with the true state") when
         given, else from the first measurement z0 (8,) and inputs u0 (6,)."""
         self.xa = np.zeros(N_E)
+        self.P = np.diag(self.p0)
         if x0_truth is not None:
             x = np.asarray(x0_truth, dtype=float)
             self.xa[0:5] = x[0:5]
             self.xa[E_W:E_W + 4] = x[D.X_W:D.X_W + 4]
-        elif z0 is not None:
-            z = np.asarray(z0, dtype=float)
-            veh = self.vehicle
-            self.xa[E_VX] = max(float(np.mean(z[2:6])) * veh.R_w_m, 0.0)
-            self.xa[E_R] = z[0]
-            self.xa[E_P] = z[1]
-            self.xa[E_W:E_W + 4] = np.maximum(z[2:6], 0.0)
-            m = veh.mass_total_kg
-            fz = np.asarray(veh.static_wheel_loads_N)
-            self.xa[E_FX:E_FX + 4] = -m * z[6] * fz / fz.sum()
-            self.xa[E_FYF] = m * z[7] * veh.L_r_m / veh.wheelbase_m
-            self.xa[E_FYR] = m * z[7] * veh.L_f_m / veh.wheelbase_m
-        self.P = np.diag(self.ekf.p0_diag())
+        elif z0 is not None:  # the same start-up as the compiled re-initialisation
+            C.reinit_from_measurement(self.xa, self.P, np.asarray(z0, dtype=float), self.p_model, self.p0)
         self.prob = np.full(len(self.hypotheses), 1.0 / len(self.hypotheses))
         self.health = np.zeros(C.N_HEALTH)
         self.u_prev = np.zeros(D.N_U) if u0 is None else self._u6(u0)
@@ -334,19 +324,26 @@ class Estimator:
 
     def run_log(self, log: pd.DataFrame, x0_truth: np.ndarray | None = None) -> pd.DataFrame:
         """Estimates for a sensor-log DataFrame (:data:`friction_env.sensors.LOG_COLUMNS`)."""
-        from ..sensors import INPUT_NAMES, Z_NAMES
+        t, Z, valid, Uin = log_arrays(log)
+        return results_frame(self.run_arrays(t, Z, Uin, valid, x0_truth=x0_truth), self.hypotheses)
 
-        valid = np.ones((len(log), 8), dtype=bool)
-        for i, w in enumerate(D.WHEELS):
-            c = f"valid_omega_{w}"
-            if c in log.columns:
-                valid[:, 2 + i] = log[c].to_numpy(dtype=bool)
-        Uin = log[list(INPUT_NAMES)].to_numpy(dtype=float)
-        if "drive_torque_Nm" in log.columns:
-            Uin = np.column_stack([Uin, log["drive_torque_Nm"].to_numpy(dtype=float)])
-        res = self.run_arrays(log["t_s"].to_numpy(dtype=float), log[list(Z_NAMES)].to_numpy(dtype=float), Uin,
-                              valid, x0_truth=x0_truth)
-        return results_frame(res, self.hypotheses)
+
+def log_arrays(log: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(t, z, valid, inputs) from a sensor-log frame. A channel is invalid at a sample where it
+    is NaN or its ``valid_omega_<w>`` flag is 0; NaN samples are zeroed (never used)."""
+    from ..sensors import INPUT_NAMES, Z_NAMES
+
+    Z = log[list(Z_NAMES)].to_numpy(dtype=float)
+    valid = np.isfinite(Z)
+    Z = np.where(valid, Z, 0.0)
+    for i, w in enumerate(D.WHEELS):
+        c = f"valid_omega_{w}"
+        if c in log.columns:
+            valid[:, 2 + i] &= log[c].to_numpy(dtype=bool)
+    Uin = log[list(INPUT_NAMES)].to_numpy(dtype=float)
+    if "drive_torque_Nm" in log.columns:
+        Uin = np.column_stack([Uin, log["drive_torque_Nm"].to_numpy(dtype=float)])
+    return log["t_s"].to_numpy(dtype=float), Z, valid, Uin
 
 
 STATE_COLUMNS = ["vx_hat_mps", "vy_hat_mps", "r_hat_radps", "p_hat_radps", "phi_hat_rad"] + \
