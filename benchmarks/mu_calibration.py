@@ -34,7 +34,13 @@ MANEUVERS = ("light", "moderate", "locked", "combined")
 MISMATCHES = ("none", "grade", "payload", "drag", "tyre")
 MISMATCH_P = (0.25, 0.15, 0.15, 0.15, 0.30)
 VEHICLE = "taurus-1994-field"
-ESTIMATORS = {"before": {}, "after": {"robust": True, "hypotheses": "wide", "mode": "excitation"}}
+_ROBUST = {"robust": True, "hypotheses": "wide", "mode": "excitation"}
+#: "before": the report's estimator; "after": the robust identification with the configured tyre's
+#: curve family only; "shapes": joint (mu, curve shape) hypotheses over the tyre and the library;
+#: "shapes_holdout": the same without the truth's own surface curve (a shape the estimator has
+#: never seen: the library minus the run's surface)
+ESTIMATORS = {"before": {}, "after": _ROBUST, "shapes": {**_ROBUST, "shapes": "library"},
+              "shapes_holdout": {**_ROBUST, "shapes": "holdout"}}
 
 
 def draw_run(k: int, seed: int) -> dict[str, Any]:
@@ -91,7 +97,10 @@ def score_run(run: dict[str, Any], df: Any, log: Any, est_kw: dict[str, Any]) ->
     from friction_env.surfaces import NAMES, SURFACES
     from friction_env.tires import peak_slip
 
-    est = Estimator(VEHICLE, "sti", "simulation", mu=MuIdConfig(weights="braking", **est_kw))
+    kw = dict(est_kw)
+    if kw.get("shapes") == "holdout":
+        kw["shapes"] = ("tyre", *[n for n in NAMES if n != run["road"]])
+    est = Estimator(VEHICLE, "sti", "simulation", mu=MuIdConfig(weights="braking", **kw))
     x0 = np.zeros(D.N_X)
     x0[D.X_VX] = run["v0_mps"]
     x0[D.X_W:D.X_W + 4] = run["v0_mps"] / est.vehicle.R_w_m

@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 from .. import params as P
+from ..dynamics import U_T
 from .._jit import jit
 from ..sensor_core import Z_AX, Z_AY, Z_OMEGA, Z_P, Z_R
 from .ekf_core import (
@@ -32,7 +33,7 @@ from .ekf_core import (
     propagate_state,
     wheel_estimates,
 )
-from .mu_core import credible_set, mu_update, posterior_moments
+from .mu_core import SHAPE_TYRE, credible_set, joint_marginal, mu_update, posterior_moments
 
 O_MU_HAT, O_MU_STD, O_NIS, O_NIS_DOF, O_UPDATED = 0, 1, 2, 3, 4
 O_S, O_ALPHA, O_V, O_FZ = 5, 9, 13, 17
@@ -40,8 +41,8 @@ O_AX, O_AY, O_DIVERGED, O_NIS_AVG = 21, 22, 23, 24
 O_MU_LO90, O_MU_HI90, O_MISMATCH, O_FIT = 25, 26, 27, 28
 N_OUT = 29
 
-H_NIS_AVG, H_COUNT, H_DIVERGED, H_MISFIT, H_OUTSIDE = 0, 1, 2, 3, 4
-N_HEALTH = 5
+H_NIS_AVG, H_COUNT, H_DIVERGED, H_MISFIT, H_OUTSIDE, H_DEAD_RECKON = 0, 1, 2, 3, 4, 5
+N_HEALTH = 6
 #: mismatch detection (robust identification): a sample misfits when the best hypothesis's mean
 #: squared normalised force residual exceeds FIT_MAX, when a wheel brakes (Fx / Fz > SIGN_FX)
 #: while its estimated slip drives (< -SIGN_SLIP), or when the innovation NIS average exceeds
@@ -59,23 +60,41 @@ TAU_CORR_S = 0.25
 #: robust identification: samples in a row whose best hypothesis lies outside the posterior's 90 %
 #: set before the evidence is taken untempered (a road change)
 CHANGE_SAMPLES = 4
+#: robust longitudinal reference: while every measured brake torque is below FREE_TORQUE_NM the rear
+#: (undriven) wheels roll freely and their mean measured speed x R_w is a pseudo-measurement of vx
+#: with standard deviation ROLL_SPEED_STD_FRAC x vx (effective rolling radius and free-rolling slip)
+#: beside the wheel-speed noise; otherwise vx is dead-reckoned and an unmodelled longitudinal
+#: acceleration of VX_BIAS_STD_MPS2 (1 sigma: grade, drag, payload the model does not know) is
+#: taken to have acted over the dead-reckoned time, so the slips' stated uncertainty grows with it
+FREE_TORQUE_NM = 5.0
+ROLL_SPEED_STD_FRAC = 0.005
+VX_BIAS_STD_MPS2 = 0.25
 LOCK_SLIP = 0.9  #: estimated slip above which a wheel's Fx counts as unobservable (robust identification)
 NIS_AVG_SAMPLES = 40.0  #: EWMA length of the NIS health average (1 s at 40 Hz)
 NIS_DIVERGED = 4.0  #: diverged when the NIS average exceeds this multiple of its dof
 
 
 def model_tuple(p_model, p_fz, q, rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0,
-                robust=False) -> tuple:
-    """The constants of one estimator, in the order :func:`estimator_step` unpacks them."""
+                robust=False, shapes=(SHAPE_TYRE,), shape_prior=(1.0,)) -> tuple:
+    """The constants of one estimator, in the order :func:`estimator_step` unpacks them.
+    shapes: the identification's curve families (:func:`friction_env.estimation.mu_core.mu_update`),
+    shape_prior: their prior probabilities (sum 1)."""
     return (np.ascontiguousarray(p_model, dtype=np.float64), np.ascontiguousarray(p_fz, dtype=np.float64),
             np.ascontiguousarray(q, dtype=np.float64), np.ascontiguousarray(rdiag, dtype=np.float64),
             float(w_lock), int(n_sub), np.ascontiguousarray(hyps, dtype=np.float64), int(kind),
             np.ascontiguousarray(tp, dtype=np.float64), np.ascontiguousarray(pinv, dtype=np.float64),
             np.ascontiguousarray(use6, dtype=np.bool_), float(eps), int(mode), float(min_speed),
-            np.ascontiguousarray(p0, dtype=np.float64), bool(robust))
+            np.ascontiguousarray(p0, dtype=np.float64), bool(robust), np.ascontiguousarray(shapes, dtype=np.int64),
+            np.ascontiguousarray(shape_prior, dtype=np.float64))
 
 
-def new_workspace(n_hyp: int) -> tuple[np.ndarray, ...]:
+def health_size(n_hyp: int, n_shapes: int = 1) -> int:
+    """Length of an estimator's health array: N_HEALTH health entries, then (with more than one
+    shape) the joint (mu, shape) posterior, n_hyp x n_shapes (zeros: not yet initialised)."""
+    return N_HEALTH + (n_hyp * n_shapes if n_shapes > 1 else 0)
+
+
+def new_workspace(n_hyp: int, n_shapes: int = 1) -> tuple[np.ndarray, ...]:
     """Scratch arrays for :func:`estimator_step` (allocated once per estimator)."""
     return (
         np.zeros((7, N_E, N_E)),
@@ -86,8 +105,8 @@ def new_workspace(n_hyp: int) -> tuple[np.ndarray, ...]:
         np.zeros(MAX_NNZ_H),
         np.zeros((N_E, N_Z)),
         np.zeros((N_Z, N_Z)),
-        np.zeros((n_hyp, 6)),
-        np.zeros(n_hyp),
+        np.zeros((n_hyp * n_shapes, 6)),
+        np.zeros(n_hyp * n_shapes),
     )
 
 
@@ -122,9 +141,10 @@ def reinit_from_measurement(xa, Pm, z, p, p0):
 
 
 @jit
-def slip_uncertainty(xa, Pm, p, s, sig_s, sig_ta):
+def slip_uncertainty(xa, Pm, p, s, sig_s, sig_ta, extra_var_vx):
     """First-order standard deviations of each wheel's slip and tan(slip angle) from the EKF
-    covariance: s = 1 - omega R / v (braking), tan(alpha) ~ -(vy + x_i r) / v."""
+    covariance: s = 1 - omega R / v (braking), tan(alpha) ~ -(vy + x_i r) / v. extra_var_vx: a
+    variance of vx [m^2/s^2] added to the covariance's (the dead-reckoning bias; 0: none)."""
     rw = p[P.P_RW]
     v = max(xa[E_VX], p[P.P_V_LOW])
     for i in range(4):
@@ -135,11 +155,46 @@ def slip_uncertainty(xa, Pm, p, s, sig_s, sig_ta):
         else:
             a = 1.0 / (w * rw) if w * rw > v else 0.0
             b = -v * rw / (w * rw) ** 2 if w * rw > v else 0.0
-        var = a * a * Pm[0, 0] + b * b * Pm[E_W + i, E_W + i] + 2.0 * a * b * Pm[0, E_W + i]
+        var = a * a * (Pm[0, 0] + extra_var_vx) + b * b * Pm[E_W + i, E_W + i] + 2.0 * a * b * Pm[0, E_W + i]
         sig_s[i] = math.sqrt(max(var, 0.0))
         xi = p[P.P_LF] if i < 2 else -p[P.P_LR]
         vt = Pm[1, 1] + xi * xi * Pm[2, 2] + 2.0 * xi * Pm[1, 2]
         sig_ta[i] = math.sqrt(max(vt, 0.0)) / v
+
+
+@jit
+def free_rolling_update(xa, Pm, u_k, z_k, zvalid, p, rdiag):
+    """The robust longitudinal reference: when every measured brake torque is below FREE_TORQUE_NM
+    and both rear wheel speeds are valid, a scalar Kalman update (Joseph form) of the state with
+    vx = R_w (omega_rl + omega_rr) / 2 measured, variance (ROLL_SPEED_STD_FRAC vx)^2 + R_w^2
+    sigma_omega^2 / 2. Returns True when it was applied."""
+    for i in range(4):
+        if u_k[U_T + i] > FREE_TORQUE_NM:
+            return False
+    if not (zvalid[Z_OMEGA + 2] and zvalid[Z_OMEGA + 3]):
+        return False
+    rw = p[P.P_RW]
+    z = 0.5 * rw * (z_k[Z_OMEGA + 2] + z_k[Z_OMEGA + 3])
+    r_meas = (ROLL_SPEED_STD_FRAC * abs(xa[E_VX])) ** 2 + 0.25 * rw * rw * (rdiag[Z_OMEGA + 2] + rdiag[Z_OMEGA + 3])
+    n = xa.shape[0]
+    s = Pm[0, 0] + r_meas
+    if not (s > 0.0):
+        return False
+    k = np.empty(n)
+    for i in range(n):
+        k[i] = Pm[i, 0] / s
+    y = z - xa[E_VX]
+    for i in range(n):
+        xa[i] += k[i] * y
+    # Joseph form with H = e_0: P <- (I - k e0') P (I - k e0')' + k r k'
+    p0 = np.empty(n)
+    for i in range(n):
+        p0[i] = Pm[i, 0]
+    p00 = Pm[0, 0]
+    for i in range(n):
+        for j in range(n):
+            Pm[i, j] += -k[i] * p0[j] - p0[i] * k[j] + k[i] * k[j] * (p00 + r_meas)
+    return True
 
 
 @jit
@@ -150,7 +205,8 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, mo
     model: the tuple from :func:`model_tuple` (vehicle, tyre, noise and identification
     constants); ws: the scratch tuple from :func:`new_workspace`.
     """
-    p_model, p_fz, q, rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0, robust = model
+    (p_model, p_fz, q, rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0, robust, shapes,
+     shape_prior) = model
     M, V, FI, FV, HI, HV, U, S, T, LL = ws
     dx = V[0]
     # F evaluated at the start of the interval (x_{k-1}(+)), held over it for eq. (A.22)
@@ -184,6 +240,9 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, mo
             finite = False
     if not finite:
         reinit_from_measurement(xa, Pm, z_k, p_model, p0)
+    if robust:
+        anchored = do_update and free_rolling_update(xa, Pm, u_k, z_k, zvalid, p_model, rdiag)
+        hs[H_DEAD_RECKON] = 0.0 if anchored else hs[H_DEAD_RECKON] + dt
     # derived quantities at the posterior
     s = np.empty(4)
     ta = np.empty(4)
@@ -205,7 +264,8 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, mo
     sig_s = np.zeros(4)
     sig_ta = np.zeros(4)
     if mode == 1:
-        slip_uncertainty(xa, Pm, p_model, s, sig_s, sig_ta)
+        bias = VX_BIAS_STD_MPS2 * hs[H_DEAD_RECKON] if robust else 0.0
+        slip_uncertainty(xa, Pm, p_model, s, sig_s, sig_ta, bias * bias)
     locked = np.zeros(4, np.bool_)
     if robust:
         for i in range(4):
@@ -213,6 +273,18 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, mo
     fit = 0.0
     misfit = False
     J = hyps.shape[0]
+    S = shapes.shape[0]
+    if S > 1:  # the joint (mu, shape) posterior lives behind the health entries
+        joint = hs[N_HEALTH:N_HEALTH + J * S]
+        tot = 0.0
+        for r in range(J * S):
+            tot += joint[r]
+        if not (tot > 0.0):  # first sample after a reset: the mu posterior x the shape prior
+            for k in range(S):
+                for j in range(J):
+                    joint[k * J + j] = prob[j] * shape_prior[k]
+    else:
+        joint = prob
     if xa[E_VX] >= min_speed:
         flagged = hs[H_MISFIT] > 0.5
         temper = 1.0
@@ -221,13 +293,11 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, mo
             # 90 % set for CHANGE_SAMPLES samples (the road changed), the evidence is not tempered
             temper = 1.0 if hs[H_OUTSIDE] >= CHANGE_SAMPLES else min(dt / TAU_CORR_S, 1.0)
             lo_prev, hi_prev = credible_set(prob, hyps, 0.9)
-        mu_hat, mu_std, _ok, fit = mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, sig_s,
-                                             sig_ta, T, LL, locked, not (robust and flagged), temper)
+        mu_hat, mu_std, _ok, fit, best_row = mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps,
+                                                       mode, sig_s, sig_ta, T, LL, locked,
+                                                       not (robust and flagged), temper, shapes, joint)
         if robust:
-            jb = 0
-            for j in range(J):
-                if LL[j] > LL[jb]:
-                    jb = j
+            jb = best_row % J
             outside = hyps[jb] < lo_prev or hyps[jb] > hi_prev
             hs[H_OUTSIDE] = hs[H_OUTSIDE] + 1.0 if outside else 0.0
         misfit = fit > FIT_MAX
@@ -238,8 +308,12 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, mo
             misfit = True
         if robust and flagged:  # fits nothing: relax towards the prior instead of collapsing
             lam = min(dt / WIDEN_TAU_S, 1.0)
-            for j in range(J):
-                prob[j] = (1.0 - lam) * prob[j] + lam / J
+            for k in range(S):
+                for j in range(J):
+                    r = k * J + j
+                    joint[r] = (1.0 - lam) * joint[r] + lam * shape_prior[k] / J
+            if S > 1:
+                joint_marginal(joint, J, S, prob)
             mu_hat, mu_std = posterior_moments(prob, hyps)
         a_m = min(dt / MISFIT_TAU_S, 1.0)
         hs[H_MISFIT] += a_m * ((1.0 if misfit else 0.0) - hs[H_MISFIT])

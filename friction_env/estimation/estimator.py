@@ -22,7 +22,8 @@ from ..sensors import SensorConfig, get_sensor_config
 from ..tires import TireParams, get_tire
 from . import core as C
 from .ekf_core import E_FD, E_FX, E_W, N_E
-from .mu_core import MODE_EXCITATION, MODE_FIXED
+from ..surfaces import NAMES as SURFACE_NAMES
+from .mu_core import MODE_EXCITATION, MODE_FIXED, SHAPE_TYRE
 
 #: weight matrices P (diagonal) of eq. (5). ``braking`` is the report's; the others are ours.
 WEIGHT_PRESETS: dict[str, tuple[float, ...]] = {
@@ -121,6 +122,14 @@ class MuIdConfig:
     #: wheels, mismatch detection (the flag and fit figure are output either way), widening
     #: towards the prior while mismatched. False: the report's eqs. 4-7 (reproduction default)
     robust: bool = False
+    #: curve families of the hypotheses (beyond the report): "tyre" — the configured tyre at each
+    #: mu (the report's family); "library" — the tyre plus every library surface's Burckhardt curve
+    #: scaled to each mu (joint (mu, shape) hypotheses, the mu marginal reported); or a tuple of
+    #: names, "tyre" and/or surface names (friction_env.surfaces.NAMES)
+    shapes: str | tuple[str, ...] = "tyre"
+    #: prior probability of the configured tyre's family when other shapes are listed; the rest
+    #: is shared equally by the surface shapes
+    shape_prior_tyre: float = 0.5
 
     def __post_init__(self) -> None:
         if isinstance(self.hypotheses, str):
@@ -157,6 +166,42 @@ class MuIdConfig:
         for wheel in self.bad_wheels:
             if wheel not in D.WHEELS:
                 raise ConfigError(f"bad_wheels entry {wheel!r}; allowed: {list(D.WHEELS)}")
+        allowed = ["tyre", *SURFACE_NAMES]
+        if isinstance(self.shapes, str):
+            if self.shapes not in ("tyre", "library"):
+                raise ConfigError(f"shapes = {self.shapes!r}; allowed: 'tyre', 'library' or a tuple of names "
+                                  f"from {allowed}")
+        else:
+            sh = tuple(self.shapes)
+            if not sh:
+                raise ConfigError(f"shapes needs at least one name from {allowed}")
+            for i, name in enumerate(sh):
+                if name not in allowed:
+                    raise ConfigError(f"shapes[{i}] = {name!r}; allowed: {allowed}")
+            if len(set(sh)) != len(sh):
+                raise ConfigError(f"shapes has a repeated name: {sh}")
+            object.__setattr__(self, "shapes", sh)
+        check_range("shape_prior_tyre", self.shape_prior_tyre, 0.0, 1.0, lo_open=True)
+
+    def shape_names(self) -> tuple[str, ...]:
+        """The curve families in the compiled order ("tyre" first when listed)."""
+        if self.shapes == "tyre":
+            return ("tyre",)
+        if self.shapes == "library":
+            return ("tyre", *SURFACE_NAMES)
+        return tuple(sorted(self.shapes, key=lambda n: -1 if n == "tyre" else SURFACE_NAMES.index(n)))
+
+    def shape_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """(codes (S,) int64: SHAPE_TYRE or a surface index, prior (S,)) for the compiled update."""
+        names = self.shape_names()
+        codes = np.array([SHAPE_TYRE if n == "tyre" else SURFACE_NAMES.index(n) for n in names], dtype=np.int64)
+        n_surf = sum(n != "tyre" for n in names)
+        if "tyre" in names and n_surf:
+            prior = np.array([self.shape_prior_tyre if n == "tyre" else (1.0 - self.shape_prior_tyre) / n_surf
+                              for n in names])
+        else:
+            prior = np.full(len(names), 1.0 / len(names))
+        return codes, prior
 
     def weight_diag(self) -> np.ndarray:
         w = WEIGHT_PRESETS[self.weights] if isinstance(self.weights, str) else self.weights
@@ -235,11 +280,13 @@ class Estimator:
         bad = set(self.mu.bad_wheels) | {D.WHEELS[i] for i in self.sensors.bad_wheels}
         self.use6 = np.array([D.WHEELS[i] not in bad for i in range(4)] + [True, True])
         self.mode = MODE_EXCITATION if self.mu.mode == "excitation" else MODE_FIXED
-        self._ws = C.new_workspace(len(self.hypotheses))
+        self.shapes, self.shape_prior = self.mu.shape_arrays()
+        self.n_shapes = len(self.shapes)
+        self._ws = C.new_workspace(len(self.hypotheses), self.n_shapes)
         self.model = C.model_tuple(self.p_model, self.p_fz, self.q, self.rdiag, self.ekf.wheel_lock_radps,
                                    self.ekf.n_substeps, self.hypotheses, self.tire.kind, self.tire.to_array(),
                                    self.pinv, self.use6, self.mu.eps, self.mode, self.mu.min_speed_mps, self.p0,
-                                   self.mu.robust)
+                                   self.mu.robust, self.shapes, self.shape_prior)
         self._out = np.zeros(C.N_OUT)
         self.reset()
 
@@ -257,7 +304,7 @@ class Estimator:
         elif z0 is not None:  # the same start-up as the compiled re-initialisation
             C.reinit_from_measurement(self.xa, self.P, np.asarray(z0, dtype=float), self.p_model, self.p0)
         self.prob = np.full(len(self.hypotheses), 1.0 / len(self.hypotheses))
-        self.health = np.zeros(C.N_HEALTH)
+        self.health = np.zeros(C.health_size(len(self.hypotheses), self.n_shapes))
         self.u_prev = np.zeros(D.N_U) if u0 is None else self._u6(u0)
 
     @staticmethod

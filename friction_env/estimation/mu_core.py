@@ -26,6 +26,7 @@ import math
 import numpy as np
 
 from .._jit import jit
+from ..surfaces import surface_force_tan, surface_peak
 from ..tires import tire_force_tan
 
 MODE_FIXED = 0
@@ -126,18 +127,32 @@ def credible_set(prob, hyps, mass):
     return hyps[lo_j] - 0.5 * step_lo, hyps[hi_j] + 0.5 * step_hi
 
 
+#: shape code of the configured tyre (the report's hypothesis family) in a shape set
+SHAPE_TYRE = -1
+
+
 @jit
 def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, sig_s, sig_ta, T, loglik, locked,
-              do_update, temper=1.0):
+              do_update, temper, shapes, joint):
     """One identification step. fhat: EKF forces [Fx x4, Fy_f, Fy_r] [N]; use: which of the
     six components enter (a bad wheel is left out); sig_s, sig_ta: standard deviations of the
     slip and tan(slip angle) estimates (mode 1 only); locked (4,): wheels whose Fx is not
     observable (robust identification: pooled per axle, or over the car when both axles have
     one); do_update: False computes the fit only; temper: the log-likelihood's weight (robust
     identification: successive EKF force estimates are strongly correlated, so each sample counts
-    as a fraction of an independent one). Returns (mu_hat, mu_std, updated, fit) with fit
-    the best hypothesis's mean squared normalised residual per component used."""
+    as a fraction of an independent one).
+
+    Shapes (beyond the report): ``shapes`` (S,) lists curve families — ``SHAPE_TYRE`` (the
+    configured tyre at friction mu, the report's family) or a library surface index k (its
+    Burckhardt curve scaled to peak mu at the wheel's speed: ``F_k(s, v) mu / peak_k(v)``). The
+    hypotheses are the pairs (mu_j, shape_k), row ``k J + j`` of T (J S, 6), loglik (J S,) and of
+    the joint posterior ``joint`` (J S,); ``prob`` (J,) receives its mu marginal. With S = 1 the
+    joint *is* prob (the caller passes the same array) and this is the report's update.
+
+    Returns (mu_hat, mu_std, updated, fit, best_row) with fit the best hypothesis's mean squared
+    normalised residual per component used."""
     J = hyps.shape[0]
+    S = shapes.shape[0]
     fn = np.empty(6)
     for i in range(4):
         fn[i] = fhat[i] / fz[i] if fz[i] > 0.0 else 0.0
@@ -145,25 +160,48 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
     zr = fz[2] + fz[3]
     fn[4] = fhat[4] / zf if zf > 0.0 else 0.0
     fn[5] = fhat[5] / zr if zr > 0.0 else 0.0
-    fxb = np.empty((J, 4))  # each hypothesis's wheel forces, kept for the excitation-aware slopes
+    fxb = np.empty((J, 4))  # each tyre hypothesis's wheel forces, kept for the excitation-aware slopes
     fyb = np.empty((J, 4))
-    for j in range(J):
-        fyf = 0.0
-        fyr = 0.0
-        for i in range(4):
-            fx, fy, _mz = tire_force_tan(kind, tp, s[i], ta[i], fz[i], v[i], hyps[j])
-            fxb[j, i] = fx
-            fyb[j, i] = fy
-            T[j, i] = fx / fz[i] if fz[i] > 0.0 else 0.0  # eq. (4), as model_vector
-            if i < 2:
-                fyf += fy
-            else:
-                fyr += fy
-        T[j, 4] = fyf / zf if zf > 0.0 else 0.0
-        T[j, 5] = fyr / zr if zr > 0.0 else 0.0
+    have_tyre = False
+    for kk in range(S):
+        o = kk * J
+        if shapes[kk] == SHAPE_TYRE:
+            have_tyre = True
+            for j in range(J):
+                fyf = 0.0
+                fyr = 0.0
+                for i in range(4):
+                    fx, fy, _mz = tire_force_tan(kind, tp, s[i], ta[i], fz[i], v[i], hyps[j])
+                    fxb[j, i] = fx
+                    fyb[j, i] = fy
+                    T[o + j, i] = fx / fz[i] if fz[i] > 0.0 else 0.0  # eq. (4), as model_vector
+                    if i < 2:
+                        fyf += fy
+                    else:
+                        fyr += fy
+                T[o + j, 4] = fyf / zf if zf > 0.0 else 0.0
+                T[o + j, 5] = fyr / zr if zr > 0.0 else 0.0
+        else:
+            # a library curve is linear in its peak: evaluate it once per wheel at its own peak,
+            # then scale to each hypothesis's peak
+            ks = shapes[kk]
+            nx = np.empty(4)
+            ny = np.empty(4)
+            for i in range(4):
+                fx, fy, _mz = surface_force_tan(ks, s[i], ta[i], fz[i], v[i])
+                pk, _ps = surface_peak(ks, v[i])
+                nx[i] = fx / pk
+                ny[i] = fy / pk
+            for j in range(J):
+                for i in range(4):
+                    T[o + j, i] = nx[i] * hyps[j] / fz[i] if fz[i] > 0.0 else 0.0
+                fyf = (ny[0] + ny[1]) * hyps[j]
+                fyr = (ny[2] + ny[3]) * hyps[j]
+                T[o + j, 4] = fyf / zf if zf > 0.0 else 0.0
+                T[o + j, 5] = fyr / zr if zr > 0.0 else 0.0
     # per-component variance: the report's P, plus (mode 1) the slip and slip-angle
-    # uncertainty propagated through the force curves, averaged over the hypotheses so that
-    # every hypothesis sees the same variance (no |P_j| term to bias the comparison)
+    # uncertainty propagated through the configured tyre's force curves, averaged over the
+    # hypotheses so that every hypothesis sees the same variance (no |P_j| term to bias the comparison)
     var = np.empty(6)
     for k in range(6):
         var[k] = 1.0 / pinv[k]
@@ -174,8 +212,11 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
         hs = 1e-4
         for j in range(J):
             for i in range(4):
-                fx0 = fxb[j, i]
-                fy0 = fyb[j, i]
+                if have_tyre:
+                    fx0 = fxb[j, i]
+                    fy0 = fyb[j, i]
+                else:
+                    fx0, fy0, _m0 = tire_force_tan(kind, tp, s[i], ta[i], fz[i], v[i], hyps[j])
                 fx1, fy1, _m1 = tire_force_tan(kind, tp, s[i] + hs, ta[i], fz[i], v[i], hyps[j])
                 fx2, fy2, _m2 = tire_force_tan(kind, tp, s[i], ta[i] + hs, fz[i], v[i], hyps[j])
                 zi = fz[i]
@@ -208,26 +249,41 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
                     uu[i] = False
         if first >= 0 and wsum > 0.0:
             fn[first] = fsum / wsum
-            for j in range(J):
+            for r in range(J * S):
                 tsum = 0.0
                 for i in range(g0, g1):
                     if use[i]:
-                        tsum += T[j, i] * fz[i]
-                T[j, first] = tsum / wsum
+                        tsum += T[r, i] * fz[i]
+                T[r, first] = tsum / wsum
     n_used = 0
     best = np.inf
-    for j in range(J):
+    best_row = 0
+    for r in range(J * S):
         acc = 0.0
         for k in range(6):
             if uu[k]:
-                d = fn[k] - T[j, k]
+                d = fn[k] - T[r, k]
                 acc += d * d / var[k]
-        loglik[j] = -0.5 * acc * temper  # eq. (5); the normalising factor is common and cancels in eq. (6)
-        best = min(best, acc)
+        loglik[r] = -0.5 * acc * temper  # eq. (5); the normalising factor is common and cancels in eq. (6)
+        if acc < best:
+            best = acc
+            best_row = r
     for k in range(6):
         if uu[k]:
             n_used += 1
     fit = best / n_used if n_used > 0 else 0.0
-    ok = bayes_update(prob, loglik, eps) if do_update else True
+    ok = bayes_update(joint, loglik, eps) if do_update else True
+    if S > 1:
+        joint_marginal(joint, J, S, prob)
     mu_hat, mu_std = posterior_moments(prob, hyps)
-    return mu_hat, mu_std, ok, fit
+    return mu_hat, mu_std, ok, fit, best_row
+
+
+@jit
+def joint_marginal(joint, J, S, prob):
+    """prob[j] = sum over shapes of joint[k J + j]."""
+    for j in range(J):
+        acc = 0.0
+        for k in range(S):
+            acc += joint[k * J + j]
+        prob[j] = acc

@@ -120,11 +120,12 @@ def stack_step(idx, tr, cars, roads, sn, noise, reaction, fl, dt_truth, n_sub, d
         D.truth_rhs(X[c], U[c], t[c], P[c], kinds[c], TP[c], RA[c], RB[c], RL[c], RR[c], RY[c], DX[c], DG[c])
         D.finish_diag(DG[c])
     sense(idx, tr, sn, noise, reaction, fl.UM)
-    (p_model, _p_fz, q, rdiag, w_lock, n_sub_e, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0, robust) = model
+    (p_model, _p_fz, q, rdiag, w_lock, n_sub_e, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0, robust, shapes,
+     shape_prior) = model
     for ii in range(idx.shape[0]):
         c = idx[ii]
         m_c = (p_model, fl.PFZ[c], q, rdiag, w_lock, n_sub_e, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0,
-               robust)
+               robust, shapes, shape_prior)
         EC.estimator_step(fl.XA[c], fl.PM[c], fl.PROB[c], fl.HS[c], fl.UP[c], fl.UM[c], sn.Z[c], sn.ZV[c], dt_ctrl,
                           True, m_c, ws, fl.OUT[c])
         for k in range(fl.UM.shape[1]):

@@ -60,7 +60,7 @@ class StackConfig:
         ``control_dt_s``; a SensorConfig must have ``sample_dt_s == control_dt_s`` (refused
         otherwise: the estimator runs once per control step). Faults, dropout, the static load
         sensor and ``torque_signal`` act as in :func:`friction_env.sensors.sensor_log`.
-    mu_mode, mu_weights, mu_hypotheses, mu_robust, mu_min_speed_mps: the identification
+    mu_mode, mu_weights, mu_hypotheses, mu_robust, mu_min_speed_mps, mu_shapes: the identification
         (:class:`friction_env.estimation.MuIdConfig`). Envs default to the robust identification on
         the ``"wide"`` grid (0.05-1.2, spanning the surface library); ``mu_hypotheses="report"``
         with ``mu_robust=False`` is the report's estimator (the reproduction benchmarks use it).
@@ -95,6 +95,7 @@ class StackConfig:
     mu_hypotheses: Any = "wide"
     mu_robust: bool = True
     mu_min_speed_mps: float = 2.0
+    mu_shapes: Any = "tyre"
     max_wheel_torque_Nm: float = 3000.0
     pid_kp_Nm: float = 8000.0
     pid_ki_Nm_per_s: float = 60000.0
@@ -155,8 +156,11 @@ class StackConfig:
                 check_range(key, val, -lim, lim)
         if self.mu_mode not in ("fixed", "excitation"):
             raise ConfigError(f"mu_mode = {self.mu_mode!r}; allowed: 'fixed', 'excitation'")
-        MuIdConfig(weights=self.mu_weights, mode=self.mu_mode, hypotheses=self.mu_hypotheses, robust=self.mu_robust,
-                   min_speed_mps=self.mu_min_speed_mps)
+        try:
+            MuIdConfig(weights=self.mu_weights, mode=self.mu_mode, hypotheses=self.mu_hypotheses,
+                       robust=self.mu_robust, min_speed_mps=self.mu_min_speed_mps, shapes=self.mu_shapes)
+        except ConfigError as e:  # name the StackConfig key (mu_<field>)
+            raise ConfigError(f"mu_{e}") from None
         check_range("max_wheel_torque_Nm", self.max_wheel_torque_Nm, 0.0, M.MAX_WHEEL_BRAKE_TORQUE_NM, lo_open=True)
         check_range("pid_kp_Nm", self.pid_kp_Nm, 0.0, 1e6)
         check_range("pid_ki_Nm_per_s", self.pid_ki_Nm_per_s, 0.0, 1e7)
@@ -200,7 +204,7 @@ class VehicleStack:
                              ekf={"sample_dt_s": config.control_dt_s},
                              mu=MuIdConfig(weights=config.mu_weights, mode=config.mu_mode,
                                            hypotheses=config.mu_hypotheses, robust=config.mu_robust,
-                                           min_speed_mps=config.mu_min_speed_mps))
+                                           min_speed_mps=config.mu_min_speed_mps, shapes=config.mu_shapes))
         self.hyps = self.est.hypotheses
         self.J = len(self.hyps)
         self.fz_static = np.asarray(self.vehicle.static_wheel_loads_N, dtype=float)
@@ -224,14 +228,14 @@ class VehicleStack:
         self.XA = np.zeros((nn, 21))
         self.PM = np.zeros((nn, 21, 21))
         self.PROB = np.zeros((nn, self.J))
-        self.HS = np.zeros((nn, EC.N_HEALTH))
+        self.HS = np.zeros((nn, EC.health_size(self.J, self.est.n_shapes)))
         self.UP = np.zeros((nn, D.N_U))
         self.UM = np.zeros((nn, D.N_U))
         self.Z = np.zeros((nn, SC.N_Z))
         self.ZT = np.zeros((nn, SC.N_Z))
         self.ZV = np.ones((nn, SC.N_Z), dtype=bool)
         self.OUT = np.zeros((nn, EC.N_OUT))
-        self.ws = EC.new_workspace(self.J)
+        self.ws = EC.new_workspace(self.J, self.est.n_shapes)
         self.rngs = [np.random.default_rng(0) for _ in range(nn)]
         self.noise = tuple(self.sensors.arrays())
         self.reaction = self.sensors.torque_signal == "reaction"

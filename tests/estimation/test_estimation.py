@@ -131,6 +131,7 @@ def test_mu_update_converges_to_the_generating_hypothesis():
     from friction_env.estimation import DEFAULT_HYPOTHESES
 
     hyps = np.array(DEFAULT_HYPOTHESES)
+    TYRE = np.array([MC.SHAPE_TYRE])
     tp = STI_TAURUS.to_array()
     s = np.array([0.15, 0.15, 0.1, 0.1])
     ta = np.tan(np.array([0.05, 0.05, 0.03, 0.03]))
@@ -146,8 +147,8 @@ def test_mu_update_converges_to_the_generating_hypothesis():
     pinv = 1 / np.array([0.01] * 4 + [1.25] * 2)
     use = np.ones(6, dtype=bool)
     for _ in range(20):
-        mu_hat, mu_std, ok, fit = MC.mu_update(prob, hyps, fhat, s, ta, fz, v, 0, tp, pinv, use, 1e-5, 0,
-                                               np.zeros(4), np.zeros(4), T, ll, np.zeros(4, bool), True)
+        mu_hat, mu_std, ok, fit, _best = MC.mu_update(prob, hyps, fhat, s, ta, fz, v, 0, tp, pinv, use, 1e-5, 0,
+                                               np.zeros(4), np.zeros(4), T, ll, np.zeros(4, bool), True, 1.0, TYRE, prob)
     assert ok and mu_hat == pytest.approx(0.55, abs=1e-3) and mu_std < 0.01
     assert fit < 1e-6  # the generating hypothesis fits exactly
     assert prob.min() >= 1e-5 * (1 - 1e-12)
@@ -156,7 +157,7 @@ def test_mu_update_converges_to_the_generating_hypothesis():
     prob2 = np.full(13, 1 / 13)
     for _ in range(20):
         MC.mu_update(prob2, hyps, fhat, s, ta, fz, v, 0, tp, pinv, use, 1e-5, 1, np.zeros(4), np.zeros(4), T, ll,
-                     np.zeros(4, bool), True)
+                     np.zeros(4, bool), True, 1.0, TYRE, prob2)
     np.testing.assert_allclose(prob2, prob, rtol=1e-9)
     # with slip uncertainty the linear-region evidence is discounted: one step moves less
     p_fix = np.full(13, 1 / 13)
@@ -165,9 +166,9 @@ def test_mu_update_converges_to_the_generating_hypothesis():
     MC.model_vector(0, tp, 0.85, s_lin, ta, fz, v, out)
     fh = np.r_[out[:4] * fz, out[4] * (fz[0] + fz[1]), out[5] * (fz[2] + fz[3])] * 0.97
     MC.mu_update(p_fix, hyps, fh, s_lin, ta, fz, v, 0, tp, pinv, use, 1e-5, 0, np.zeros(4), np.zeros(4), T, ll,
-                 np.zeros(4, bool), True)
+                 np.zeros(4, bool), True, 1.0, TYRE, p_fix)
     MC.mu_update(p_exc, hyps, fh, s_lin, ta, fz, v, 0, tp, pinv, use, 1e-5, 1, np.full(4, 0.01), np.full(4, 0.01), T,
-                 ll, np.zeros(4, bool), True)
+                 ll, np.zeros(4, bool), True, 1.0, TYRE, p_exc)
     assert np.abs(p_exc - 1 / 13).max() < np.abs(p_fix - 1 / 13).max()
 
 
