@@ -34,13 +34,15 @@ MANEUVERS = ("light", "moderate", "locked", "combined")
 MISMATCHES = ("none", "grade", "payload", "drag", "tyre")
 MISMATCH_P = (0.25, 0.15, 0.15, 0.15, 0.30)
 VEHICLE = "taurus-1994-field"
-_ROBUST = {"robust": True, "hypotheses": "wide", "mode": "excitation"}
-#: "before": the report's estimator; "after": the robust identification with the configured tyre's
-#: curve family only; "shapes": joint (mu, curve shape) hypotheses over the tyre and the library;
-#: "shapes_holdout": the same without the truth's own surface curve (a shape the estimator has
-#: never seen: the library minus the run's surface)
-ESTIMATORS = {"before": {}, "after": _ROBUST, "shapes": {**_ROBUST, "shapes": "library"},
-              "shapes_holdout": {**_ROBUST, "shapes": "holdout"}}
+#: "before": the report's estimator (eqs. 4-7, 13 hypotheses 0.25-0.85); "robust_tyre": the robust
+#: identification of the previous revision (excitation-aware, the "wide" grid, the configured tyre's
+#: curve family only); "after": the envs' default (StackConfig) — the interval mode on the "fine"
+#: grid with joint (mu, curve shape) hypotheses over the tyre and the library, and the free-rolling
+#: speed reference; "after_holdout": the same without the truth's own surface curve in the shape
+#: set (a curve the estimator has never seen)
+_AFTER = {"robust": True, "hypotheses": "fine", "mode": "interval", "shapes": "library"}
+ESTIMATORS = {"before": {}, "robust_tyre": {"robust": True, "hypotheses": "wide", "mode": "excitation"},
+              "after": _AFTER, "after_holdout": {**_AFTER, "shapes": "holdout"}}
 
 
 def draw_run(k: int, seed: int) -> dict[str, Any]:

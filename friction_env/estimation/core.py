@@ -263,7 +263,7 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, mo
         fhat[k] = xa[E_FX + k]
     sig_s = np.zeros(4)
     sig_ta = np.zeros(4)
-    if mode == 1:
+    if mode >= 1:
         bias = VX_BIAS_STD_MPS2 * hs[H_DEAD_RECKON] if robust else 0.0
         slip_uncertainty(xa, Pm, p_model, s, sig_s, sig_ta, bias * bias)
     locked = np.zeros(4, np.bool_)

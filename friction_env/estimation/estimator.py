@@ -23,7 +23,7 @@ from ..tires import TireParams, get_tire
 from . import core as C
 from .ekf_core import E_FD, E_FX, E_W, N_E
 from ..surfaces import NAMES as SURFACE_NAMES
-from .mu_core import MODE_EXCITATION, MODE_FIXED, SHAPE_TYRE
+from .mu_core import MODE_EXCITATION, MODE_FIXED, MODE_INTERVAL, SHAPE_TYRE
 
 #: weight matrices P (diagonal) of eq. (5). ``braking`` is the report's; the others are ours.
 WEIGHT_PRESETS: dict[str, tuple[float, ...]] = {
@@ -42,8 +42,9 @@ DEFAULT_HYPOTHESES = hypothesis_grid(0.25, 0.85)  # 13 hypotheses, simulation st
 FIELD_HYPOTHESES = hypothesis_grid(0.25, 0.90)  # 14 hypotheses, Stage 2
 #: spans the surface library (ice 0.05 .. dry asphalt 1.17): 0.05 apart up to 0.3, 0.1 apart above
 WIDE_HYPOTHESES = hypothesis_grid(0.05, 0.30) + hypothesis_grid(0.40, 1.20, 0.10)  # 15 hypotheses
+FINE_HYPOTHESES = hypothesis_grid(0.05, 1.20)  # 24 hypotheses, every 0.05
 HYPOTHESIS_PRESETS: dict[str, tuple[float, ...]] = {"report": DEFAULT_HYPOTHESES, "field": FIELD_HYPOTHESES,
-                                                     "wide": WIDE_HYPOTHESES}
+                                                     "wide": WIDE_HYPOTHESES, "fine": FINE_HYPOTHESES}
 
 
 @dataclass(frozen=True)
@@ -113,7 +114,9 @@ class MuIdConfig:
     hypotheses: tuple[float, ...] | str | None = None
     weights: str | tuple[float, ...] = "braking"  #: a WEIGHT_PRESETS name or the diagonal of P
     eps: float = 1e-5
-    mode: str = "fixed"  #: "fixed" (the report) or "excitation" (excitation-aware)
+    #: "fixed" (the report), "excitation" (excitation-aware: slip uncertainty linearised into the
+    #: variance) or "interval" (each wheel's Fx compared with the curve's range over its slip interval)
+    mode: str = "fixed"
     bad_wheels: tuple[str, ...] = ()  #: wheels whose speed sensor is known bad: left out
     #: below this estimated speed the posterior is held (no update): near standstill slip is
     #: noise over the regularising speed and the forces carry no friction information
@@ -129,7 +132,7 @@ class MuIdConfig:
     shapes: str | tuple[str, ...] = "tyre"
     #: prior probability of the configured tyre's family when other shapes are listed; the rest
     #: is shared equally by the surface shapes
-    shape_prior_tyre: float = 0.5
+    shape_prior_tyre: float = 0.7
 
     def __post_init__(self) -> None:
         if isinstance(self.hypotheses, str):
@@ -161,8 +164,8 @@ class MuIdConfig:
             object.__setattr__(self, "weights", w)
         check_range("eps", self.eps, 0.0, 0.05, lo_open=True)
         check_range("min_speed_mps", self.min_speed_mps, 0.0, 30.0, unit="m/s")
-        if self.mode not in ("fixed", "excitation"):
-            raise ConfigError(f"mode = {self.mode!r}; allowed: 'fixed', 'excitation'")
+        if self.mode not in ("fixed", "excitation", "interval"):
+            raise ConfigError(f"mode = {self.mode!r}; allowed: 'fixed', 'excitation', 'interval'")
         for wheel in self.bad_wheels:
             if wheel not in D.WHEELS:
                 raise ConfigError(f"bad_wheels entry {wheel!r}; allowed: {list(D.WHEELS)}")
@@ -279,7 +282,7 @@ class Estimator:
         self.pinv = 1.0 / w
         bad = set(self.mu.bad_wheels) | {D.WHEELS[i] for i in self.sensors.bad_wheels}
         self.use6 = np.array([D.WHEELS[i] not in bad for i in range(4)] + [True, True])
-        self.mode = MODE_EXCITATION if self.mu.mode == "excitation" else MODE_FIXED
+        self.mode = {"fixed": MODE_FIXED, "excitation": MODE_EXCITATION, "interval": MODE_INTERVAL}[self.mu.mode]
         self.shapes, self.shape_prior = self.mu.shape_arrays()
         self.n_shapes = len(self.shapes)
         self._ws = C.new_workspace(len(self.hypotheses), self.n_shapes)

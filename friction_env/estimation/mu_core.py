@@ -31,6 +31,9 @@ from ..tires import tire_force_tan
 
 MODE_FIXED = 0
 MODE_EXCITATION = 1
+MODE_INTERVAL = 2
+#: interval mode: half-width of each wheel's slip interval in slip standard deviations
+SLIP_INTERVAL_SIGMAS = 2.0
 
 
 @jit
@@ -199,13 +202,42 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
                 fyr = (ny[2] + ny[3]) * hyps[j]
                 T[o + j, 4] = fyf / zf if zf > 0.0 else 0.0
                 T[o + j, 5] = fyr / zr if zr > 0.0 else 0.0
+    # interval mode: each wheel's Fx component over the slip interval s +- SLIP_INTERVAL_SIGMAS sig_s
+    # (the range of the curve sampled at both ends and the centre): a hypothesis is penalised only
+    # by the distance of the measured force from that range
+    lo = np.empty((J * S, 4))
+    hi = np.empty((J * S, 4))
+    if mode == MODE_INTERVAL:
+        for i in range(4):
+            s_a = max(s[i] - SLIP_INTERVAL_SIGMAS * sig_s[i], -1.0)
+            s_b = min(s[i] + SLIP_INTERVAL_SIGMAS * sig_s[i], 1.0)
+            for kk in range(S):
+                o = kk * J
+                if shapes[kk] == SHAPE_TYRE:
+                    for j in range(J):
+                        fa, _fya, _ma = tire_force_tan(kind, tp, s_a, ta[i], fz[i], v[i], hyps[j])
+                        fb, _fyb, _mb = tire_force_tan(kind, tp, s_b, ta[i], fz[i], v[i], hyps[j])
+                        ta_n = fa / fz[i] if fz[i] > 0.0 else 0.0
+                        tb_n = fb / fz[i] if fz[i] > 0.0 else 0.0
+                        lo[o + j, i] = min(ta_n, tb_n, T[o + j, i])
+                        hi[o + j, i] = max(ta_n, tb_n, T[o + j, i])
+                else:
+                    ks = shapes[kk]
+                    pk, _ps = surface_peak(ks, v[i])
+                    fa, _fya, _ma = surface_force_tan(ks, s_a, ta[i], fz[i], v[i])
+                    fb, _fyb, _mb = surface_force_tan(ks, s_b, ta[i], fz[i], v[i])
+                    for j in range(J):
+                        ta_n = fa / pk * hyps[j] / fz[i] if fz[i] > 0.0 else 0.0
+                        tb_n = fb / pk * hyps[j] / fz[i] if fz[i] > 0.0 else 0.0
+                        lo[o + j, i] = min(ta_n, tb_n, T[o + j, i])
+                        hi[o + j, i] = max(ta_n, tb_n, T[o + j, i])
     # per-component variance: the report's P, plus (mode 1) the slip and slip-angle
     # uncertainty propagated through the configured tyre's force curves, averaged over the
     # hypotheses so that every hypothesis sees the same variance (no |P_j| term to bias the comparison)
     var = np.empty(6)
     for k in range(6):
         var[k] = 1.0 / pinv[k]
-    if mode == MODE_EXCITATION:
+    if mode == MODE_EXCITATION or mode == MODE_INTERVAL:
         # one-sided differences of each wheel's own force only (the other wheels' forces do not
         # depend on its slip): component i (Fx_i / Fz_i) and its axle's lateral component
         add = np.zeros(6)
@@ -222,8 +254,9 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
                 zi = fz[i]
                 za = zf if i < 2 else zr
                 ka = 4 if i < 2 else 5
-                if zi > 0.0:
-                    add[i] += ((fx1 - fx0) / zi / hs * sig_s[i]) ** 2 + ((fx2 - fx0) / zi / hs * sig_ta[i]) ** 2
+                if zi > 0.0:  # interval mode: the slip enters Fx through the interval instead
+                    gs = 0.0 if mode == MODE_INTERVAL else ((fx1 - fx0) / zi / hs * sig_s[i]) ** 2
+                    add[i] += gs + ((fx2 - fx0) / zi / hs * sig_ta[i]) ** 2
                 if za > 0.0:
                     add[ka] += ((fy1 - fy0) / za / hs * sig_s[i]) ** 2 + ((fy2 - fy0) / za / hs * sig_ta[i]) ** 2
         for k in range(6):
@@ -251,10 +284,18 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
             fn[first] = fsum / wsum
             for r in range(J * S):
                 tsum = 0.0
+                lsum = 0.0
+                hsum = 0.0
                 for i in range(g0, g1):
                     if use[i]:
                         tsum += T[r, i] * fz[i]
+                        if mode == MODE_INTERVAL:
+                            lsum += lo[r, i] * fz[i]
+                            hsum += hi[r, i] * fz[i]
                 T[r, first] = tsum / wsum
+                if mode == MODE_INTERVAL:
+                    lo[r, first] = lsum / wsum
+                    hi[r, first] = hsum / wsum
     n_used = 0
     best = np.inf
     best_row = 0
@@ -262,7 +303,10 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
         acc = 0.0
         for k in range(6):
             if uu[k]:
-                d = fn[k] - T[r, k]
+                if mode == MODE_INTERVAL and k < 4:
+                    d = fn[k] - min(max(fn[k], lo[r, k]), hi[r, k])  # distance from the cell's range
+                else:
+                    d = fn[k] - T[r, k]
                 acc += d * d / var[k]
         loglik[r] = -0.5 * acc * temper  # eq. (5); the normalising factor is common and cancels in eq. (6)
         if acc < best:

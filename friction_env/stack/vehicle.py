@@ -61,8 +61,10 @@ class StackConfig:
         otherwise: the estimator runs once per control step). Faults, dropout, the static load
         sensor and ``torque_signal`` act as in :func:`friction_env.sensors.sensor_log`.
     mu_mode, mu_weights, mu_hypotheses, mu_robust, mu_min_speed_mps, mu_shapes: the identification
-        (:class:`friction_env.estimation.MuIdConfig`). Envs default to the robust identification on
-        the ``"wide"`` grid (0.05-1.2, spanning the surface library); ``mu_hypotheses="report"``
+        (:class:`friction_env.estimation.MuIdConfig`). Envs default to the robust identification in
+        the ``"interval"`` mode on the ``"fine"`` grid (0.05-1.2 every 0.05, spanning the surface
+        library) with joint (mu, curve shape) hypotheses over the tyre and the library
+        (``mu_shapes="library"``); ``mu_hypotheses="report"``, ``mu_mode="fixed"``, ``mu_shapes="tyre"``
         with ``mu_robust=False`` is the report's estimator (the reproduction benchmarks use it).
     max_wheel_torque_Nm: brake torque limit per wheel for the slip PID and the accel controller.
     pid_kp_Nm, pid_ki_Nm_per_s: slip PID gains (torque per unit slip, per unit slip-second).
@@ -90,12 +92,12 @@ class StackConfig:
     steer: Any = 0.0
     control_dt_s: float = 0.025
     sensors: Any = "simulation"
-    mu_mode: str = "excitation"
+    mu_mode: str = "interval"
     mu_weights: Any = "braking"
-    mu_hypotheses: Any = "wide"
+    mu_hypotheses: Any = "fine"
     mu_robust: bool = True
     mu_min_speed_mps: float = 2.0
-    mu_shapes: Any = "tyre"
+    mu_shapes: Any = "library"
     max_wheel_torque_Nm: float = 3000.0
     pid_kp_Nm: float = 8000.0
     pid_ki_Nm_per_s: float = 60000.0
@@ -154,8 +156,6 @@ class StackConfig:
                 check_range(f"{key}[1]", val[1], lo, lim)
             else:
                 check_range(key, val, -lim, lim)
-        if self.mu_mode not in ("fixed", "excitation"):
-            raise ConfigError(f"mu_mode = {self.mu_mode!r}; allowed: 'fixed', 'excitation'")
         try:
             MuIdConfig(weights=self.mu_weights, mode=self.mu_mode, hypotheses=self.mu_hypotheses,
                        robust=self.mu_robust, min_speed_mps=self.mu_min_speed_mps, shapes=self.mu_shapes)
