@@ -6,8 +6,10 @@ light braking through locked wheels to braking while steering; mismatches unknow
 estimator — a grade in +-4 %, +0..350 kg payload, drag area +-50 %, or the truth on a library
 surface (Burckhardt curve) while the estimator identifies with its STI tyre. Each run goes through
 ``simulate`` -> ``sensor_log`` -> ``Estimator.run_log`` (the offline path, the same compiled step as
-the envs) twice: with the report's estimator (eqs. 4-7, 13 hypotheses 0.25-0.85: "before") and
-with the robust identification on the wide grid ("after", the envs' default).
+the envs) with four estimators: the report's (eqs. 4-7, 13 hypotheses 0.25-0.85: "before"), the
+previous robust identification ("robust_tyre": excitation-aware, wide grid, the tyre's curve family
+only), the envs' default (``ENV_MU_DEFAULTS``: "after") and "after" with the truth's own surface
+curve left out of its shape set ("after_holdout": a curve it has never seen).
 
 Scored on every sample from 1 s after brake onset until the estimated speed falls below 2 m/s:
 ``coverage_90`` (mu_lo90 <= mu <= mu_hi90), ``confidently_wrong_fraction`` (mu outside
@@ -40,9 +42,15 @@ VEHICLE = "taurus-1994-field"
 #: grid with joint (mu, curve shape) hypotheses over the tyre and the library, and the free-rolling
 #: speed reference; "after_holdout": the same without the truth's own surface curve in the shape
 #: set (a curve the estimator has never seen)
-_AFTER = {"robust": True, "hypotheses": "fine", "mode": "interval", "shapes": "library"}
-ESTIMATORS = {"before": {}, "robust_tyre": {"robust": True, "hypotheses": "wide", "mode": "excitation"},
-              "after": _AFTER, "after_holdout": {**_AFTER, "shapes": "holdout"}}
+ESTIMATORS = ("before", "robust_tyre", "after", "after_holdout")
+
+
+def estimator_kw(name: str) -> dict[str, Any]:
+    """MuIdConfig keywords of an estimator column (ENV_MU_DEFAULTS for "after")."""
+    from friction_env.estimation import ENV_MU_DEFAULTS
+
+    return {"before": {}, "robust_tyre": {"robust": True, "hypotheses": "wide", "mode": "excitation"},
+            "after": dict(ENV_MU_DEFAULTS), "after_holdout": {**ENV_MU_DEFAULTS, "shapes": "holdout"}}[name]
 
 
 def draw_run(k: int, seed: int) -> dict[str, Any]:
@@ -171,11 +179,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     records: dict[str, list[dict[str, Any]]] = {k: [] for k in ESTIMATORS}
     for run_ in runs:
         df, log = simulate_run(run_)
-        for name, kw in ESTIMATORS.items():
-            records[name].append(score_run(run_, df, log, kw))
+        for name in ESTIMATORS:
+            records[name].append(score_run(run_, df, log, estimator_kw(name)))
     res: dict[str, Any] = {"machine": machine(), "n_runs": args.runs, "seed": args.seed, "vehicle": VEHICLE,
-                           "estimators": {k: v or "report: eqs. 4-7, 13 hypotheses 0.25-0.85" for k, v in
-                                          ESTIMATORS.items()}, "goals": {k: f"{a} {b}" for k, (a, b) in GOALS.items()}}
+                           "estimators": {k: estimator_kw(k) or "report: eqs. 4-7, 13 hypotheses 0.25-0.85"
+                                          for k in ESTIMATORS}, "goals": {k: f"{a} {b}" for k, (a, b) in GOALS.items()}}
     for name in ESTIMATORS:
         s = summarise(records[name])
         res[name] = s

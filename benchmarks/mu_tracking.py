@@ -1,6 +1,6 @@
 """``python -m benchmarks mu_tracking``: Figs. 2/3/8, Fig. 7 and a Fig. 10-style set, with the
 report's fixed-P identification, our excitation-aware mode and the robust identification the envs
-use (excitation-aware, wide grid) side by side."""
+use (``ENV_MU_DEFAULTS``: interval mode, fine grid, library shapes) side by side."""
 
 from __future__ import annotations
 
@@ -41,7 +41,7 @@ def cases() -> list[dict[str, Any]]:
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     import friction_env as fe
-    from friction_env.estimation import MuIdConfig
+    from friction_env.estimation import ENV_MU_DEFAULTS, MuIdConfig
 
     plots = plots_dir(args)
     plt = pyplot() if plots is not None else None
@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     for c in cases():
         truth = fe.simulate(road=c["road"], brake_torque_Nm=c["tb"], steer_rad=c["steer"], duration_s=c["T"], seed=0)
         for mode in ("fixed", "excitation", "robust"):
-            mu_cfg = (MuIdConfig(weights=c["weights"], mode="excitation", robust=True, hypotheses="wide")
+            mu_cfg = (MuIdConfig(weights=c["weights"], **ENV_MU_DEFAULTS)
                       if mode == "robust" else MuIdConfig(weights=c["weights"], mode=mode))
             df, tr = run_case(truth, {"mu": mu_cfg})
             rec = metrics(c["case"], df, tr, {"figure": c["figure"], "mode": mode, "weights": c["weights"]})

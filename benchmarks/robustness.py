@@ -30,10 +30,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         ("mismatch_static_load_sensor", {"vehicle": TAURUS_1990_SIM_FULL_LOAD, "tire": "sti-p185-70r13",
                                          "static_load_N": None}, SensorConfig(static_load_sensor=True)),
     ]
-    from friction_env.estimation import MuIdConfig
+    from friction_env.estimation import ENV_MU_DEFAULTS, MuIdConfig
 
-    # the same three with the robust identification the envs use (excitation-aware, wide grid)
-    robust = MuIdConfig(weights="braking", mode="excitation", robust=True, hypotheses="wide")
+    # the same three with the robust identification the envs use (ENV_MU_DEFAULTS)
+    robust = MuIdConfig(weights="braking", **ENV_MU_DEFAULTS)
     variants += [(f"{n}_robust", dict(kw, mu=robust), sens) for n, kw, sens in variants]
     records = []
     edges = [0.0, 0.5, 1.5, 2.25, 3.0]

@@ -25,7 +25,7 @@ import pandas as pd
 
 from ._validate import ConfigError
 from .dynamics import WHEELS
-from .estimation.estimator import Estimator, MuIdConfig, log_arrays, results_frame
+from .estimation.estimator import ENV_MU_DEFAULTS, Estimator, MuIdConfig, log_arrays, results_frame
 from .sensors import INPUT_NAMES, Z_NAMES
 
 REQUIRED = ("t_s",) + Z_NAMES + INPUT_NAMES
@@ -107,23 +107,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--tire", default="sti")
     ap.add_argument("--sensors", default="simulation", help="sensor preset whose Table 4 variances form R")
     ap.add_argument("--weights", default="braking", help="P preset (braking, steering, combined)")
-    ap.add_argument("--mode", default="fixed", choices=["fixed", "excitation"])
+    ap.add_argument("--mode", default=None, choices=["fixed", "excitation", "interval"],
+                    help="identification mode (default: fixed; with --robust the envs' interval mode)")
     ap.add_argument("--bad-wheel", action="append", default=[], choices=list(WHEELS),
                     help="leave this wheel out of mu identification (repeatable)")
     ap.add_argument("--robust", action="store_true",
-                    help="robust identification (observability-aware, mismatch widening; the envs' default); "
-                         "the mismatch flag, fit figure and 90 %% interval are written either way")
-    ap.add_argument("--hypotheses", default=None, choices=["report", "field", "wide"],
-                    help="hypothesis grid preset (default: the report's for the vehicle)")
+                    help="the envs' robust identification (observability-aware, mismatch widening, free-rolling "
+                         "speed reference; interval mode, fine grid, library shapes unless --mode / --hypotheses / "
+                         "--shapes say otherwise); the mismatch flag, fit figure and 90 %% interval are written "
+                         "either way")
+    ap.add_argument("--hypotheses", default=None, choices=["report", "field", "wide", "fine"],
+                    help="hypothesis grid preset (default: the report's for the vehicle; with --robust fine)")
+    ap.add_argument("--shapes", default=None, choices=["tyre", "library"],
+                    help="curve families of the hypotheses (default: tyre; with --robust library)")
     ap.add_argument("--no-progress", action="store_true")
     a = ap.parse_args(argv)
     try:
         log = pd.read_csv(a.log)
         static = float(log["static_load_N"].iloc[0]) if "static_load_N" in log.columns else None
-        est = Estimator(a.vehicle, a.tire, a.sensors, mu=MuIdConfig(weights=a.weights, mode=a.mode,
-                                                                    bad_wheels=tuple(a.bad_wheel), robust=a.robust,
-                                                                    hypotheses=a.hypotheses),
-                        static_load_N=static)
+        base = dict(ENV_MU_DEFAULTS) if a.robust else {"mode": "fixed", "hypotheses": None, "shapes": "tyre"}
+        given = {k: v for k, v in (("mode", a.mode), ("hypotheses", a.hypotheses), ("shapes", a.shapes))
+                 if v is not None}
+        mu_cfg = MuIdConfig(weights=a.weights, bad_wheels=tuple(a.bad_wheel), **{**base, **given, "robust": a.robust})
+        est = Estimator(a.vehicle, a.tire, a.sensors, mu=mu_cfg, static_load_N=static)
         out = process_log(log, est, progress=not a.no_progress and len(log) > CHUNK)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)

@@ -3,6 +3,7 @@ decision parameters derived from mu (report eqs. 1-8, A.18-A.25)."""
 
 from .estimator import (
     DEFAULT_HYPOTHESES,
+    ENV_MU_DEFAULTS,
     FIELD_HYPOTHESES,
     WEIGHT_PRESETS,
     EKFConfig,
@@ -13,5 +14,5 @@ from .estimator import (
     results_frame,
 )
 
-__all__ = ["DEFAULT_HYPOTHESES", "FIELD_HYPOTHESES", "WEIGHT_PRESETS", "EKFConfig", "Estimator", "EstimatorOutput",
+__all__ = ["DEFAULT_HYPOTHESES", "ENV_MU_DEFAULTS", "FIELD_HYPOTHESES", "WEIGHT_PRESETS", "EKFConfig", "Estimator", "EstimatorOutput",
            "MuIdConfig", "hypothesis_grid", "results_frame"]

@@ -106,6 +106,11 @@ class EKFConfig:
         return s**2
 
 
+#: the robust identification the envs use by default (StackConfig's mu_* defaults, the offline CLI's
+#: ``--robust``, the benchmarks' "robust"/"after" columns): one source for all of them
+ENV_MU_DEFAULTS: dict[str, Any] = {"robust": True, "mode": "interval", "hypotheses": "fine", "shapes": "library"}
+
+
 @dataclass(frozen=True)
 class MuIdConfig:
     """Bayesian hypothesis selection (eqs. 4-7)."""

@@ -32,7 +32,7 @@ from ..estimation.decision import (
     drag_per_mass,
 )
 from ..estimation.ekf_core import E_VX
-from ..estimation.estimator import Estimator, MuIdConfig
+from ..estimation.estimator import ENV_MU_DEFAULTS, Estimator, MuIdConfig
 from ..params import G_MPS2, MAX_GRADE, MAX_WIND_MPS, get_vehicle, set_road_and_air
 from ..profiles import Profile
 from ..road import ConstantRoad, Road, as_road
@@ -92,12 +92,12 @@ class StackConfig:
     steer: Any = 0.0
     control_dt_s: float = 0.025
     sensors: Any = "simulation"
-    mu_mode: str = "interval"
+    mu_mode: str = ENV_MU_DEFAULTS["mode"]
     mu_weights: Any = "braking"
-    mu_hypotheses: Any = "fine"
-    mu_robust: bool = True
+    mu_hypotheses: Any = ENV_MU_DEFAULTS["hypotheses"]
+    mu_robust: bool = ENV_MU_DEFAULTS["robust"]
     mu_min_speed_mps: float = 2.0
-    mu_shapes: Any = "library"
+    mu_shapes: Any = ENV_MU_DEFAULTS["shapes"]
     max_wheel_torque_Nm: float = 3000.0
     pid_kp_Nm: float = 8000.0
     pid_ki_Nm_per_s: float = 60000.0

@@ -12,7 +12,7 @@ import pytest
 
 import friction_env as fe
 from friction_env import dynamics as D
-from friction_env.estimation import Estimator, MuIdConfig
+from friction_env.estimation import ENV_MU_DEFAULTS, Estimator, MuIdConfig
 from friction_env.sensors import sensor_log
 
 VEH = fe.get_vehicle("taurus-1994-field")
@@ -28,7 +28,7 @@ def _final(mu, tb, mu_kw, est_vehicle=VEH, grade=0.0):
     return r[r.vx_hat_mps >= 2.0].iloc[-1]
 
 
-ROBUST = dict(robust=True, hypotheses="wide")
+ROBUST = dict(ENV_MU_DEFAULTS)  # the envs' default robust identification
 CASES = [(0.5, 6000.0, VEH, 0.0), (0.8, 6000.0, VEH, 0.0), (0.5, 3000.0, VEH, 0.0),
          (0.8, 3000.0, VEH.replace(drag_area_m2=2 * VEH.drag_area_m2), 0.0), (0.8, 3000.0, VEH, 0.015)]
 
