@@ -210,24 +210,34 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def plot(res: dict[str, Any], out: Any) -> None:
+    """Coverage (top) and confidently-wrong fraction (bottom) of every estimator column by maneuver,
+    mismatch and surface, with the goals dashed."""
     plt = pyplot()
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    fig, axes = plt.subplots(2, 3, figsize=(15, 7), sharex="col")
     keys = ("coverage_90", "confidently_wrong_fraction", "dangerously_high_fraction")
-    for ax, group in zip(axes, ("by_maneuver", "by_mismatch", "by_surface")):
+    ests = [e for e in ESTIMATORS if e in res]
+    w = 0.8 / len(ests)
+    for col, group in enumerate(("by_maneuver", "by_mismatch", "by_surface")):
         names = list(res["after"][group])
         x = np.arange(len(names))
-        for j, est in enumerate(ESTIMATORS):
-            vals = [res[est][group][n].get("coverage_90", np.nan) for n in names]
-            ax.bar(x + 0.4 * j - 0.2, vals, 0.4, label=f"{est}: coverage_90")
-        ax.axhline(0.85, color="k", lw=0.8, ls="--")
-        ax.set_xticks(x, names, rotation=30, ha="right", fontsize=8)
-        ax.set_title(group.replace("_", " "))
-        ax.set_ylim(0, 1)
-    axes[0].legend(fontsize=7)
-    fig.suptitle(f"mu calibration: {res['n_runs']} runs; " + ", ".join(
-        f"{k} {res['after'][k]:.3f}" for k in keys))
+        for row, (metric, goal) in enumerate((("coverage_90", 0.85), ("confidently_wrong_fraction", 0.01))):
+            ax = axes[row, col]
+            for j, est in enumerate(ests):
+                vals = [res[est][group][n].get(metric, np.nan) for n in names]
+                ax.bar(x + w * j - 0.4 + w / 2, vals, w, label=est)
+            ax.axhline(goal, color="k", lw=0.8, ls="--")
+            ax.set_ylim(0, 1)
+            if col == 0:
+                ax.set_ylabel(metric)
+            if row == 0:
+                ax.set_title(group.replace("_", " "))
+            else:
+                ax.set_xticks(x, names, rotation=30, ha="right", fontsize=8)
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(f"mu calibration: {res['n_runs']} runs (seed {res.get('seed')}); after: " + ", ".join(
+        f"{k} {res['after'][k]:.4f}" for k in keys))
     fig.tight_layout()
-    fig.savefig(out / "mu_calibration.png", dpi=110)
+    fig.savefig(out / "mu_calibration.png", dpi=100)
     plt.close(fig)
 
 

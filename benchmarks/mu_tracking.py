@@ -48,18 +48,22 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     records = []
     for c in cases():
         truth = fe.simulate(road=c["road"], brake_torque_Nm=c["tb"], steer_rad=c["steer"], duration_s=c["T"], seed=0)
-        for mode in ("fixed", "excitation", "robust"):
-            mu_cfg = (MuIdConfig(weights=c["weights"], **ENV_MU_DEFAULTS)
-                      if mode == "robust" else MuIdConfig(weights=c["weights"], mode=mode))
+        for mode in ("fixed", "excitation", "robust", "robust_tyre"):
+            if mode == "robust":  # the envs' default
+                mu_cfg = MuIdConfig(weights=c["weights"], **ENV_MU_DEFAULTS)
+            elif mode == "robust_tyre":  # the same, told that the tyre model is right (no curve-shape hypotheses)
+                mu_cfg = MuIdConfig(weights=c["weights"], **{**ENV_MU_DEFAULTS, "shapes": "tyre"})
+            else:
+                mu_cfg = MuIdConfig(weights=c["weights"], mode=mode)
             df, tr = run_case(truth, {"mu": mu_cfg})
             rec = metrics(c["case"], df, tr, {"figure": c["figure"], "mode": mode, "weights": c["weights"]})
             records.append(rec)
             if plt is not None and mode == "fixed" and plots is not None:
                 plot_case(plt, df, tr, f"{c['case']} (fixed P '{c['weights']}')", str(plots / f"mu_{c['case']}.png"))
-    print(f"{'case':32s} {'mode':10s} {'mu':>5s} {'mu-hat':>6s} {'|err|':>6s} {'settle':>7s} {'corr_min':>8s} "
+    print(f"{'case':32s} {'mode':11s} {'mu':>5s} {'mu-hat':>6s} {'|err|':>6s} {'settle':>7s} {'corr_min':>8s} "
           f"{'max slip':>8s}")
     for r in records:
-        print(f"{r['case']:32s} {r['mode']:10s} {r['mu_true_final']:5.3f} {r['mu_hat_final']:6.3f} "
+        print(f"{r['case']:32s} {r['mode']:11s} {r['mu_true_final']:5.3f} {r['mu_hat_final']:6.3f} "
               f"{r['abs_error_final']:6.3f} {r['settling_time_s']:7.2f} {r['force_corr_min']:8.3f} "
               f"{r['max_slip_true']:8.3f}")
     f10 = [r for r in records if r["figure"] == "fig10" and r["mode"] == "fixed"]

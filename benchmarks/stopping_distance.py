@@ -14,8 +14,8 @@ from ._common import machine, plots_dir, pyplot, write_json
 
 MPH55 = 55 * 0.44704
 #: the report's estimator (eqs. 4-7, 13 hypotheses 0.25-0.85, fixed P): the reproduction figures use it;
-#: the surface runs use the envs' default (robust identification on the wide grid)
-REPRO: dict[str, Any] = dict(mu_hypotheses="report", mu_robust=False, mu_mode="fixed")
+#: the surface runs use the envs' default (ENV_MU_DEFAULTS: the robust identification)
+REPRO: dict[str, Any] = dict(mu_hypotheses="report", mu_robust=False, mu_mode="fixed", mu_shapes="tyre")
 SURFACE_RUNS = ("dry_asphalt", "wet_asphalt", "snow", "ice")
 FIG14_SEEDS = 10  #: noise seeds for the Fig. 14 systems with sensor-dependent feedback
 REPORT = {

@@ -9,7 +9,7 @@ The car is the shared vehicle stack (:mod:`friction_env.stack`); this module is 
 ## Observation
 
 ``obs_mode="estimated"`` from the EKF, ``"oracle"`` the same quantities from the truth; one
-layout, float32, J = number of mu hypotheses (15 with the default "wide" grid, 13 with the
+layout, float32, J = number of mu hypotheses (24 with the default "fine" grid, 13 with the
 report's). ``env.unwrapped.obs_layout`` has the names, slices and scales;
 ``env.unwrapped.observation_structure`` the sizes.
 
@@ -89,8 +89,8 @@ ACTION_MODES = ("wheel_torque", "total_torque", "slip_setpoint")
 
 #: the keys shared with :class:`friction_env.stack.StackConfig` (``sensor_preset`` is its ``sensors``)
 _STACK_KEYS = ("vehicle", "tire", "road", "road_mu_range", "v0_mps", "steer", "control_dt_s", "mu_mode", "mu_weights",
-               "mu_hypotheses", "mu_robust", "max_wheel_torque_Nm", "pid_kp_Nm", "pid_ki_Nm_per_s", "slip_handover_mps",
-               "grade", "headwind_mps")
+               "mu_hypotheses", "mu_robust", "mu_shapes", "max_wheel_torque_Nm", "pid_kp_Nm", "pid_ki_Nm_per_s",
+               "slip_handover_mps", "grade", "headwind_mps")
 
 
 #: the stack's defaults, the single source for the keys Braking-v0 passes through
@@ -112,8 +112,9 @@ class BrakingConfig(TaskConfig):
     max_time_s: truncation time.
     grade, headwind_mps: road grade (rise over run) and headwind [m/s], constants or (lo, hi) per
         episode; unknown to the estimator.
-    mu_hypotheses, mu_robust: the identification's grid and the robust path (default: "wide",
-        True); "report", False is the report's estimator (the Fig. 14 reproduction uses it).
+    mu_mode, mu_hypotheses, mu_robust, mu_shapes: the identification (defaults
+        :data:`friction_env.estimation.ENV_MU_DEFAULTS`: "interval", "fine", True, "library");
+        "fixed", "report", False, "tyre" is the report's estimator (the Fig. 14 reproduction uses it).
     """
 
     vehicle: Any = _S["vehicle"]
@@ -146,6 +147,7 @@ class BrakingConfig(TaskConfig):
     mu_weights: Any = _S["mu_weights"]
     mu_hypotheses: Any = _S["mu_hypotheses"]
     mu_robust: bool = _S["mu_robust"]
+    mu_shapes: Any = _S["mu_shapes"]
     grade: float | tuple[float, float] = _S["grade"]
     headwind_mps: float | tuple[float, float] = _S["headwind_mps"]
     extra: dict = field(default_factory=dict)

@@ -114,7 +114,7 @@ MPH = 0.44704
 
 _S: dict[str, Any] = {f.name: f.default for f in fields(StackConfig)}
 _STACK_KEYS = ("vehicle", "tire", "steer", "control_dt_s", "mu_mode", "mu_weights", "mu_hypotheses", "mu_robust",
-               "mu_min_speed_mps", "accel_slip_feedback", "accel_min_slip_setpoint",
+               "mu_shapes", "mu_min_speed_mps", "accel_slip_feedback", "accel_min_slip_setpoint",
                "max_wheel_torque_Nm", "pid_kp_Nm", "pid_ki_Nm_per_s", "slip_handover_mps", "grade", "headwind_mps",
                "road_mu_range")
 
@@ -317,6 +317,7 @@ class FollowingConfig(TaskConfig):
     mu_weights: Any = _S["mu_weights"]
     mu_hypotheses: Any = _S["mu_hypotheses"]
     mu_robust: bool = _S["mu_robust"]
+    mu_shapes: Any = _S["mu_shapes"]
     mu_min_speed_mps: float = 5.0
     grade: Any = _S["grade"]
     headwind_mps: Any = _S["headwind_mps"]

@@ -14,5 +14,5 @@ from .estimator import (
     results_frame,
 )
 
-__all__ = ["DEFAULT_HYPOTHESES", "ENV_MU_DEFAULTS", "FIELD_HYPOTHESES", "WEIGHT_PRESETS", "EKFConfig", "Estimator", "EstimatorOutput",
-           "MuIdConfig", "hypothesis_grid", "results_frame"]
+__all__ = ["DEFAULT_HYPOTHESES", "ENV_MU_DEFAULTS", "FIELD_HYPOTHESES", "WEIGHT_PRESETS", "EKFConfig", "Estimator",
+           "EstimatorOutput", "MuIdConfig", "hypothesis_grid", "results_frame"]

@@ -9,8 +9,8 @@ import math
 import numpy as np
 
 from .. import params as P
-from ..dynamics import U_T
 from .._jit import jit
+from ..dynamics import U_T
 from ..sensor_core import Z_AX, Z_AY, Z_OMEGA, Z_P, Z_R
 from .ekf_core import (
     E_FX,

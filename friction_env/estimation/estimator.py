@@ -19,10 +19,10 @@ from .. import dynamics as D
 from .._validate import ConfigError, check_positive, check_range, reject_unknown_keys
 from ..params import G_MPS2, VehicleParams, get_vehicle
 from ..sensors import SensorConfig, get_sensor_config
+from ..surfaces import NAMES as SURFACE_NAMES
 from ..tires import TireParams, get_tire
 from . import core as C
 from .ekf_core import E_FD, E_FX, E_W, N_E
-from ..surfaces import NAMES as SURFACE_NAMES
 from .mu_core import MODE_EXCITATION, MODE_FIXED, MODE_INTERVAL, SHAPE_TYRE
 
 #: weight matrices P (diagonal) of eq. (5). ``braking`` is the report's; the others are ours.

@@ -105,7 +105,7 @@ def test_layout_names_slices_and_docs():
     env = gym.make("friction_env/Braking-v0", mu_hypotheses="report").unwrapped
     assert env.obs_layout.hash() == lay.hash()
     assert env.observation_structure["mu_prob"] == 13
-    assert gym.make("friction_env/Braking-v0").unwrapped.observation_structure["mu_prob"] == 24  # the fine grid (the envs' default)
+    assert gym.make("friction_env/Braking-v0").unwrapped.observation_structure["mu_prob"] == 24  # the "fine" grid
     assert "`peak_slip`" in (type(env).__doc__ or "")
     with pytest.raises(KeyError, match="no feature"):
         lay.slice("gap")

@@ -148,7 +148,8 @@ def test_mu_update_converges_to_the_generating_hypothesis():
     use = np.ones(6, dtype=bool)
     for _ in range(20):
         mu_hat, mu_std, ok, fit, _best = MC.mu_update(prob, hyps, fhat, s, ta, fz, v, 0, tp, pinv, use, 1e-5, 0,
-                                               np.zeros(4), np.zeros(4), T, ll, np.zeros(4, bool), True, 1.0, TYRE, prob)
+                                                      np.zeros(4), np.zeros(4), T, ll, np.zeros(4, bool), True, 1.0,
+                                                      TYRE, prob)
     assert ok and mu_hat == pytest.approx(0.55, abs=1e-3) and mu_std < 0.01
     assert fit < 1e-6  # the generating hypothesis fits exactly
     assert prob.min() >= 1e-5 * (1 - 1e-12)

@@ -90,3 +90,25 @@ def test_env_info_carries_interval_and_mismatch():
     venv.reset(seed=0)
     _, _, _, _, vi = venv.step(np.zeros((2, 1)))
     assert vi["mu_mismatch"].dtype == bool and vi["mu_lo90"].shape == (2,)
+
+
+@pytest.mark.parametrize("env_id, kw, action", [
+    ("friction_env/Braking-v0", {"road": 0.8, "v0_mps": 25.0}, -0.6),
+    ("friction_env/Following-v0", {"scenario": "ccrs"}, -0.5),
+])
+def test_env_mismatch_flag_rises_on_an_unknown_steep_grade_and_not_on_the_level(env_id, kw, action):
+    # braking down a 20 % grade the estimator is not told of: its dead-reckoned vx falls faster than
+    # the car's, the slips read driving while the forces brake -> flagged on most steps
+    def flagged(grade):
+        env = gym.make(env_id, grade=grade, **kw)
+        env.reset(seed=0)
+        flags = []
+        for _ in range(200):
+            _, _, te, tr, info = env.step(np.array([action], np.float32))
+            flags.append(info["mu_mismatch"])
+            if te or tr:
+                break
+        return float(np.mean(flags))
+
+    assert flagged(0.0) == 0.0
+    assert flagged(-0.2) > 0.5
