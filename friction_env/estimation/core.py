@@ -41,8 +41,8 @@ O_AX, O_AY, O_DIVERGED, O_NIS_AVG = 21, 22, 23, 24
 O_MU_LO90, O_MU_HI90, O_MISMATCH, O_FIT = 25, 26, 27, 28
 N_OUT = 29
 
-H_NIS_AVG, H_COUNT, H_DIVERGED, H_MISFIT, H_OUTSIDE, H_DEAD_RECKON = 0, 1, 2, 3, 4, 5
-N_HEALTH = 6
+H_NIS_AVG, H_COUNT, H_DIVERGED, H_MISFIT, H_OUTSIDE, H_DEAD_RECKON, H_FREE = 0, 1, 2, 3, 4, 5, 6
+N_HEALTH = 7
 #: mismatch detection (robust identification): a sample misfits when the best hypothesis's mean
 #: squared normalised force residual exceeds FIT_MAX, when a wheel brakes (Fx / Fz > SIGN_FX)
 #: while its estimated slip drives (< -SIGN_SLIP), or when the innovation NIS average exceeds
@@ -69,6 +69,14 @@ CHANGE_SAMPLES = 4
 FREE_TORQUE_NM = 5.0
 ROLL_SPEED_STD_FRAC = 0.005
 VX_BIAS_STD_MPS2 = 0.25
+#: the reference is used only after FREE_DWELL_S with every torque below FREE_TORQUE_NM (a released
+#: wheel spins up first: on ice in about 0.3 s), with the rear wheels agreeing within
+#: REAR_AGREE_FRAC x vx + REAR_AGREE_MPS, and when the innovation lies within FREE_GATE_SIGMAS of its
+#: standard deviation, the dead-reckoning variance included
+FREE_DWELL_S = 0.5
+REAR_AGREE_FRAC = 0.05
+REAR_AGREE_MPS = 0.2
+FREE_GATE_SIGMAS = 3.0
 LOCK_SLIP = 0.9  #: estimated slip above which a wheel's Fx counts as unobservable (robust identification)
 NIS_AVG_SAMPLES = 40.0  #: EWMA length of the NIS health average (1 s at 40 Hz)
 NIS_DIVERGED = 4.0  #: diverged when the NIS average exceeds this multiple of its dof
@@ -163,27 +171,29 @@ def slip_uncertainty(xa, Pm, p, s, sig_s, sig_ta, extra_var_vx):
 
 
 @jit
-def free_rolling_update(xa, Pm, u_k, z_k, zvalid, p, rdiag):
-    """The robust longitudinal reference: when every measured brake torque is below FREE_TORQUE_NM
-    and both rear wheel speeds are valid, a scalar Kalman update (Joseph form) of the state with
-    vx = R_w (omega_rl + omega_rr) / 2 measured, variance (ROLL_SPEED_STD_FRAC vx)^2 + R_w^2
-    sigma_omega^2 / 2. Returns True when it was applied."""
-    for i in range(4):
-        if u_k[U_T + i] > FREE_TORQUE_NM:
-            return False
+def free_rolling_update(xa, Pm, z_k, zvalid, p, rdiag, extra_var_vx):
+    """The robust longitudinal reference, for a sample at which the rear wheels roll freely (the
+    caller checks the torques and the dwell): a scalar Kalman update (Joseph form) of the state
+    with vx = R_w (omega_rl + omega_rr) / 2 measured, variance (ROLL_SPEED_STD_FRAC vx)^2 + R_w^2
+    sigma_omega^2 / 2; skipped when a rear wheel speed is invalid, the two disagree, or the
+    innovation lies outside FREE_GATE_SIGMAS of sqrt(P_vx + extra_var_vx + r). Returns True when
+    applied."""
     if not (zvalid[Z_OMEGA + 2] and zvalid[Z_OMEGA + 3]):
         return False
     rw = p[P.P_RW]
+    vx = xa[E_VX]
+    if abs(z_k[Z_OMEGA + 2] - z_k[Z_OMEGA + 3]) * rw > REAR_AGREE_FRAC * abs(vx) + REAR_AGREE_MPS:
+        return False
     z = 0.5 * rw * (z_k[Z_OMEGA + 2] + z_k[Z_OMEGA + 3])
-    r_meas = (ROLL_SPEED_STD_FRAC * abs(xa[E_VX])) ** 2 + 0.25 * rw * rw * (rdiag[Z_OMEGA + 2] + rdiag[Z_OMEGA + 3])
+    r_meas = (ROLL_SPEED_STD_FRAC * abs(vx)) ** 2 + 0.25 * rw * rw * (rdiag[Z_OMEGA + 2] + rdiag[Z_OMEGA + 3])
     n = xa.shape[0]
     s = Pm[0, 0] + r_meas
-    if not (s > 0.0):
+    y = z - vx
+    if not (s > 0.0) or y * y > FREE_GATE_SIGMAS * FREE_GATE_SIGMAS * (s + extra_var_vx):
         return False
     k = np.empty(n)
     for i in range(n):
         k[i] = Pm[i, 0] / s
-    y = z - xa[E_VX]
     for i in range(n):
         xa[i] += k[i] * y
     # Joseph form with H = e_0: P <- (I - k e0') P (I - k e0')' + k r k'
@@ -241,7 +251,15 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, mo
     if not finite:
         reinit_from_measurement(xa, Pm, z_k, p_model, p0)
     if robust:
-        anchored = do_update and free_rolling_update(xa, Pm, u_k, z_k, zvalid, p_model, rdiag)
+        free = True
+        for i in range(4):
+            if u_k[U_T + i] > FREE_TORQUE_NM:
+                free = False
+        hs[H_FREE] = hs[H_FREE] + dt if free else 0.0
+        anchored = False
+        if do_update and hs[H_FREE] >= FREE_DWELL_S - 1e-9:
+            dr = VX_BIAS_STD_MPS2 * hs[H_DEAD_RECKON]
+            anchored = free_rolling_update(xa, Pm, z_k, zvalid, p_model, rdiag, dr * dr)
         hs[H_DEAD_RECKON] = 0.0 if anchored else hs[H_DEAD_RECKON] + dt
     # derived quantities at the posterior
     s = np.empty(4)

@@ -108,25 +108,55 @@ def _est_arrays():
     return est, xa, P
 
 
-def test_free_rolling_reference_pulls_vx_to_the_rear_wheels_only_when_no_wheel_brakes():
+def test_free_rolling_reference_pulls_vx_to_the_rear_wheels_within_its_gate():
     est, xa, P = _est_arrays()
     rw = est.vehicle.R_w_m
     z = np.zeros(8)
     z[2:6] = 21.0 / rw  # the wheels say 21 m/s, the state 20
     valid = np.ones(8, bool)
-    u = np.zeros(6)
     x1, P1 = xa.copy(), P.copy()
-    assert EC.free_rolling_update(x1, P1, u, z, valid, est.p_model, est.rdiag)
+    assert EC.free_rolling_update(x1, P1, z, valid, est.p_model, est.rdiag, 0.0)
     assert 20.9 < x1[0] <= 21.0 and P1[0, 0] < 0.02 * P[0, 0]  # (0.5 % of 20 m/s)^2 + noise
     np.testing.assert_allclose(P1, P1.T, atol=1e-12)
     assert np.all(np.linalg.eigvalsh(P1) > -1e-9)
-    u[1 + 2] = 100.0  # one wheel braked: no reference
-    x2, P2 = xa.copy(), P.copy()
-    assert not EC.free_rolling_update(x2, P2, u, z, valid, est.p_model, est.rdiag)
-    assert np.array_equal(x2, xa) and np.array_equal(P2, P)
-    u[:] = 0.0
-    valid[4] = False  # a rear wheel speed dropped out: no reference
-    assert not EC.free_rolling_update(x2, P2, u, z, valid, est.p_model, est.rdiag)
+    # a wheel still spinning up after a release reads far below the car: outside the gate ...
+    Ps = P.copy()
+    Ps[0, 0] = 0.01
+    z_low = z.copy()
+    z_low[4:6] = 2.0 / rw
+    x2, P2 = xa.copy(), Ps.copy()
+    assert not EC.free_rolling_update(x2, P2, z_low, valid, est.p_model, est.rdiag, 0.0)
+    assert np.array_equal(x2, xa) and np.array_equal(P2, Ps)
+    # ... unless the dead-reckoned time makes such an error plausible (sd 10 m/s)
+    assert EC.free_rolling_update(x2, P2, z_low, valid, est.p_model, est.rdiag, 100.0)
+    z_dis = z.copy()
+    z_dis[4] = 19.0 / rw  # the rear wheels disagree by 2 m/s (one still braked or spinning)
+    assert not EC.free_rolling_update(xa.copy(), P.copy(), z_dis, valid, est.p_model, est.rdiag, 0.0)
+    valid[4] = False  # a rear wheel speed dropped out
+    assert not EC.free_rolling_update(xa.copy(), P.copy(), z, valid, est.p_model, est.rdiag, 0.0)
+
+
+def test_speed_reference_survives_brake_releases_on_ice():
+    # the accel controller's releases on ice: a released wheel spins up for ~0.3 s; the reference
+    # must wait for it (found in the following benchmark: without the dwell and gate the EKF's vx
+    # fell 4 m/s below the car's in the first second and the brake-ratio logic collided)
+    from friction_env.envs.following import FollowingVectorEnv
+
+    from agents.following import BrakeRatioLogic
+
+    env = FollowingVectorEnv(num_envs=1, scenario="ccrb_d2_g12", road="ice", obs_mode="estimated")
+    ag = BrakeRatioLogic()
+    ag.bind(env)
+    ag.reset()
+    obs, info = env.reset(seed=[1])
+    err = []
+    for _ in range(1200):
+        obs, _r, te, tr, info = env.step(ag.act(obs, info))
+        err.append(abs(env.stack.estimate()["speed_mps"][0] - info["ego_speed_mps"][0]))
+        if te[0] or tr[0]:
+            break
+    assert max(err) < 1.0, max(err)
+    assert not info["collided"][0]
 
 
 def test_uphill_light_braking_is_not_confidently_low():
