@@ -167,8 +167,10 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
     roads = sorted({str(r["road"]) if isinstance(r["road"], str) else "plain_mu" for r in records})
     out["by_surface"] = {s: agg([r for r in records if (r["road"] if isinstance(r["road"], str) else "plain_mu") == s])
                          for s in roads}
+    # compared with a 1e-9 tolerance: interval widths are differences of padded grid values
+    # (0.625 - 0.475 = 0.15000000000000002)
     out["goals"] = {k: {"goal": f"{op} {v}", "met": (out[k] is not None and
-                                                     (out[k] >= v if op == ">=" else out[k] <= v))}
+                                                     (out[k] >= v - 1e-9 if op == ">=" else out[k] <= v + 1e-9))}
                     for k, (op, v) in GOALS.items()}
     return out
 

@@ -140,9 +140,8 @@ def test_speed_reference_survives_brake_releases_on_ice():
     # the accel controller's releases on ice: a released wheel spins up for ~0.3 s; the reference
     # must wait for it (found in the following benchmark: without the dwell and gate the EKF's vx
     # fell 4 m/s below the car's in the first second and the brake-ratio logic collided)
-    from friction_env.envs.following import FollowingVectorEnv
-
     from agents.following import BrakeRatioLogic
+    from friction_env.envs.following import FollowingVectorEnv
 
     env = FollowingVectorEnv(num_envs=1, scenario="ccrb_d2_g12", road="ice", obs_mode="estimated")
     ag = BrakeRatioLogic()
