@@ -310,6 +310,12 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, mo
             # change detection: while the sample's best hypothesis has stayed outside the posterior's
             # 90 % set for CHANGE_SAMPLES samples (the road changed), the evidence is not tempered
             temper = 1.0 if hs[H_OUTSIDE] >= CHANGE_SAMPLES else min(dt / TAU_CORR_S, 1.0)
+            if S > 1 and hs[H_OUTSIDE] == CHANGE_SAMPLES:
+                # the road changed: what was learnt about its curve's shape no longer holds; keep the
+                # mu marginal, restart the shapes from their prior
+                for k in range(S):
+                    for j in range(J):
+                        joint[k * J + j] = prob[j] * shape_prior[k]
             lo_prev, hi_prev = credible_set(prob, hyps, 0.9)
         mu_hat, mu_std, _ok, fit, best_row = mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps,
                                                        mode, sig_s, sig_ta, T, LL, locked,

@@ -137,7 +137,7 @@ class MuIdConfig:
     shapes: str | tuple[str, ...] = "tyre"
     #: prior probability of the configured tyre's family when other shapes are listed; the rest
     #: is shared equally by the surface shapes
-    shape_prior_tyre: float = 0.7
+    shape_prior_tyre: float = 0.6
 
     def __post_init__(self) -> None:
         if isinstance(self.hypotheses, str):

@@ -188,6 +188,6 @@ def test_shape_config_errors_name_the_field():
     with pytest.raises(ConfigError, match="mu_mode"):
         StackConfig(mu_mode="bayes")
     codes, prior = MuIdConfig(shapes=("snow", "tyre")).shape_arrays()
-    assert codes.tolist() == [MC.SHAPE_TYRE, NAMES.index("snow")] and prior.tolist() == pytest.approx([0.7, 0.3])
+    assert codes.tolist() == [MC.SHAPE_TYRE, NAMES.index("snow")] and prior.tolist() == pytest.approx([0.6, 0.4])
     codes, prior = MuIdConfig(shapes="library").shape_arrays()
-    assert len(codes) == 1 + len(NAMES) and prior.sum() == pytest.approx(1.0) and prior[0] == pytest.approx(0.7)
+    assert len(codes) == 1 + len(NAMES) and prior.sum() == pytest.approx(1.0) and prior[0] == pytest.approx(0.6)
