@@ -67,3 +67,89 @@ class SB3Agent:
     def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         action, _ = self.model.predict(np.asarray(obs, dtype=np.float32), deterministic=self.deterministic)
         return np.asarray(action, dtype=np.float32)
+
+
+# ------------------------------------------------------------------------- shipped policies
+POLICY_DIR = __import__("pathlib").Path(__file__).resolve().parent / "policies"
+
+
+def available() -> list[str]:
+    """Names of the policies shipped in ``agents/policies`` (each a folder written by
+    ``python -m agents.train``: model.zip, metadata.json, normalize.npz)."""
+    if not POLICY_DIR.is_dir():
+        return []
+    return sorted(p.name for p in POLICY_DIR.iterdir()
+                  if (p / "metadata.json").is_file() and (p / "model.zip").is_file())
+
+
+def load(name_or_path: str) -> LearnedPolicy:
+    """A shipped policy by name (:func:`available`) or a folder written by ``python -m agents.train``."""
+    import pathlib
+
+    p = pathlib.Path(name_or_path)
+    if not (p / "metadata.json").is_file():
+        p = POLICY_DIR / name_or_path
+    if not (p / "metadata.json").is_file():
+        raise ConfigError(f"no policy {name_or_path!r}; shipped: {available()} (or a folder written by "
+                          "python -m agents.train)")
+    return LearnedPolicy(p)
+
+
+class LearnedPolicy(SB3Agent):
+    """A trained policy behind the common agent interface, with the observation normalisation it
+    was trained with and the env it was trained for (:meth:`make_env`). Refuses an env whose
+    observation layout differs from the training one (hash of the named layout)."""
+
+    def __init__(self, folder: Any, deterministic: bool = True):
+        import json
+        import pathlib
+
+        import stable_baselines3 as sb3
+
+        self.folder = pathlib.Path(folder)
+        self.metadata = json.loads((self.folder / "metadata.json").read_text())
+        model = getattr(sb3, self.metadata["algo"].upper()).load(self.folder / "model.zip", device="cpu")
+        super().__init__(model, deterministic)
+        self.system = f"learned-{self.folder.name}"
+        norm = self.folder / "normalize.npz"
+        self._norm = dict(np.load(norm)) if norm.is_file() else None
+
+    def env_kwargs(self) -> dict[str, Any]:
+        """The env keys the policy was trained with (the training distribution), re-evaluated."""
+        import ast
+
+        from friction_env.road import RandomSurfaceRoad  # noqa: F401  (names used in the stored reprs)
+
+        out: dict[str, Any] = {}
+        for k, v in self.metadata["env_kwargs"].items():
+            try:
+                out[k] = ast.literal_eval(v)
+            except (ValueError, SyntaxError):
+                # a road object's repr (the only non-literal the training CLI stores)
+                out[k] = eval(v, {"__builtins__": {}, "RandomSurfaceRoad": RandomSurfaceRoad})
+        return out
+
+    def make_env(self, **overrides: Any) -> Any:
+        """``gym.make`` of the env the policy was trained for, with ``overrides`` on its keys."""
+        import gymnasium as gym
+
+        import friction_env  # noqa: F401  (registers the ids)
+
+        return gym.make(self.metadata["env_id"], **{**self.env_kwargs(), **overrides})
+
+    def bind(self, env: Any) -> None:
+        super().bind(env)
+        lay = getattr(env.unwrapped, "obs_layout", None)
+        h = lay.hash() if lay is not None else None
+        if h != self.metadata["layout_hash"]:
+            raise ConfigError(f"policy {self.folder.name!r} was trained on observation layout "
+                              f"{self.metadata['layout_hash']}; this env's is {h} (another obs_mode, hypothesis "
+                              "grid or friction_env version?)")
+
+    def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        o = np.asarray(obs, dtype=np.float64)
+        if self._norm is not None:
+            n = self._norm
+            o = np.clip((o - n["mean"]) / np.sqrt(n["var"] + n["epsilon"]), -n["clip"], n["clip"])
+        action, _ = self.model.predict(o.astype(np.float32), deterministic=self.deterministic)
+        return np.asarray(action, dtype=np.float32)

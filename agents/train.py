@@ -1,0 +1,256 @@
+"""``python -m agents.train {braking,following}``: train a stable-baselines3 policy on a friction_env
+task's native vector env and save it with everything needed to run it again.
+
+    python -m agents.train braking --algo ppo --obs-mode estimated --timesteps 300000 --seed 0 \\
+        --out out/policies/braking-ppo-estimated --set action_mode=slip_setpoint
+
+Writes into ``--out``: ``model.zip`` (the SB3 model), ``normalize.npz`` (the observation
+normalisation: running mean / variance, clip, as VecNormalize kept them at the end of training),
+``metadata.json`` (task, env config, algorithm and hyperparameters, seed, library versions, wall
+time, steps/s, the observation layout's hash, the evaluation curve and the final evaluation) and
+``curve.png`` (the learning curve on the held-back evaluation set).
+
+Training distribution (overridable with ``--set``): braking — a random library surface or plain
+mu per episode (``RandomSurfaceRoad``), 15-35 m/s; following — the seeded random stop-and-go lead
+on a random library surface (``scenario="stop_and_go"``). Evaluation (held back, deterministic
+actions, every ``--eval-every`` steps): braking — the Fig. 14 cells (mu 0.3, 0.5, 0.85 from 55 mph,
+mean stopping distance, lower is better); following — 8 stop-and-go seeds not drawn in training
+(seeds 10 000-10 007) and CCRb 6 m/s^2 / 12 m on wet asphalt (collision rate and mean reward).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import pathlib
+import platform
+import time
+from typing import Any
+
+import numpy as np
+
+from friction_env._validate import ConfigError
+
+TASKS = {"braking": "friction_env/Braking-v0", "following": "friction_env/Following-v0"}
+ALGOS = ("ppo", "sac", "td3")
+MPH55 = 55 * 0.44704
+EVAL_SEED0 = 10_000
+
+
+def training_defaults(task: str) -> dict[str, Any]:
+    """The training distribution's env keys (before ``--set`` overrides)."""
+    from friction_env.road import RandomSurfaceRoad
+    from friction_env.surfaces import NAMES
+
+    if task == "braking":
+        return {"road": RandomSurfaceRoad(tuple(NAMES) + (0.3, 0.5, 0.85)), "v0_mps": (15.0, 35.0)}
+    return {"scenario": "stop_and_go"}
+
+
+def eval_cases(task: str) -> list[tuple[str, dict[str, Any], list[int]]]:
+    """The held-back evaluation set: (name, env-key overrides, seeds)."""
+    if task == "braking":
+        return [(f"fig14_mu{mu}", {"road": mu, "v0_mps": MPH55}, [EVAL_SEED0]) for mu in (0.3, 0.5, 0.85)]
+    return [("stop_and_go_heldout", {"scenario": "stop_and_go"}, list(range(EVAL_SEED0, EVAL_SEED0 + 8))),
+            ("ccrb_d6_g12_wet", {"scenario": "ccrb_d6_g12", "road": "wet_asphalt"}, [EVAL_SEED0])]
+
+
+def parse_set(items: list[str]) -> dict[str, Any]:
+    """``KEY=VALUE`` pairs; a VALUE that parses as a Python literal (number, tuple, ...) is taken as
+    that, otherwise as a string."""
+    out: dict[str, Any] = {}
+    for it in items:
+        if "=" not in it:
+            raise ConfigError(f"--set {it!r}: expected KEY=VALUE")
+        k, v = it.split("=", 1)
+        try:
+            out[k.strip()] = ast.literal_eval(v)
+        except (ValueError, SyntaxError):
+            out[k.strip()] = v
+    return out
+
+
+def evaluate(task: str, env_kw: dict[str, Any], policy: Any) -> dict[str, Any]:
+    """Run ``policy(obs (N, n_obs) float32) -> actions (N, n_act)`` on the evaluation set through
+    the native vector env; per case and overall metrics."""
+    from friction_env.envs.braking import BrakingVectorEnv
+    from friction_env.envs.following import FollowingVectorEnv
+
+    vec_cls = BrakingVectorEnv if task == "braking" else FollowingVectorEnv
+    res: dict[str, Any] = {}
+    for name, over, seeds in eval_cases(task):
+        kw = {**env_kw, **over}
+        if task == "braking":
+            kw.pop("road_mu_range", None)
+        env = vec_cls(num_envs=len(seeds), autoreset_mode="next_step", **kw)  # ended cars are masked
+        obs, info = env.reset(seed=seeds)
+        n = len(seeds)
+        done = np.zeros(n, bool)
+        ret = np.zeros(n)
+        dist = np.zeros(n)
+        collided = np.zeros(n, bool)
+        while not done.all():
+            obs, r, te, tr, info = env.step(policy(np.asarray(obs, np.float32)))
+            live = ~done
+            ret += np.where(live, r, 0.0)
+            if task == "braking":
+                dist = np.where(live, np.asarray(info["distance_m"]), dist)
+            else:
+                collided |= live & np.asarray(info["collided"])
+            done |= te | tr
+        rec: dict[str, Any] = {"mean_return": float(ret.mean())}
+        if task == "braking":
+            rec["stopping_distance_m"] = float(dist.mean())
+        else:
+            rec["collision_rate"] = float(collided.mean())
+        res[name] = rec
+    if task == "braking":
+        res["metric"] = float(np.mean([v["stopping_distance_m"] for v in res.values()]))
+        res["metric_name"] = "mean stopping distance over the Fig. 14 cells [m] (lower is better)"
+    else:
+        cases = [v for k, v in res.items() if isinstance(v, dict)]
+        res["metric"] = float(np.mean([v["mean_return"] for v in cases]))
+        res["metric_name"] = "mean episode return over the evaluation cases (higher is better)"
+        res["collision_rate"] = float(np.mean([v["collision_rate"] for v in cases]))
+    return res
+
+
+def _versions() -> dict[str, str]:
+    import gymnasium
+    import numba
+    import stable_baselines3
+    import torch
+
+    return {"python": platform.python_version(), "numpy": np.__version__, "numba": numba.__version__,
+            "torch": torch.__version__, "stable_baselines3": stable_baselines3.__version__,
+            "gymnasium": gymnasium.__version__}
+
+
+def train(task: str, algo: str = "ppo", obs_mode: str = "estimated", timesteps: int = 100_000, seed: int = 0,
+          out: str | pathlib.Path = "out/policy", num_envs: int = 16, eval_every: int = 50_000,
+          normalize: bool = True, env_overrides: dict[str, Any] | None = None,
+          algo_kwargs: dict[str, Any] | None = None, progress: bool = True) -> dict[str, Any]:
+    """Train and save (see the module docstring); returns the metadata."""
+    if task not in TASKS:
+        raise ConfigError(f"task = {task!r}; allowed: {list(TASKS)}")
+    if algo not in ALGOS:
+        raise ConfigError(f"algo = {algo!r}; allowed: {list(ALGOS)}")
+    if not isinstance(timesteps, int) or timesteps < 1:
+        raise ConfigError(f"timesteps = {timesteps!r} must be a positive integer")
+    if not isinstance(num_envs, int) or not 1 <= num_envs <= 1024:
+        raise ConfigError(f"num_envs = {num_envs!r} must be an integer in [1, 1024]")
+    import stable_baselines3 as sb3
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from friction_env.envs.sb3 import make_sb3_vec_env
+
+    torch.set_num_threads(1)
+    out = pathlib.Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    env_kw = {**training_defaults(task), "obs_mode": obs_mode, **(env_overrides or {})}
+    venv: Any = make_sb3_vec_env(TASKS[task], num_envs=num_envs, seed=seed, **env_kw)
+    layout_hash = venv.venv.obs_layout.hash()
+    config_repr = repr(venv.venv.config)
+    if normalize:
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=0.99)
+    kw: dict[str, Any] = {"seed": seed, "verbose": 0, "device": "cpu"}
+    kw.update(algo_kwargs or {})
+    model = getattr(sb3, algo.upper())("MlpPolicy", venv, **kw)
+    curve: list[dict[str, Any]] = []
+
+    def policy_fn(obs: np.ndarray) -> np.ndarray:
+        o = venv.normalize_obs(obs) if normalize else obs
+        a, _ = model.predict(o, deterministic=True)
+        return np.asarray(a, dtype=np.float64)
+
+    class EvalCallback(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.next_eval = eval_every
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= self.next_eval:
+                self.next_eval += eval_every
+                ev = evaluate(task, env_kw, policy_fn)
+                curve.append({"timesteps": int(self.num_timesteps), "metric": ev["metric"],
+                              "wall_s": time.perf_counter() - t0})
+            return True
+
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=timesteps, callback=EvalCallback(), progress_bar=progress)
+    wall = time.perf_counter() - t0
+    final = evaluate(task, env_kw, policy_fn)
+    curve.append({"timesteps": int(model.num_timesteps), "metric": final["metric"], "wall_s": wall})
+    model.save(out / "model.zip")
+    if normalize:
+        rms = venv.obs_rms
+        np.savez(out / "normalize.npz", mean=rms.mean, var=rms.var, clip=np.float64(venv.clip_obs),
+                 epsilon=np.float64(venv.epsilon))
+    hyper = {k: (v if isinstance(v, (int, float, str, bool, type(None))) else repr(v))
+             for k, v in {**kw, **{"n_envs": num_envs}}.items()}
+    meta = {"task": task, "env_id": TASKS[task], "algo": algo, "obs_mode": obs_mode, "seed": seed,
+            "timesteps": int(model.num_timesteps), "env_kwargs": {k: repr(v) for k, v in env_kw.items()},
+            "env_config": config_repr, "hyperparameters": hyper, "normalize": normalize,
+            "layout_hash": layout_hash, "versions": _versions(), "machine": platform.platform(),
+            "wall_s": wall, "steps_per_s": model.num_timesteps / wall, "curve": curve, "final_eval": final,
+            "command": None}
+    (out / "metadata.json").write_text(json.dumps(meta, indent=1, default=repr))
+    _plot_curve(meta, out / "curve.png")
+    return meta
+
+
+def _plot_curve(meta: dict[str, Any], path: pathlib.Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    c = meta["curve"]
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    ax.plot([p["timesteps"] for p in c], [p["metric"] for p in c], "o-")
+    ax.set_xlabel("timesteps")
+    ax.set_ylabel(meta["final_eval"]["metric_name"], fontsize=7)
+    ax.set_title(f"{meta['task']} {meta['algo']} {meta['obs_mode']} (seed {meta['seed']})", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m agents.train", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("task", choices=list(TASKS))
+    ap.add_argument("--algo", default="ppo", choices=list(ALGOS))
+    ap.add_argument("--obs-mode", default="estimated", help="the env's obs_mode (estimated, oracle, ...)")
+    ap.add_argument("--timesteps", type=int, default=100_000)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", required=True, help="output folder")
+    ap.add_argument("--num-envs", type=int, default=16)
+    ap.add_argument("--eval-every", type=int, default=50_000, help="timesteps between evaluations")
+    ap.add_argument("--no-normalize", action="store_true", help="no VecNormalize (observations or rewards)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="an env config key (repeatable), e.g. --set action_mode=slip_setpoint")
+    ap.add_argument("--algo-kw", action="append", default=[], metavar="KEY=VALUE",
+                    help="an SB3 algorithm keyword (repeatable), e.g. --algo-kw n_steps=256")
+    ap.add_argument("--no-progress", action="store_true")
+    a = ap.parse_args(argv)
+    try:
+        meta = train(a.task, a.algo, a.obs_mode, a.timesteps, a.seed, a.out, a.num_envs, a.eval_every,
+                     not a.no_normalize, parse_set(a.set), parse_set(a.algo_kw), progress=not a.no_progress)
+    except ConfigError as e:
+        print(f"error: {e}")
+        return 2
+    meta["command"] = "python -m agents.train " + " ".join(argv if argv is not None else __import__("sys").argv[1:])
+    p = pathlib.Path(a.out) / "metadata.json"
+    p.write_text(json.dumps(meta, indent=1, default=repr))
+    print(f"{a.task} {a.algo} {a.obs_mode}: {meta['timesteps']} steps in {meta['wall_s']:.0f} s "
+          f"({meta['steps_per_s']:.0f} steps/s); final {meta['final_eval']['metric_name']}: "
+          f"{meta['final_eval']['metric']:.3f}; wrote {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,75 @@
+"""The training CLI and the learned-policy loader (tracker issue 10): a tiny real training run,
+its saved files, loading it behind the agent interface, and the layout check."""
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import friction_env  # noqa: F401
+from agents.braking import run_episode
+from agents.learned import available, load
+from agents.train import main, parse_set, train
+from friction_env._validate import ConfigError
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pol") / "braking-ppo-test"
+    rc = main(["braking", "--timesteps", "1024", "--eval-every", "512", "--num-envs", "4", "--out", str(out),
+               "--set", "action_mode=slip_setpoint", "--algo-kw", "n_steps=128", "--algo-kw", "batch_size=64",
+               "--no-progress"])
+    assert rc == 0
+    return out
+
+
+def test_training_writes_model_normalisation_metadata_and_curve(tiny):
+    for f in ("model.zip", "normalize.npz", "metadata.json", "curve.png"):
+        assert (tiny / f).is_file()
+    meta = json.loads((tiny / "metadata.json").read_text())
+    assert meta["timesteps"] >= 1024 and meta["algo"] == "ppo" and meta["obs_mode"] == "estimated"
+    assert meta["command"].startswith("python -m agents.train braking")
+    assert len(meta["curve"]) >= 2 and np.isfinite(meta["final_eval"]["metric"])
+    for case in ("fig14_mu0.3", "fig14_mu0.5", "fig14_mu0.85"):
+        assert meta["final_eval"][case]["stopping_distance_m"] > 10.0
+    assert meta["versions"]["stable_baselines3"] and meta["steps_per_s"] > 0
+
+
+def test_loaded_policy_runs_in_its_env_and_refuses_another_layout(tiny):
+    pol = load(str(tiny))
+    env = pol.make_env(road=0.5, v0_mps=20.0)
+    r = run_episode(env, pol, seed=3)
+    assert r["stopped"] and r["stopping_distance_m"] > 5.0
+    # oracle observations share the estimated layout (same names and ranges): accepted
+    pol.bind(gym.make("friction_env/Braking-v0", obs_mode="oracle", action_mode="slip_setpoint"))
+    pol.metadata = {**pol.metadata, "layout_hash": "0123456789ab"}  # as if trained on another layout
+    with pytest.raises(ConfigError, match="observation layout 0123456789ab"):
+        pol.bind(env)
+    with pytest.raises(ConfigError, match="shape"):
+        pol.bind(gym.make("friction_env/Braking-v0", action_mode="slip_setpoint", mu_hypotheses="wide"))
+
+
+def test_the_same_seed_trains_the_same_policy(tiny, tmp_path):
+    out = tmp_path / "again"
+    train("braking", "ppo", "estimated", 1024, 0, out, 4, 512, True, {"action_mode": "slip_setpoint"},
+          {"n_steps": 128, "batch_size": 64}, progress=False)
+    a = json.loads((tiny / "metadata.json").read_text())["final_eval"]["metric"]
+    b = json.loads((out / "metadata.json").read_text())["final_eval"]["metric"]
+    assert a == b
+
+
+def test_bad_input_names_the_field():
+    with pytest.raises(ConfigError, match="task"):
+        train("parking")
+    with pytest.raises(ConfigError, match="algo"):
+        train("braking", algo="dqn")
+    with pytest.raises(ConfigError, match="timesteps"):
+        train("braking", timesteps=0)
+    with pytest.raises(ConfigError, match="KEY=VALUE"):
+        parse_set(["action_mode"])
+    assert parse_set(["v0_mps=(10.0, 20.0)", "action_mode=slip_setpoint"]) == {
+        "v0_mps": (10.0, 20.0), "action_mode": "slip_setpoint"}
+    with pytest.raises(ConfigError, match="no policy"):
+        load("no-such-policy")
+    assert isinstance(available(), list)
