@@ -60,7 +60,8 @@ def draw_run(k: int, seed: int) -> dict[str, Any]:
     rng = np.random.default_rng(np.random.SeedSequence([seed, k, 0xCA1]))
     maneuver = MANEUVERS[k % len(MANEUVERS)]
     mismatch = str(rng.choice(MISMATCHES, p=MISMATCH_P))
-    run: dict[str, Any] = {"run": k, "maneuver": maneuver, "mismatch": mismatch, "grade": 0.0, "payload_kg": 0.0,
+    run: dict[str, Any] = {"run": k, "seed": seed, "maneuver": maneuver, "mismatch": mismatch, "grade": 0.0,
+                           "payload_kg": 0.0,
                            "drag_factor": 1.0, "v0_mps": float(rng.uniform(15.0, 30.0)), "steer_rad": 0.0}
     if mismatch == "tyre":
         run["road"] = str(rng.choice(NAMES))
@@ -97,7 +98,8 @@ def simulate_run(run: dict[str, Any]) -> tuple[Any, Any]:
                  (0.0, 0.0, run["brake_torque_Nm"], run["brake_torque_Nm"]))
     df = fe.simulate(vehicle=truth_veh, road=run["road"], v0_mps=run["v0_mps"], brake_torque_Nm=tb,
                      steer_rad=run["steer_rad"], duration_s=12.0, grade=run["grade"])
-    log = sensor_log(df, "simulation", seed=run["run"], vehicle=truth_veh)
+    # the sensor noise stream depends on the benchmark seed too (seed 0 keeps its historical streams)
+    log = sensor_log(df, "simulation", seed=run["run"] + 1_000_003 * run["seed"], vehicle=truth_veh)
     return df, log
 
 

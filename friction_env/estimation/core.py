@@ -70,7 +70,8 @@ FREE_TORQUE_NM = 5.0
 ROLL_SPEED_STD_FRAC = 0.005
 VX_BIAS_STD_MPS2 = 0.25
 #: the reference is used only after FREE_DWELL_S with every torque below FREE_TORQUE_NM (a released
-#: wheel spins up first: on ice in about 0.3 s), with the rear wheels agreeing within
+#: wheel spins up first: a locked rear wheel on ice in about 0.5 s at 6 m/s, longer when faster, which
+#: the innovation gate catches), with the rear wheels agreeing within
 #: REAR_AGREE_FRAC x vx + REAR_AGREE_MPS, and when the innovation lies within FREE_GATE_SIGMAS of its
 #: standard deviation, the dead-reckoning variance included
 FREE_DWELL_S = 0.5

@@ -135,8 +135,9 @@ class MuIdConfig:
     #: scaled to each mu (joint (mu, shape) hypotheses, the mu marginal reported); or a tuple of
     #: names, "tyre" and/or surface names (friction_env.surfaces.NAMES)
     shapes: str | tuple[str, ...] = "tyre"
-    #: prior probability of the configured tyre's family when other shapes are listed; the rest
-    #: is shared equally by the surface shapes
+    #: prior probability of the configured tyre's family when other shapes are listed, in (0, 1);
+    #: the rest is shared equally by the surface shapes (unused when "tyre" is not listed: the
+    #: listed surfaces then share the prior equally)
     shape_prior_tyre: float = 0.6
 
     def __post_init__(self) -> None:
@@ -175,6 +176,9 @@ class MuIdConfig:
             if wheel not in D.WHEELS:
                 raise ConfigError(f"bad_wheels entry {wheel!r}; allowed: {list(D.WHEELS)}")
         allowed = ["tyre", *SURFACE_NAMES]
+        if not isinstance(self.shapes, (str, tuple, list)):
+            raise ConfigError(f"shapes = {self.shapes!r}; allowed: 'tyre', 'library' or a tuple of names "
+                              f"from {allowed}")
         if isinstance(self.shapes, str):
             if self.shapes not in ("tyre", "library"):
                 raise ConfigError(f"shapes = {self.shapes!r}; allowed: 'tyre', 'library' or a tuple of names "
@@ -189,7 +193,8 @@ class MuIdConfig:
             if len(set(sh)) != len(sh):
                 raise ConfigError(f"shapes has a repeated name: {sh}")
             object.__setattr__(self, "shapes", sh)
-        check_range("shape_prior_tyre", self.shape_prior_tyre, 0.0, 1.0, lo_open=True)
+        # open at both ends: 1 would leave the surface shapes only the eps floor
+        check_range("shape_prior_tyre", self.shape_prior_tyre, 0.0, 1.0, lo_open=True, hi_open=True)
 
     def shape_names(self) -> tuple[str, ...]:
         """The curve families in the compiled order ("tyre" first when listed)."""

@@ -18,28 +18,38 @@ from friction_env.sensors import sensor_log
 VEH = fe.get_vehicle("taurus-1994-field")
 
 
-def _final(mu, tb, mu_kw, est_vehicle=VEH, grade=0.0):
+def _run(mu, tb, mu_kw, est_vehicle=VEH, grade=0.0):
+    """Every estimator sample from 1 s into the stop while the estimated speed is >= 2 m/s."""
     df = fe.simulate(vehicle=VEH, road=mu, v0_mps=25.0, brake_torque_Nm=tb, duration_s=4.0, grade=grade)
     log = sensor_log(df, "simulation", seed=0)
     x0 = np.zeros(D.N_X)
     x0[D.X_VX] = 25.0
     x0[D.X_W:D.X_W + 4] = 25.0 / VEH.R_w_m
     r = Estimator(est_vehicle, mu=MuIdConfig(weights="braking", **mu_kw)).run_log(log, x0_truth=x0)
-    return r[r.vx_hat_mps >= 2.0].iloc[-1]
+    return r[(r.vx_hat_mps >= 2.0) & (r.t_s >= 1.0)]
+
+
+def _final(mu, tb, mu_kw, est_vehicle=VEH, grade=0.0):
+    return _run(mu, tb, mu_kw, est_vehicle, grade).iloc[-1]
 
 
 ROBUST = dict(ENV_MU_DEFAULTS)  # the envs' default robust identification
 CASES = [(0.5, 6000.0, VEH, 0.0), (0.8, 6000.0, VEH, 0.0), (0.5, 3000.0, VEH, 0.0),
-         (0.8, 3000.0, VEH.replace(drag_area_m2=2 * VEH.drag_area_m2), 0.0), (0.8, 3000.0, VEH, 0.015)]
+         (0.8, 3000.0, VEH.replace(drag_area_m2=2 * VEH.drag_area_m2), 0.0), (0.8, 3000.0, VEH, 0.015),
+         (0.8, 3000.0, VEH, -0.015), (0.8, 6000.0, VEH, 0.015)]
 
 
 @pytest.mark.parametrize("mu, tb, est_vehicle, grade", CASES,
-                         ids=["all-locked-0.5", "all-locked-0.8", "fronts-locked-0.5", "drag-x2", "grade-1.5%"])
+                         ids=["all-locked-0.5", "all-locked-0.8", "fronts-locked-0.5", "drag-x2", "grade-1.5%",
+                              "grade-minus-1.5%", "all-locked-grade-1.5%"])
 def test_never_confidently_wrong_on_the_issue_cases(mu, tb, est_vehicle, grade):
-    last = _final(mu, tb, ROBUST, est_vehicle, grade)
-    covered = last.mu_lo90 <= mu <= last.mu_hi90
-    assert abs(last.mu_hat - mu) <= 0.15 or covered, (last.mu_hat, last.mu_lo90, last.mu_hi90)
-    assert not last.mu_lo90 > mu + 0.05  # never sure of more grip than there is
+    # the rule on every sample from 1 s into the stop, not only at its end
+    r = _run(mu, tb, ROBUST, est_vehicle, grade)
+    assert len(r) > 50
+    covered = (r.mu_lo90 <= mu) & (mu <= r.mu_hi90)
+    ok = ((r.mu_hat - mu).abs() <= 0.15) | covered
+    assert ok.all(), r.loc[~ok, ["t_s", "mu_hat", "mu_lo90", "mu_hi90"]].head()
+    assert not (r.mu_lo90 > mu + 0.05).any()  # never sure of more grip than there is
 
 
 def test_the_report_estimator_is_confidently_wrong_there_and_the_flag_says_so():

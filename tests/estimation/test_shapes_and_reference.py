@@ -75,11 +75,29 @@ def test_past_the_peak_only_the_tyre_family_is_confidently_wrong_and_the_library
     assert lo_l <= peak_mu <= hi_l
 
 
-def test_one_shape_is_the_reports_update_bit_for_bit():
+def test_one_shape_is_eqs_4_to_7_computed_independently():
+    # the generalised update with the tyre's family only against eqs. 4-7 written out in numpy:
+    # Gaussian log-likelihood of the normalised forces, Bayes, weighted mean and std
     f = _surface_forces("wet_asphalt", 0.2)
-    (m1, s1, *_), p1, _ = _identify(f, 0.2, "tyre")
-    (m2, s2, *_), p2, _ = _identify(f, 0.2, ("tyre",))
-    assert (m1, s1) == (m2, s2) and np.array_equal(p1, p2)
+    s = np.full(4, 0.2)
+    J = len(HYPS)
+    T = np.zeros((J, 6))
+    out = np.zeros(6)
+    for j, m in enumerate(HYPS):
+        MC.model_vector(0, TP, m, s, np.zeros(4), FZ, V, out)
+        T[j] = out
+    fn = np.r_[f[:4] / FZ, f[4] / FZ[:2].sum(), f[5] / FZ[2:].sum()]
+    prior = np.full(J, 1 / J)
+    ll = -0.5 * 0.1 * ((fn - T) ** 2 * PINV).sum(axis=1)
+    post = prior * np.exp(ll - ll.max())
+    post /= post.sum()
+    post = np.maximum(post, 1e-5)  # the floor (exact here: no hypothesis is near it after one step)
+    post /= post.sum()
+    (m1, s1, ok, _fit, best), p1, _ = _identify(f, 0.2, "tyre", n=1)
+    assert ok and best == int(np.argmax(ll))
+    np.testing.assert_allclose(p1, post, rtol=1e-9, atol=1e-12)
+    assert m1 == pytest.approx(post @ HYPS, rel=1e-12)
+    assert s1 == pytest.approx(np.sqrt(post @ (HYPS - post @ HYPS) ** 2), rel=1e-9)
 
 
 def test_interval_mode_keeps_hypotheses_a_slip_error_could_explain():
@@ -191,3 +209,41 @@ def test_shape_config_errors_name_the_field():
     assert codes.tolist() == [MC.SHAPE_TYRE, NAMES.index("snow")] and prior.tolist() == pytest.approx([0.6, 0.4])
     codes, prior = MuIdConfig(shapes="library").shape_arrays()
     assert len(codes) == 1 + len(NAMES) and prior.sum() == pytest.approx(1.0) and prior[0] == pytest.approx(0.6)
+
+
+def _coast_or_brake(tb):
+    """The field car from 25 m/s on mu 0.8, brake torque tb on every wheel from 0.2 s (0: coasting);
+    the estimator starts 2 m/s fast. Returns (t, vx error) after 1.5 s."""
+    veh = fe.get_vehicle("taurus-1994-field")
+    df = fe.simulate(vehicle=veh, road=0.8, v0_mps=25.0, brake_torque_Nm=fe.Profile((0.0, 0.2, 0.4, 60.0),
+                                                                                   (0.0, 0.0, tb, tb)),
+                     duration_s=1.5)
+    log = sensor_log(df, "simulation", seed=2, vehicle=veh)
+    x0 = np.zeros(D.N_X)
+    x0[D.X_VX] = 27.0  # 2 m/s off
+    x0[D.X_W:D.X_W + 4] = 25.0 / veh.R_w_m
+    r = Estimator(veh, mu=MuIdConfig(weights="braking", **ENV_MU_DEFAULTS)).run_log(log, x0_truth=x0)
+    rows = np.minimum(np.searchsorted(df.t_s.to_numpy(), r.t_s.to_numpy() - 1e-9), len(df) - 1)
+    return r.t_s.to_numpy(), r.vx_hat_mps.to_numpy() - df.vx_mps.to_numpy()[rows]
+
+
+def test_the_reference_anchors_vx_after_the_dwell_only_while_no_wheel_brakes():
+    t, err = _coast_or_brake(0.0)
+    # coasting: no anchor before the 0.5 s dwell, anchored (and held) after it
+    assert abs(err[(t > 0.1) & (t < 0.45)]).min() > 1.0
+    assert abs(err[t > 0.7]).max() < 0.3
+    t, err = _coast_or_brake(800.0)
+    # braking from 0.2 s: never free for 0.5 s, so never anchored: the offset stays (dead-reckoned)
+    assert abs(err[t > 0.7]).min() > 1.0
+
+
+def test_a_road_change_restarts_the_shape_posterior():
+    # Fig. 2's road steps (0.3 / 0.85 / 0.3 / 0.5): without the restart the posterior stayed on a
+    # shape the new surface did not have and ended 0.067 from the truth; with it 0.010
+    from benchmarks._est import run_case
+    from benchmarks.mu_tracking import cases
+
+    c = next(c for c in cases() if c["case"] == "fig2")
+    truth = fe.simulate(road=c["road"], brake_torque_Nm=c["tb"], steer_rad=c["steer"], duration_s=c["T"], seed=0)
+    df, tr = run_case(truth, {"mu": MuIdConfig(weights=c["weights"], **ENV_MU_DEFAULTS)})
+    assert abs(df.mu_hat.iloc[-1] - 0.5) < 0.03
