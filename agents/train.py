@@ -4,14 +4,16 @@ task's native vector env and save it with everything needed to run it again.
     python -m agents.train braking --algo ppo --obs-mode estimated --timesteps 300000 --seed 0 \\
         --out out/policies/braking-ppo-estimated --set action_mode=slip_setpoint
 
-Writes into ``--out``: ``model.zip`` (the SB3 model), ``normalize.npz`` (the observation
-normalisation: running mean / variance, clip, as VecNormalize kept them at the end of training),
+Writes into ``--out``: ``model.zip`` (the SB3 model that scored best on the held-back evaluation,
+checked every ``--eval-every`` steps and at the end), ``normalize.npz`` (its observation
+normalisation: running mean / variance, clip, as VecNormalize kept them at that point),
 ``metadata.json`` (task, env config, algorithm and hyperparameters, seed, library versions, wall
 time, steps/s, the observation layout's hash, the evaluation curve and the final evaluation) and
 ``curve.png`` (the learning curve on the held-back evaluation set).
 
 Training distribution (overridable with ``--set``): braking — a random library surface or plain
-mu per episode (``RandomSurfaceRoad``), 15-35 m/s; following — the seeded random stop-and-go lead
+mu per episode (``RandomSurfaceRoad``), 15-35 m/s, slip set-point actions, a lock penalty of 0.002
+per wheel per 25 ms (see :func:`training_defaults`); following — the seeded random stop-and-go lead
 on a random library surface (``scenario="stop_and_go"``). Evaluation (held back, deterministic
 actions, every ``--eval-every`` steps): braking — the Fig. 14 cells (mu 0.3, 0.5, 0.85 from 55 mph,
 mean stopping distance, lower is better); following — 8 stop-and-go seeds not drawn in training
@@ -44,7 +46,12 @@ def training_defaults(task: str) -> dict[str, Any]:
     from friction_env.surfaces import NAMES
 
     if task == "braking":
-        return {"road": RandomSurfaceRoad(tuple(NAMES) + (0.3, 0.5, 0.85)), "v0_mps": (15.0, 35.0)}
+        # reward_lock: the env's default 0.05 per locked wheel per 25 ms makes one second of four
+        # locked wheels cost 8, more than a whole stop's distance term (-distance / v0 ~ -3): PPO then
+        # learns not to brake at all (measured: slip set-points at zero, 184 m on mu 0.5 after 300k
+        # steps); 0.002 still charges a locked second 0.3, about 8 m of distance at 25 m/s
+        return {"road": RandomSurfaceRoad(tuple(NAMES) + (0.3, 0.5, 0.85)), "v0_mps": (15.0, 35.0),
+                "action_mode": "slip_setpoint", "reward_lock": 0.002}
     return {"scenario": "stop_and_go"}
 
 
@@ -166,6 +173,20 @@ def train(task: str, algo: str = "ppo", obs_mode: str = "estimated", timesteps: 
         a, _ = model.predict(o, deterministic=True)
         return np.asarray(a, dtype=np.float64)
 
+    better = (lambda a, b: a < b) if task == "braking" else (lambda a, b: a > b)
+    best: dict[str, Any] = {"metric": None, "timesteps": None, "eval": None}
+
+    def save(ev: dict[str, Any]) -> None:
+        """Keep the model (and its normalisation) that scored best on the held-back evaluation."""
+        if best["metric"] is not None and not better(ev["metric"], best["metric"]):
+            return
+        best.update(metric=ev["metric"], timesteps=int(model.num_timesteps), eval=ev)
+        model.save(out / "model.zip")
+        if normalize:
+            rms = venv.obs_rms
+            np.savez(out / "normalize.npz", mean=rms.mean, var=rms.var, clip=np.float64(venv.clip_obs),
+                     epsilon=np.float64(venv.epsilon))
+
     class EvalCallback(BaseCallback):
         def __init__(self) -> None:
             super().__init__()
@@ -177,6 +198,7 @@ def train(task: str, algo: str = "ppo", obs_mode: str = "estimated", timesteps: 
                 ev = evaluate(task, env_kw, policy_fn)
                 curve.append({"timesteps": int(self.num_timesteps), "metric": ev["metric"],
                               "wall_s": time.perf_counter() - t0})
+                save(ev)
             return True
 
     t0 = time.perf_counter()
@@ -184,11 +206,7 @@ def train(task: str, algo: str = "ppo", obs_mode: str = "estimated", timesteps: 
     wall = time.perf_counter() - t0
     final = evaluate(task, env_kw, policy_fn)
     curve.append({"timesteps": int(model.num_timesteps), "metric": final["metric"], "wall_s": wall})
-    model.save(out / "model.zip")
-    if normalize:
-        rms = venv.obs_rms
-        np.savez(out / "normalize.npz", mean=rms.mean, var=rms.var, clip=np.float64(venv.clip_obs),
-                 epsilon=np.float64(venv.epsilon))
+    save(final)
     hyper = {k: (v if isinstance(v, (int, float, str, bool, type(None))) else repr(v))
              for k, v in {**kw, **{"n_envs": num_envs}}.items()}
     meta = {"task": task, "env_id": TASKS[task], "algo": algo, "obs_mode": obs_mode, "seed": seed,
@@ -196,6 +214,8 @@ def train(task: str, algo: str = "ppo", obs_mode: str = "estimated", timesteps: 
             "env_config": config_repr, "hyperparameters": hyper, "normalize": normalize,
             "layout_hash": layout_hash, "versions": _versions(), "machine": platform.platform(),
             "wall_s": wall, "steps_per_s": model.num_timesteps / wall, "curve": curve, "final_eval": final,
+            "saved": {"timesteps": best["timesteps"], "eval": best["eval"],
+                      "rule": "the evaluation with the best metric (the final model if none is better)"},
             "command": None}
     (out / "metadata.json").write_text(json.dumps(meta, indent=1, default=repr))
     _plot_curve(meta, out / "curve.png")

@@ -34,6 +34,8 @@ def test_training_writes_model_normalisation_metadata_and_curve(tiny):
     for case in ("fig14_mu0.3", "fig14_mu0.5", "fig14_mu0.85"):
         assert meta["final_eval"][case]["stopping_distance_m"] > 10.0
     assert meta["versions"]["stable_baselines3"] and meta["steps_per_s"] > 0
+    # the saved model is the best evaluation's: no evaluation on the curve beats it
+    assert meta["saved"]["eval"]["metric"] == min(c["metric"] for c in meta["curve"])
 
 
 def test_loaded_policy_runs_in_its_env_and_refuses_another_layout(tiny):
@@ -54,9 +56,10 @@ def test_the_same_seed_trains_the_same_policy(tiny, tmp_path):
     out = tmp_path / "again"
     train("braking", "ppo", "estimated", 1024, 0, out, 4, 512, True, {"action_mode": "slip_setpoint"},
           {"n_steps": 128, "batch_size": 64}, progress=False)
-    a = json.loads((tiny / "metadata.json").read_text())["final_eval"]["metric"]
-    b = json.loads((out / "metadata.json").read_text())["final_eval"]["metric"]
-    assert a == b
+    a = json.loads((tiny / "metadata.json").read_text())
+    b = json.loads((out / "metadata.json").read_text())
+    assert a["curve"] == [{**c, "wall_s": a["curve"][i]["wall_s"]} for i, c in enumerate(b["curve"])]
+    assert a["final_eval"]["metric"] == b["final_eval"]["metric"]
 
 
 def test_bad_input_names_the_field():
@@ -73,3 +76,22 @@ def test_bad_input_names_the_field():
     with pytest.raises(ConfigError, match="no policy"):
         load("no-such-policy")
     assert isinstance(available(), list)
+
+
+def test_learned_braking_benchmark_compares_a_policy_with_pid(tiny, tmp_path):
+    import argparse
+
+    from benchmarks import learned_braking as LB
+
+    res = LB.run(argparse.Namespace(policy=[str(tiny)], seeds=1, sweep=False, json=str(tmp_path / "lb.json"),
+                                    plots=None))
+    s = res["summary"]
+    assert set(s["fig14"]) == {str(tiny), "pid_ekf", "pid_ideal"}
+    for name in s["fig14"]:
+        for mu in ("0.3", "0.5", "0.85"):
+            assert 20.0 < s["fig14"][name][mu]["mean_m"] < 200.0
+    v = s["vs_pid_ekf"][str(tiny)]
+    assert len(v["fig14_pct"]) == 3 and v["sweep_mean_pct"] is None and v["goals"]["sweep_mean_vs_pid_ekf_pct"] is False
+    # higher friction stops shorter, for every system
+    for name in s["fig14"]:
+        assert s["fig14"][name]["0.3"]["mean_m"] > s["fig14"][name]["0.85"]["mean_m"]

@@ -1,0 +1,162 @@
+"""``python -m benchmarks learned_braking``: the shipped learned braking policies beside PID/EKF and
+PID/ideal, in the env the policies were trained for (the envs' default estimator, slip set-point
+actions), on the Fig. 14 cells (55 mph, mu 0.3 / 0.5 / 0.85, ``--seeds`` noise seeds each) and the
+stopping-distance sweep (mu 0.2-1.0 x 10-35 m/s, seed 0).
+
+The reproduction benchmark (``stopping_distance``) runs the report's estimator; a learned policy
+refuses that env's observation layout, so the comparison lives here, every system in the same env
+config (``LearnedPolicy.make_env`` with the cell's road and speed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+import numpy as np
+
+from ._common import machine, plots_dir, pyplot, write_json
+
+MPH55 = 55 * 0.44704
+FIG14_MU = (0.3, 0.5, 0.85)
+SWEEP_MU = tuple(float(m) for m in np.round(np.arange(0.2, 1.0001, 0.1), 2))
+SWEEP_V0 = (10.0, 15.0, 20.0, 25.0, 30.0, 35.0)
+GOALS = {"fig14_per_cell_vs_pid_ekf_pct": ("<=", 0.5), "sweep_mean_vs_pid_ekf_pct": ("<=", -2.0)}
+
+
+def _systems(policies: list[str]) -> list[tuple[str, Any, dict[str, Any]]]:
+    """(name, agent, env overrides) — the learned policies, and PID/EKF and PID/ideal in the first
+    policy's env (obs_mode oracle for PID/ideal)."""
+    from agents.braking import PIDSlip
+    from agents.learned import load
+
+    out: list[tuple[str, Any, dict[str, Any]]] = []
+    for name in policies:
+        out.append((name, load(name), {}))
+    out.append(("pid_ekf", PIDSlip(), {"obs_mode": "estimated"}))
+    out.append(("pid_ideal", PIDSlip(), {"obs_mode": "oracle"}))
+    return out
+
+
+def rollout(env_factory: Any, agent: Any, over: dict[str, Any], mu: float, v0: float, seed: int) -> dict[str, Any]:
+    from agents.braking import run_episode
+
+    env = env_factory(road=mu, v0_mps=v0, road_mu_range=None, max_time_s=30.0, **over)
+    r = run_episode(env, agent, seed=seed)
+    return {"stopping_distance_m": r["distance_x_m"], "stable": r["stable"], "stopped": r["stopped"]}
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    from agents.learned import available, load
+
+    t0 = time.perf_counter()
+    policies = list(args.policy) or [p for p in available() if p.startswith("braking-")]
+    if not policies:
+        raise SystemExit("no braking policy: none shipped (agents/policies/braking-*) and no --policy given")
+    base = load(policies[0])
+    factory = base.make_env
+    systems = _systems(policies)
+    records: list[dict[str, Any]] = []
+    for mu in FIG14_MU:
+        for name, agent, over in systems:
+            f = agent.make_env if hasattr(agent, "make_env") else factory
+            for seed in range(args.seeds):
+                rec = rollout(f, agent, over if f is factory else {}, mu, MPH55, seed)
+                records.append({"figure": "fig14", "system": name, "mu": mu, "v0_mps": MPH55, "seed": seed, **rec})
+    for mu in SWEEP_MU if args.sweep else ():
+        for v0 in SWEEP_V0:
+            for name, agent, over in systems:
+                f = agent.make_env if hasattr(agent, "make_env") else factory
+                rec = rollout(f, agent, over if f is factory else {}, mu, v0, 0)
+                records.append({"figure": "sweep", "system": name, "mu": mu, "v0_mps": v0, "seed": 0, **rec})
+    summary = summarise(records, [s[0] for s in systems], args.sweep)
+    res = {"machine": machine(), "policies": {p: load(p).metadata.get("command") for p in policies},
+           "seeds": args.seeds, "records": records, "summary": summary, "wall_s": time.perf_counter() - t0}
+    for name, s in summary["fig14"].items():
+        print(f"{name:28s} " + ", ".join(f"mu {mu}: {d['mean_m']:.1f} m (sd {d['sd_m']:.1f})"
+                                         for mu, d in s.items()))
+    for name, s in summary["vs_pid_ekf"].items():
+        print(f"{name:28s} vs PID/EKF: Fig. 14 cells {[round(x, 2) for x in s['fig14_pct']]} %, sweep mean "
+              f"{s['sweep_mean_pct']} %, all stable {s['all_stable']}; goals {s['goals']}")
+    p = plots_dir(args)
+    if p is not None and args.sweep:
+        plot(records, [s[0] for s in systems], p)
+    write_json(args.json, res)
+    return res
+
+
+def summarise(records: list[dict[str, Any]], names: list[str], sweep: bool = True) -> dict[str, Any]:
+    fig14: dict[str, Any] = {}
+    for name in names:
+        fig14[name] = {}
+        for mu in FIG14_MU:
+            d = [r["stopping_distance_m"] for r in records if r["figure"] == "fig14" and r["system"] == name
+                 and r["mu"] == mu]
+            fig14[name][str(mu)] = {"mean_m": float(np.mean(d)), "sd_m": float(np.std(d)), "n": len(d)}
+    vs: dict[str, Any] = {}
+    for name in names:
+        if name in ("pid_ekf", "pid_ideal"):
+            continue
+        cells = [100.0 * (fig14[name][str(mu)]["mean_m"] / fig14["pid_ekf"][str(mu)]["mean_m"] - 1.0)
+                 for mu in FIG14_MU]
+        sw: list[float] = []
+        for mu in SWEEP_MU if sweep else ():
+            for v0 in SWEEP_V0:
+                a = next(r for r in records if r["figure"] == "sweep" and r["system"] == name and r["mu"] == mu
+                         and r["v0_mps"] == v0)
+                b = next(r for r in records if r["figure"] == "sweep" and r["system"] == "pid_ekf" and r["mu"] == mu
+                         and r["v0_mps"] == v0)
+                sw.append(100.0 * (a["stopping_distance_m"] / b["stopping_distance_m"] - 1.0))
+        stable = all(r["stable"] for r in records if r["system"] == name)
+        sw_mean = float(np.mean(sw)) if sw else None
+        vs[name] = {"fig14_pct": cells, "sweep_mean_pct": sw_mean, "sweep_pct": sw, "all_stable": stable,
+                    "goals": {"fig14_per_cell_vs_pid_ekf_pct": max(cells) <= GOALS["fig14_per_cell_vs_pid_ekf_pct"][1],
+                              "sweep_mean_vs_pid_ekf_pct": (sw_mean is not None
+                                                            and sw_mean <= GOALS["sweep_mean_vs_pid_ekf_pct"][1]),
+                              "stable": stable}}
+    return {"fig14": fig14, "vs_pid_ekf": vs, "goals": {k: f"{a} {b}" for k, (a, b) in GOALS.items()}}
+
+
+def plot(records: list[dict[str, Any]], names: list[str], out: Any) -> None:
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4))
+    x = np.arange(len(FIG14_MU))
+    w = 0.8 / len(names)
+    for j, name in enumerate(names):
+        m = [np.mean([r["stopping_distance_m"] for r in records if r["figure"] == "fig14" and r["system"] == name
+                      and r["mu"] == mu]) for mu in FIG14_MU]
+        axes[0].bar(x + w * j - 0.4 + w / 2, m, w, label=name)
+    axes[0].set_xticks(x, [f"mu {mu}" for mu in FIG14_MU])
+    axes[0].set_ylabel("stopping distance from 55 mph [m]")
+    axes[0].set_title("Fig. 14 cells (mean over seeds)")
+    axes[0].legend(fontsize=7)
+    for name in names:
+        if name in ("pid_ekf", "pid_ideal"):
+            continue
+        pct = []
+        for mu in SWEEP_MU:
+            a = [r for r in records if r["figure"] == "sweep" and r["system"] == name and r["mu"] == mu]
+            b = [r for r in records if r["figure"] == "sweep" and r["system"] == "pid_ekf" and r["mu"] == mu]
+            pct.append(100.0 * (np.mean([r["stopping_distance_m"] for r in a])
+                                / np.mean([r["stopping_distance_m"] for r in b]) - 1.0))
+        axes[1].plot(SWEEP_MU, pct, "o-", label=name)
+    axes[1].axhline(0.0, color="k", lw=0.8)
+    axes[1].set_xlabel("mu")
+    axes[1].set_ylabel("vs PID/EKF, mean over 10-35 m/s [%]")
+    axes[1].set_title("sweep")
+    axes[1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "learned_braking.png", dpi=100)
+    plt.close(fig)
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("learned_braking", help="shipped learned braking policies vs PID/EKF and PID/ideal")
+    p.add_argument("--seeds", type=int, default=10)
+    p.add_argument("--policy", action="append", default=[],
+                   help="a policy name or folder (repeatable; default: every shipped braking-* policy)")
+    p.add_argument("--no-sweep", dest="sweep", action="store_false", help="the Fig. 14 cells only")
+    p.add_argument("--json", help="write results to this JSON file")
+    p.add_argument("--plots", help="write figures to this folder")
+    p.set_defaults(func=run)
