@@ -25,9 +25,36 @@ SWEEP_V0 = (10.0, 15.0, 20.0, 25.0, 30.0, 35.0)
 GOALS = {"fig14_per_cell_vs_pid_ekf_pct": ("<=", 0.5), "sweep_mean_vs_pid_ekf_pct": ("<=", -2.0)}
 
 
+class ConstantSlip:
+    """The baseline a slip set-point policy must beat to have learned anything: the same set-point
+    on every wheel for the whole stop (``CONSTANT_SLIP`` of slip)."""
+
+    system = "constant_slip"
+
+    def __init__(self, slip: float):
+        self.slip = slip
+
+    def bind(self, env: Any) -> None:
+        from agents.base import to_action
+
+        u = env.unwrapped
+        self.action = to_action(np.full(u.action_space.shape, self.slip), float(u.config.max_slip_setpoint))
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        return self.action
+
+
+#: the constant baseline's slip: the middle of the slip set-point action range (0-0.3), i.e. what
+#: an untrained Gaussian policy with zero mean commands
+CONSTANT_SLIP = 0.15
+
+
 def _systems(policies: list[str]) -> list[tuple[str, Any, dict[str, Any]]]:
-    """(name, agent, env overrides) — the learned policies, and PID/EKF and PID/ideal in the first
-    policy's env (obs_mode oracle for PID/ideal)."""
+    """(name, agent, env overrides) — the learned policies, and PID/EKF, PID/ideal and the constant
+    set-point baseline in the first policy's env (obs_mode oracle for PID/ideal)."""
     from agents.braking import PIDSlip
     from agents.learned import load
 
@@ -36,6 +63,7 @@ def _systems(policies: list[str]) -> list[tuple[str, Any, dict[str, Any]]]:
         out.append((name, load(name), {}))
     out.append(("pid_ekf", PIDSlip(), {"obs_mode": "estimated"}))
     out.append(("pid_ideal", PIDSlip(), {"obs_mode": "oracle"}))
+    out.append((f"constant_slip_{CONSTANT_SLIP}", ConstantSlip(CONSTANT_SLIP), {"obs_mode": "estimated"}))
     return out
 
 
@@ -96,7 +124,7 @@ def summarise(records: list[dict[str, Any]], names: list[str], sweep: bool = Tru
             fig14[name][str(mu)] = {"mean_m": float(np.mean(d)), "sd_m": float(np.std(d)), "n": len(d)}
     vs: dict[str, Any] = {}
     for name in names:
-        if name in ("pid_ekf", "pid_ideal"):
+        if name == "pid_ekf":
             continue
         cells = [100.0 * (fig14[name][str(mu)]["mean_m"] / fig14["pid_ekf"][str(mu)]["mean_m"] - 1.0)
                  for mu in FIG14_MU]
@@ -132,7 +160,7 @@ def plot(records: list[dict[str, Any]], names: list[str], out: Any) -> None:
     axes[0].set_title("Fig. 14 cells (mean over seeds)")
     axes[0].legend(fontsize=7)
     for name in names:
-        if name in ("pid_ekf", "pid_ideal"):
+        if name.startswith(("pid_", "constant_")):
             continue
         pct = []
         for mu in SWEEP_MU:

@@ -86,7 +86,8 @@ def test_learned_braking_benchmark_compares_a_policy_with_pid(tiny, tmp_path):
     res = LB.run(argparse.Namespace(policy=[str(tiny)], seeds=1, sweep=False, json=str(tmp_path / "lb.json"),
                                     plots=None))
     s = res["summary"]
-    assert set(s["fig14"]) == {str(tiny), "pid_ekf", "pid_ideal"}
+    assert set(s["fig14"]) == {str(tiny), "pid_ekf", "pid_ideal", "constant_slip_0.15"}
+    assert set(s["vs_pid_ekf"]) == {str(tiny), "pid_ideal", "constant_slip_0.15"}
     for name in s["fig14"]:
         for mu in ("0.3", "0.5", "0.85"):
             assert 20.0 < s["fig14"][name][mu]["mean_m"] < 200.0
