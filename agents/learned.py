@@ -89,9 +89,9 @@ def load(name_or_path: str) -> LearnedPolicy:
     p = pathlib.Path(name_or_path)
     if not (p / "metadata.json").is_file():
         p = POLICY_DIR / name_or_path
-    if not (p / "metadata.json").is_file():
-        raise ConfigError(f"no policy {name_or_path!r}; shipped: {available()} (or a folder written by "
-                          "python -m agents.train)")
+    if not (p / "metadata.json").is_file() or not (p / "model.zip").is_file():
+        raise ConfigError(f"no policy {name_or_path!r} (a folder with metadata.json and model.zip); shipped: "
+                          f"{available()}")
     return LearnedPolicy(p)
 
 
@@ -108,6 +108,10 @@ class LearnedPolicy(SB3Agent):
 
         self.folder = pathlib.Path(folder)
         self.metadata = json.loads((self.folder / "metadata.json").read_text())
+        missing = [k for k in ("algo", "env_id", "env_kwargs", "layout_hash") if k not in self.metadata]
+        if missing:
+            raise ConfigError(f"{self.folder / 'metadata.json'} lacks {missing} "
+                              "(not written by python -m agents.train?)")
         model = getattr(sb3, self.metadata["algo"].upper()).load(self.folder / "model.zip", device="cpu")
         super().__init__(model, deterministic)
         self.system = f"learned-{self.folder.name}"
@@ -125,8 +129,12 @@ class LearnedPolicy(SB3Agent):
             try:
                 out[k] = ast.literal_eval(v)
             except (ValueError, SyntaxError):
-                # a road object's repr (the only non-literal the training CLI stores)
-                out[k] = eval(v, {"__builtins__": {}, "RandomSurfaceRoad": RandomSurfaceRoad})
+                # a road object's repr (the only non-literal the training CLI's defaults store)
+                try:
+                    out[k] = eval(v, {"__builtins__": {}, "RandomSurfaceRoad": RandomSurfaceRoad})
+                except Exception as e:
+                    raise ConfigError(f"env key {k!r} of {self.folder.name!r} cannot be rebuilt from {v!r} ({e}); "
+                                      "pass it to make_env(...) explicitly") from None
         return out
 
     def make_env(self, **overrides: Any) -> Any:
@@ -139,6 +147,12 @@ class LearnedPolicy(SB3Agent):
 
     def bind(self, env: Any) -> None:
         super().bind(env)
+        cfg = getattr(env.unwrapped, "config", None)
+        for k, v in self.metadata.get("action_config", {}).items():
+            have = getattr(cfg, k, None)
+            if have != v:
+                raise ConfigError(f"policy {self.folder.name!r} was trained with {k} = {v!r}; this env has {have!r} "
+                                  "(its actions would mean something else)")
         lay = getattr(env.unwrapped, "obs_layout", None)
         h = lay.hash() if lay is not None else None
         if h != self.metadata["layout_hash"]:

@@ -17,7 +17,8 @@ per wheel per 25 ms (see :func:`training_defaults`); following — the seeded ra
 on a random library surface (``scenario="stop_and_go"``). Evaluation (held back, deterministic
 actions, every ``--eval-every`` steps): braking — the Fig. 14 cells (mu 0.3, 0.5, 0.85 from 55 mph,
 mean stopping distance, lower is better); following — 8 stop-and-go seeds not drawn in training
-(seeds 10 000-10 007) and CCRb 6 m/s^2 / 12 m on wet asphalt (collision rate and mean reward).
+(seeds 10 000-10 007) and CCRb 6 m/s^2 / 12 m on wet asphalt (mean return, the score; collision rate
+recorded beside it).
 """
 
 from __future__ import annotations
@@ -38,6 +39,12 @@ TASKS = {"braking": "friction_env/Braking-v0", "following": "friction_env/Follow
 ALGOS = ("ppo", "sac", "td3")
 MPH55 = 55 * 0.44704
 EVAL_SEED0 = 10_000
+#: the config keys that give a policy's actions their meaning: a policy refuses an env that differs
+#: in any of them (agents.learned.LearnedPolicy.bind)
+ACTION_KEYS = ("action_mode", "control_dt_s", "max_slip_setpoint", "max_wheel_torque_Nm", "max_total_torque_Nm",
+               "max_accel_mps2", "max_decel_mps2", "max_drive_torque_Nm")
+#: braking evaluation: a run that does not end in a stable stop counts its distance plus this [m]
+FAILED_STOP_PENALTY_M = 1000.0
 
 
 def training_defaults(task: str) -> dict[str, Any]:
@@ -73,7 +80,7 @@ def parse_set(items: list[str]) -> dict[str, Any]:
         k, v = it.split("=", 1)
         try:
             out[k.strip()] = ast.literal_eval(v)
-        except (ValueError, SyntaxError):
+        except (ValueError, SyntaxError, TypeError):
             out[k.strip()] = v
     return out
 
@@ -96,6 +103,7 @@ def evaluate(task: str, env_kw: dict[str, Any], policy: Any) -> dict[str, Any]:
         done = np.zeros(n, bool)
         ret = np.zeros(n)
         dist = np.zeros(n)
+        ok = np.zeros(n, bool)
         collided = np.zeros(n, bool)
         while not done.all():
             obs, r, te, tr, info = env.step(policy(np.asarray(obs, np.float32)))
@@ -103,23 +111,27 @@ def evaluate(task: str, env_kw: dict[str, Any], policy: Any) -> dict[str, Any]:
             ret += np.where(live, r, 0.0)
             if task == "braking":
                 dist = np.where(live, np.asarray(info["distance_m"]), dist)
+                ok = np.where(live, np.asarray(info["stopped"]) & ~np.asarray(info["unstable"]), ok)
             else:
                 collided |= live & np.asarray(info["collided"])
             done |= te | tr
         rec: dict[str, Any] = {"mean_return": float(ret.mean())}
         if task == "braking":
             rec["stopping_distance_m"] = float(dist.mean())
+            rec["failed_stops"] = int((~ok).sum())
+            rec["score_m"] = float((dist + np.where(ok, 0.0, FAILED_STOP_PENALTY_M)).mean())
         else:
             rec["collision_rate"] = float(collided.mean())
         res[name] = rec
     if task == "braking":
-        res["metric"] = float(np.mean([v["stopping_distance_m"] for v in res.values()]))
-        res["metric_name"] = "mean stopping distance over the Fig. 14 cells [m] (lower is better)"
+        res["metric"] = float(np.mean([v["score_m"] for v in res.values()]))
+        res["metric_name"] = ("mean stopping distance over the Fig. 14 cells [m], + 1000 m per run that does not "
+                              "end in a stable stop (lower is better)")
     else:
         cases = [v for k, v in res.items() if isinstance(v, dict)]
         res["metric"] = float(np.mean([v["mean_return"] for v in cases]))
         res["metric_name"] = "mean episode return over the evaluation cases (higher is better)"
-        res["collision_rate"] = float(np.mean([v["collision_rate"] for v in cases]))
+        res["collision_rate"] = float(np.mean([v["collision_rate"] for v in cases]))  # recorded, not scored
     return res
 
 
@@ -147,6 +159,8 @@ def train(task: str, algo: str = "ppo", obs_mode: str = "estimated", timesteps: 
         raise ConfigError(f"timesteps = {timesteps!r} must be a positive integer")
     if not isinstance(num_envs, int) or not 1 <= num_envs <= 1024:
         raise ConfigError(f"num_envs = {num_envs!r} must be an integer in [1, 1024]")
+    if not isinstance(eval_every, int) or eval_every < 1:
+        raise ConfigError(f"eval_every = {eval_every!r} must be a positive integer (timesteps)")
     import stable_baselines3 as sb3
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
@@ -155,17 +169,21 @@ def train(task: str, algo: str = "ppo", obs_mode: str = "estimated", timesteps: 
     from friction_env.envs.sb3 import make_sb3_vec_env
 
     torch.set_num_threads(1)
-    out = pathlib.Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     env_kw = {**training_defaults(task), "obs_mode": obs_mode, **(env_overrides or {})}
     venv: Any = make_sb3_vec_env(TASKS[task], num_envs=num_envs, seed=seed, **env_kw)
     layout_hash = venv.venv.obs_layout.hash()
     config_repr = repr(venv.venv.config)
+    action_config = {k: getattr(venv.venv.config, k) for k in ACTION_KEYS if hasattr(venv.venv.config, k)}
+    out = pathlib.Path(out)
+    out.mkdir(parents=True, exist_ok=True)
     if normalize:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=0.99)
     kw: dict[str, Any] = {"seed": seed, "verbose": 0, "device": "cpu"}
     kw.update(algo_kwargs or {})
-    model = getattr(sb3, algo.upper())("MlpPolicy", venv, **kw)
+    try:
+        model = getattr(sb3, algo.upper())("MlpPolicy", venv, **kw)
+    except TypeError as e:  # an SB3 keyword the algorithm does not take
+        raise ConfigError(f"algo_kwargs {sorted(algo_kwargs or {})}: {e}") from None
     curve: list[dict[str, Any]] = []
 
     def policy_fn(obs: np.ndarray) -> np.ndarray:
@@ -205,6 +223,8 @@ def train(task: str, algo: str = "ppo", obs_mode: str = "estimated", timesteps: 
     model.learn(total_timesteps=timesteps, callback=EvalCallback(), progress_bar=progress)
     wall = time.perf_counter() - t0
     final = evaluate(task, env_kw, policy_fn)
+    if curve and curve[-1]["timesteps"] == int(model.num_timesteps):
+        curve.pop()  # the callback scored the model before the last update; the final score replaces it
     curve.append({"timesteps": int(model.num_timesteps), "metric": final["metric"], "wall_s": wall})
     save(final)
     hyper = {k: (v if isinstance(v, (int, float, str, bool, type(None))) else repr(v))
@@ -212,8 +232,10 @@ def train(task: str, algo: str = "ppo", obs_mode: str = "estimated", timesteps: 
     meta = {"task": task, "env_id": TASKS[task], "algo": algo, "obs_mode": obs_mode, "seed": seed,
             "timesteps": int(model.num_timesteps), "env_kwargs": {k: repr(v) for k, v in env_kw.items()},
             "env_config": config_repr, "hyperparameters": hyper, "normalize": normalize,
-            "layout_hash": layout_hash, "versions": _versions(), "machine": platform.platform(),
-            "wall_s": wall, "steps_per_s": model.num_timesteps / wall, "curve": curve, "final_eval": final,
+            "layout_hash": layout_hash, "action_config": action_config, "versions": _versions(),
+            "machine": platform.platform(), "wall_s": wall,
+            "steps_per_s": model.num_timesteps / wall,  # evaluations included
+            "curve": curve, "final_eval": final,
             "saved": {"timesteps": best["timesteps"], "eval": best["eval"],
                       "rule": "the evaluation with the best metric (the final model if none is better)"},
             "command": None}
@@ -263,7 +285,10 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as e:
         print(f"error: {e}")
         return 2
-    meta["command"] = "python -m agents.train " + " ".join(argv if argv is not None else __import__("sys").argv[1:])
+    import shlex
+    import sys
+
+    meta["command"] = "python -m agents.train " + shlex.join(argv if argv is not None else sys.argv[1:])
     p = pathlib.Path(a.out) / "metadata.json"
     p.write_text(json.dumps(meta, indent=1, default=repr))
     print(f"{a.task} {a.algo} {a.obs_mode}: {meta['timesteps']} steps in {meta['wall_s']:.0f} s "

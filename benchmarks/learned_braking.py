@@ -78,6 +78,8 @@ def rollout(env_factory: Any, agent: Any, over: dict[str, Any], mu: float, v0: f
 def run(args: argparse.Namespace) -> dict[str, Any]:
     from agents.learned import available, load
 
+    if args.seeds < 1:
+        raise SystemExit(f"--seeds = {args.seeds}: must be at least 1")
     t0 = time.perf_counter()
     policies = list(args.policy) or [p for p in available() if p.startswith("braking-")]
     if not policies:

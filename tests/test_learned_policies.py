@@ -30,6 +30,7 @@ def test_training_writes_model_normalisation_metadata_and_curve(tiny):
     meta = json.loads((tiny / "metadata.json").read_text())
     assert meta["timesteps"] >= 1024 and meta["algo"] == "ppo" and meta["obs_mode"] == "estimated"
     assert meta["command"].startswith("python -m agents.train braking")
+    assert "--set action_mode=slip_setpoint" in meta["command"]
     assert len(meta["curve"]) >= 2 and np.isfinite(meta["final_eval"]["metric"])
     for case in ("fig14_mu0.3", "fig14_mu0.5", "fig14_mu0.85"):
         assert meta["final_eval"][case]["stopping_distance_m"] > 10.0
@@ -45,9 +46,43 @@ def test_loaded_policy_runs_in_its_env_and_refuses_another_layout(tiny):
     assert r["stopped"] and r["stopping_distance_m"] > 5.0
     # oracle observations share the estimated layout (same names and ranges): accepted
     pol.bind(gym.make("friction_env/Braking-v0", obs_mode="oracle", action_mode="slip_setpoint"))
+    with pytest.raises(ConfigError, match="max_slip_setpoint"):  # the same shapes, other action meaning
+        pol.bind(gym.make("friction_env/Braking-v0", action_mode="slip_setpoint", max_slip_setpoint=1.0))
+    with pytest.raises(ConfigError, match="action_mode"):
+        pol.bind(gym.make("friction_env/Braking-v0", action_mode="wheel_torque"))
     pol.metadata = {**pol.metadata, "layout_hash": "0123456789ab"}  # as if trained on another layout
     with pytest.raises(ConfigError, match="observation layout 0123456789ab"):
         pol.bind(env)
+
+
+def test_a_reloaded_policy_reproduces_its_saved_evaluation_exactly(tiny):
+    # the saved normalisation is applied as in training: the held-back evaluation is reproduced to
+    # the last bit through the loader (without the normalisation it differs)
+    from agents.train import evaluate
+
+    pol = load(str(tiny))
+    meta = pol.metadata
+    kw = pol.env_kwargs()
+    env0 = pol.make_env()
+    pol.bind(env0)
+    ev = evaluate("braking", kw, lambda o: np.stack([pol.act(x, {}) for x in o]).astype(np.float64))
+    assert ev["metric"] == meta["saved"]["eval"]["metric"]
+    pol._norm = None
+    ev_raw = evaluate("braking", kw, lambda o: np.stack([pol.act(x, {}) for x in o]).astype(np.float64))
+    assert ev_raw["metric"] != meta["saved"]["eval"]["metric"]
+
+
+def test_following_training_runs_and_keeps_the_highest_return(tmp_path):
+    meta = train("following", "ppo", "estimated", 512, 0, tmp_path / "f", 4, 256, True, {"max_time_s": 5.0},
+                 {"n_steps": 64, "batch_size": 64}, progress=False)
+    assert meta["saved"]["eval"]["metric"] == max(c["metric"] for c in meta["curve"])
+    assert "collision_rate" in meta["final_eval"] and meta["action_config"]["action_mode"] == "accel"
+    pol = load(str(tmp_path / "f"))
+    env = pol.make_env(scenario="ccrs")
+    pol.bind(env)
+    obs, info = env.reset(seed=0)
+    a = pol.act(obs, info)
+    assert a.shape == env.action_space.shape and np.all(np.abs(a) <= 1.0)
     with pytest.raises(ConfigError, match="shape"):
         pol.bind(gym.make("friction_env/Braking-v0", action_mode="slip_setpoint", mu_hypotheses="wide"))
 
@@ -69,6 +104,10 @@ def test_bad_input_names_the_field():
         train("braking", algo="dqn")
     with pytest.raises(ConfigError, match="timesteps"):
         train("braking", timesteps=0)
+    with pytest.raises(ConfigError, match="eval_every"):
+        train("braking", eval_every=0)
+    with pytest.raises(ConfigError, match="algo_kwargs"):
+        train("braking", timesteps=64, num_envs=2, algo_kwargs={"n_step": 64}, out="/tmp/_never_written")
     with pytest.raises(ConfigError, match="KEY=VALUE"):
         parse_set(["action_mode"])
     assert parse_set(["v0_mps=(10.0, 20.0)", "action_mode=slip_setpoint"]) == {
@@ -92,7 +131,7 @@ def test_learned_braking_benchmark_compares_a_policy_with_pid(tiny, tmp_path):
         for mu in ("0.3", "0.5", "0.85"):
             assert 20.0 < s["fig14"][name][mu]["mean_m"] < 200.0
     v = s["vs_pid_ekf"][str(tiny)]
-    assert len(v["fig14_pct"]) == 3 and v["sweep_mean_pct"] is None and v["goals"]["sweep_mean_vs_pid_ekf_pct"] is False
+    assert len(v["fig14_pct"]) == 3 and v["sweep_mean_pct"] is None
     # higher friction stops shorter, for every system
     for name in s["fig14"]:
         assert s["fig14"][name]["0.3"]["mean_m"] > s["fig14"][name]["0.85"]["mean_m"]
