@@ -166,6 +166,8 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
     fxb = np.empty((J, 4))  # each tyre hypothesis's wheel forces, kept for the excitation-aware slopes
     fyb = np.empty((J, 4))
     have_tyre = False
+    nx = np.empty(4)  # a library curve's normalised forces at its own peak, per wheel
+    ny = np.empty(4)
     for kk in range(S):
         o = kk * J
         if shapes[kk] == SHAPE_TYRE:
@@ -188,8 +190,6 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
             # a library curve is linear in its peak: evaluate it once per wheel at its own peak,
             # then scale to each hypothesis's peak
             ks = shapes[kk]
-            nx = np.empty(4)
-            ny = np.empty(4)
             for i in range(4):
                 fx, fy, _mz = surface_force_tan(ks, s[i], ta[i], fz[i], v[i])
                 pk, _ps = surface_peak(ks, v[i])
@@ -205,8 +205,9 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
     # interval mode: each wheel's Fx component over the slip interval s +- SLIP_INTERVAL_SIGMAS sig_s
     # (the range of the curve sampled at both ends and the centre): a hypothesis is penalised only
     # by the distance of the measured force from that range
-    lo = np.empty((J * S, 4))
-    hi = np.empty((J * S, 4))
+    n_rng = J * S if mode == MODE_INTERVAL else 1  # the ranges are only needed in interval mode
+    lo = np.empty((n_rng, 4))
+    hi = np.empty((n_rng, 4))
     if mode == MODE_INTERVAL:
         for i in range(4):
             s_a = max(s[i] - SLIP_INTERVAL_SIGMAS * sig_s[i], -1.0)
