@@ -97,7 +97,7 @@ def test_the_same_seed_trains_the_same_policy(tiny, tmp_path):
     assert a["final_eval"]["metric"] == b["final_eval"]["metric"]
 
 
-def test_bad_input_names_the_field():
+def test_bad_input_names_the_field(tmp_path):
     with pytest.raises(ConfigError, match="task"):
         train("parking")
     with pytest.raises(ConfigError, match="algo"):
@@ -107,7 +107,7 @@ def test_bad_input_names_the_field():
     with pytest.raises(ConfigError, match="eval_every"):
         train("braking", eval_every=0)
     with pytest.raises(ConfigError, match="algo_kwargs"):
-        train("braking", timesteps=64, num_envs=2, algo_kwargs={"n_step": 64}, out="/tmp/_never_written")
+        train("braking", timesteps=64, num_envs=2, algo_kwargs={"n_step": 64}, out=tmp_path / "bad")
     with pytest.raises(ConfigError, match="KEY=VALUE"):
         parse_set(["action_mode"])
     assert parse_set(["v0_mps=(10.0, 20.0)", "action_mode=slip_setpoint"]) == {
