@@ -17,6 +17,9 @@ MPH55 = 55 * 0.44704
 #: the surface runs use the envs' default (ENV_MU_DEFAULTS: the robust identification)
 REPRO: dict[str, Any] = dict(mu_hypotheses="report", mu_robust=False, mu_mode="fixed", mu_shapes="tyre")
 SURFACE_RUNS = ("dry_asphalt", "wet_asphalt", "snow", "ice")
+SURFACE_SWEEP_V0 = (10.0, 20.0, 30.0)  #: the surface sweep's initial speeds [m/s]
+#: episode time limit of the surface runs: a stop on ice from 30 m/s takes about a minute
+SURFACE_MAX_TIME_S = 150.0
 FIG14_SEEDS = 10  #: noise seeds for the Fig. 14 systems with sensor-dependent feedback
 REPORT = {
     "fig14": "PID/EKF 11-25 % shorter than no ABS, 5.5-6.5 % shorter than ABS, no noticeable loss vs PID/ideal",
@@ -51,13 +54,14 @@ def _mean_while_moving(r: dict[str, Any], key: str, v_min: float = 5.0) -> float
 
 
 def rollout(system: str, agent: Any, kw: dict[str, Any], figure: str, mu: Any, v0: float, steer: float = 0.0,
-            pct: float | None = None, seed: int = 0, repro: bool = True) -> tuple[dict[str, Any], dict[str, Any]]:
+            pct: float | None = None, seed: int = 0, repro: bool = True,
+            max_time_s: float = 30.0) -> tuple[dict[str, Any], dict[str, Any]]:
     import gymnasium as gym
 
     from agents.braking import run_episode
 
     est = REPRO if repro else {}
-    env = gym.make("friction_env/Braking-v0", road=mu, v0_mps=v0, steer=steer, max_time_s=30.0, **kw, **est)
+    env = gym.make("friction_env/Braking-v0", road=mu, v0_mps=v0, steer=steer, max_time_s=max_time_s, **kw, **est)
     r = run_episode(env, agent, seed=seed)
     rec = {"figure": figure, "system": system, "mu": mu, "v0_mps": v0, "steer_rad": steer,
            "setpoint_pct": pct if system.startswith("pid") else None, "stopping_distance_m": r["distance_x_m"],
@@ -89,7 +93,15 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     for surf in SURFACE_RUNS:
         for name, agent, kw in systems():
             for seed in range(3 if kw["obs_mode"] == "estimated" else 1):
-                rec, _ = rollout(name, agent, kw, "surfaces", surf, MPH55, pct=100.0, seed=seed, repro=False)
+                rec, _ = rollout(name, agent, kw, "surfaces", surf, MPH55, pct=100.0, seed=seed, repro=False,
+                                 max_time_s=SURFACE_MAX_TIME_S)
+                records.append(rec)
+    # the stopping-distance sweep on the same surfaces (seed 0)
+    for surf in SURFACE_RUNS:
+        for v0 in SURFACE_SWEEP_V0:
+            for name, agent, kw in systems():
+                rec, _ = rollout(name, agent, kw, "surfaces_sweep", surf, v0, pct=100.0, repro=False,
+                                 max_time_s=SURFACE_MAX_TIME_S)
                 records.append(rec)
     # sweep
     for mu in np.round(np.arange(0.2, 1.0001, 0.1), 2):
@@ -174,7 +186,17 @@ def summarise(records: list[dict[str, Any]], match_pct: float, fig13: dict[str, 
         d = {name: float(np.median([r["stopping_distance_m"] for r in rs if r["system"] == name]))
              for name in dict.fromkeys(r["system"] for r in rs)}
         s["surfaces"][surf] = {"median_distances_m": d, "order_shortest_first": sorted(d, key=lambda k: d[k]),
-                               "all_stable": all(r["stable"] for r in rs)}
+                               "all_stable": all(r["stable"] for r in rs), "all_stopped": all(r["stopped"] for r in rs)}
+    s["surfaces_sweep"] = {}
+    for surf in SURFACE_RUNS:
+        rs = [r for r in records if r["figure"] == "surfaces_sweep" and r["mu"] == surf]
+        by = {name: {str(r["v0_mps"]): r["stopping_distance_m"] for r in rs if r["system"] == name}
+              for name in dict.fromkeys(r["system"] for r in rs)}
+        mean = {name: float(np.mean(list(v.values()))) for name, v in by.items()}
+        s["surfaces_sweep"][surf] = {"distances_m": by, "mean_over_speeds_m": mean,
+                                     "order_shortest_first": sorted(mean, key=lambda k: mean[k]),
+                                     "all_stable": all(r["stable"] for r in rs),
+                                     "all_stopped": all(r["stopped"] for r in rs)}
     for r in records:
         if r["figure"] == "fig15":
             s["fig15"][r["system"]] = {k: r[k] for k in ("stable", "peak_ax_mps2", "peak_ay_mps2",
@@ -198,6 +220,10 @@ def print_summary(s: dict[str, Any]) -> None:
     for surf, d in s["surfaces"].items():
         print(f"  {surf}: " + ", ".join(f"{k} {v:.1f} m" for k, v in d["median_distances_m"].items())
               + f"; shortest first: {d['order_shortest_first']}")
+    print(f"stopping-distance sweep on the surfaces ({SURFACE_SWEEP_V0} m/s, seed 0):")
+    for surf, d in s["surfaces_sweep"].items():
+        print(f"  {surf}: mean over speeds " + ", ".join(f"{k} {v:.1f} m" for k, v in d["mean_over_speeds_m"].items())
+              + f"; shortest first: {d['order_shortest_first']}; all stopped {d['all_stopped']}")
     print("Fig. 15 (Tb 4700 N m, steer 0.15 rad, mu 0.85): report:", REPORT["fig15"])
     for k, v in s["fig15"].items():
         print(f"  {k:16s} stable {v['stable']!s:5s} peak ax {v['peak_ax_mps2'] / 9.81:.2f} g "
