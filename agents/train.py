@@ -86,8 +86,10 @@ def parse_set(items: list[str]) -> dict[str, Any]:
 
 
 def evaluate(task: str, env_kw: dict[str, Any], policy: Any) -> dict[str, Any]:
-    """Run ``policy(obs (N, n_obs) float32) -> actions (N, n_act)`` on the evaluation set through
-    the native vector env; per case and overall metrics."""
+    """Run ``policy(obs (N, n_obs) float32) -> actions (N, n_act)`` — or an agent of the common
+    interface (``bind``, ``reset``, ``act(obs, info)``, e.g. the rule-based ones of
+    :mod:`agents.following`) — on the evaluation set through the native vector env; per case and
+    overall metrics."""
     from friction_env.envs.braking import BrakingVectorEnv
     from friction_env.envs.following import FollowingVectorEnv
 
@@ -98,6 +100,10 @@ def evaluate(task: str, env_kw: dict[str, Any], policy: Any) -> dict[str, Any]:
         if task == "braking":
             kw.pop("road_mu_range", None)
         env = vec_cls(num_envs=len(seeds), autoreset_mode="next_step", **kw)  # ended cars are masked
+        is_agent = hasattr(policy, "act") and hasattr(policy, "bind")
+        if is_agent:
+            policy.bind(env)
+            policy.reset()
         obs, info = env.reset(seed=seeds)
         n = len(seeds)
         done = np.zeros(n, bool)
@@ -106,7 +112,8 @@ def evaluate(task: str, env_kw: dict[str, Any], policy: Any) -> dict[str, Any]:
         ok = np.zeros(n, bool)
         collided = np.zeros(n, bool)
         while not done.all():
-            obs, r, te, tr, info = env.step(policy(np.asarray(obs, np.float32)))
+            act = policy.act(obs, info) if is_agent else policy(np.asarray(obs, np.float32))
+            obs, r, te, tr, info = env.step(act)
             live = ~done
             ret += np.where(live, r, 0.0)
             if task == "braking":

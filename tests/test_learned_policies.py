@@ -135,3 +135,13 @@ def test_learned_braking_benchmark_compares_a_policy_with_pid(tiny, tmp_path):
     # higher friction stops shorter, for every system
     for name in s["fig14"]:
         assert s["fig14"][name]["0.3"]["mean_m"] > s["fig14"][name]["0.85"]["mean_m"]
+
+
+def test_the_evaluation_runs_rule_based_agents_too():
+    # the held-back following set through the same evaluate(), with the brake-ratio logic as the
+    # baseline a learned policy must beat (docs/learned-policies.md)
+    from agents.following import BrakeRatioLogic
+    from agents.train import evaluate, training_defaults
+
+    r = evaluate("following", {**training_defaults("following"), "obs_mode": "estimated"}, BrakeRatioLogic())
+    assert r["collision_rate"] == 0.0 and r["stop_and_go_heldout"]["mean_return"] > 100.0
