@@ -54,8 +54,11 @@ class SB3Agent:
     def bind(self, env: Any) -> None:
         """Refuse an env whose observation or action space differs from the model's."""
         u = env.unwrapped
-        for what, mine, theirs in (("observation", self.model.observation_space, u.observation_space),
-                                   ("action", self.model.action_space, u.action_space)):
+        # a vector env (N cars) is checked on its per-car spaces
+        obs_space = getattr(u, "single_observation_space", u.observation_space)
+        act_space = getattr(u, "single_action_space", u.action_space)
+        for what, mine, theirs in (("observation", self.model.observation_space, obs_space),
+                                   ("action", self.model.action_space, act_space)):
             if getattr(mine, "shape", None) != getattr(theirs, "shape", None):
                 raise ConfigError(f"the policy was trained on an {what} space of shape {mine.shape}; this env has "
                                   f"{theirs.shape} (another obs_mode, action_mode or hypothesis grid?)")

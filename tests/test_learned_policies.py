@@ -83,6 +83,13 @@ def test_following_training_runs_and_keeps_the_highest_return(tmp_path):
     obs, info = env.reset(seed=0)
     a = pol.act(obs, info)
     assert a.shape == env.action_space.shape and np.all(np.abs(a) <= 1.0)
+    # and on a native vector env (N cars: checked on its per-car spaces, acts on the batch)
+    from friction_env.envs.following import FollowingVectorEnv
+
+    venv = FollowingVectorEnv(num_envs=2, scenario="ccrs")
+    pol.bind(venv)
+    obs, info = venv.reset(seed=[0, 1])
+    assert pol.act(obs, info).shape == (2, 1)
     with pytest.raises(ConfigError, match="shape"):
         pol.bind(gym.make("friction_env/Braking-v0", action_mode="slip_setpoint", mu_hypotheses="wide"))
 
