@@ -52,31 +52,34 @@ class ConstantSlip:
 CONSTANT_SLIP = 0.15
 
 
-def _systems(policies: list[str]) -> list[tuple[str, Any, dict[str, Any]]]:
-    """(name, agent, env overrides) — the learned policies, and PID/EKF, PID/ideal and the constant
-    set-point baseline in the first policy's env (obs_mode oracle for PID/ideal)."""
+def _systems(policies: list[str]) -> list[tuple[str, Any, Any]]:
+    """(name, agent, make_env) — the learned policies in their own envs, and PID/EKF, PID/ideal and
+    the constant set-point baseline in the first policy's env (obs_mode oracle for PID/ideal)."""
+    import functools
+
     from agents.braking import PIDSlip
     from agents.learned import load
 
-    out: list[tuple[str, Any, dict[str, Any]]] = []
-    for name in policies:
-        out.append((name, load(name), {}))
-    out.append(("pid_ekf", PIDSlip(), {"obs_mode": "estimated"}))
-    out.append(("pid_ideal", PIDSlip(), {"obs_mode": "oracle"}))
-    out.append((f"constant_slip_{CONSTANT_SLIP}", ConstantSlip(CONSTANT_SLIP), {"obs_mode": "estimated"}))
+    learned = [(name, load(name)) for name in policies]
+    base = learned[0][1].make_env
+    out: list[tuple[str, Any, Any]] = [(name, pol, pol.make_env) for name, pol in learned]
+    out.append(("pid_ekf", PIDSlip(), functools.partial(base, obs_mode="estimated")))
+    out.append(("pid_ideal", PIDSlip(), functools.partial(base, obs_mode="oracle")))
+    out.append((f"constant_slip_{CONSTANT_SLIP}", ConstantSlip(CONSTANT_SLIP),
+                functools.partial(base, obs_mode="estimated")))
     return out
 
 
-def rollout(env_factory: Any, agent: Any, over: dict[str, Any], mu: float, v0: float, seed: int) -> dict[str, Any]:
+def rollout(make_env: Any, agent: Any, mu: float, v0: float, seed: int) -> dict[str, Any]:
     from agents.braking import run_episode
 
-    env = env_factory(road=mu, v0_mps=v0, road_mu_range=None, max_time_s=30.0, **over)
+    env = make_env(road=mu, v0_mps=v0, road_mu_range=None, max_time_s=30.0)
     r = run_episode(env, agent, seed=seed)
     return {"stopping_distance_m": r["distance_x_m"], "stable": r["stable"], "stopped": r["stopped"]}
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
-    from agents.learned import available, load
+    from agents.learned import available
 
     if args.seeds < 1:
         raise SystemExit(f"--seeds = {args.seeds}: must be at least 1")
@@ -84,24 +87,21 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     policies = list(args.policy) or [p for p in available() if p.startswith("braking-")]
     if not policies:
         raise SystemExit("no braking policy: none shipped (agents/policies/braking-*) and no --policy given")
-    base = load(policies[0])
-    factory = base.make_env
     systems = _systems(policies)
     records: list[dict[str, Any]] = []
     for mu in FIG14_MU:
-        for name, agent, over in systems:
-            f = agent.make_env if hasattr(agent, "make_env") else factory
+        for name, agent, make_env in systems:
             for seed in range(args.seeds):
-                rec = rollout(f, agent, over if f is factory else {}, mu, MPH55, seed)
+                rec = rollout(make_env, agent, mu, MPH55, seed)
                 records.append({"figure": "fig14", "system": name, "mu": mu, "v0_mps": MPH55, "seed": seed, **rec})
     for mu in SWEEP_MU if args.sweep else ():
         for v0 in SWEEP_V0:
-            for name, agent, over in systems:
-                f = agent.make_env if hasattr(agent, "make_env") else factory
-                rec = rollout(f, agent, over if f is factory else {}, mu, v0, 0)
+            for name, agent, make_env in systems:
+                rec = rollout(make_env, agent, mu, v0, 0)
                 records.append({"figure": "sweep", "system": name, "mu": mu, "v0_mps": v0, "seed": 0, **rec})
     summary = summarise(records, [s[0] for s in systems], args.sweep)
-    res = {"machine": machine(), "policies": {p: load(p).metadata.get("command") for p in policies},
+    res = {"machine": machine(), "policies": {name: agent.metadata.get("command") for name, agent, _ in systems
+                                              if name in policies},
            "seeds": args.seeds, "records": records, "summary": summary, "wall_s": time.perf_counter() - t0}
     for name, s in summary["fig14"].items():
         print(f"{name:28s} " + ", ".join(f"mu {mu}: {d['mean_m']:.1f} m (sd {d['sd_m']:.1f})"

@@ -209,6 +209,15 @@ def free_rolling_update(xa, Pm, z_k, zvalid, p, rdiag, extra_var_vx):
 
 
 @jit
+def joint_from_marginal(joint, prob, shape_prior):
+    """joint[k J + j] = prob[j] shape_prior[k]: the mu posterior with the shapes at their prior."""
+    J = prob.shape[0]
+    for k in range(shape_prior.shape[0]):
+        for j in range(J):
+            joint[k * J + j] = prob[j] * shape_prior[k]
+
+
+@jit
 def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, model, ws, out):
     """Advance the estimator from t_{k-1} to t_k: propagate with the inputs interpolated from u_prev to u_k,
     update with z_k (channels where zvalid) if do_update, then derive slips, loads and mu.
@@ -299,9 +308,7 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, mo
         for r in range(J * S):
             tot += joint[r]
         if not (tot > 0.0):  # first sample after a reset: the mu posterior x the shape prior
-            for k in range(S):
-                for j in range(J):
-                    joint[k * J + j] = prob[j] * shape_prior[k]
+            joint_from_marginal(joint, prob, shape_prior)
     else:
         joint = prob
     if xa[E_VX] >= min_speed:
@@ -314,9 +321,7 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, mo
             if S > 1 and hs[H_OUTSIDE] == CHANGE_SAMPLES:
                 # the road changed: what was learnt about its curve's shape no longer holds; keep the
                 # mu marginal, restart the shapes from their prior
-                for k in range(S):
-                    for j in range(J):
-                        joint[k * J + j] = prob[j] * shape_prior[k]
+                joint_from_marginal(joint, prob, shape_prior)
             lo_prev, hi_prev = credible_set(prob, hyps, 0.9)
         mu_hat, mu_std, _ok, fit, best_row = mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps,
                                                        mode, sig_s, sig_ta, T, LL, locked,

@@ -139,7 +139,7 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
               do_update, temper, shapes, joint):
     """One identification step. fhat: EKF forces [Fx x4, Fy_f, Fy_r] [N]; use: which of the
     six components enter (a bad wheel is left out); sig_s, sig_ta: standard deviations of the
-    slip and tan(slip angle) estimates (mode 1 only); locked (4,): wheels whose Fx is not
+    slip and tan(slip angle) estimates (modes 1 and 2); locked (4,): wheels whose Fx is not
     observable (robust identification: pooled per axle, or over the car when both axles have
     one); do_update: False computes the fit only; temper: the log-likelihood's weight (robust
     identification: successive EKF force estimates are strongly correlated, so each sample counts
@@ -168,6 +168,7 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
     have_tyre = False
     nx = np.empty(4)  # a library curve's normalised forces at its own peak, per wheel
     ny = np.empty(4)
+    pks = np.empty((S, 4))  # each library curve's peak at each wheel's speed (reused by the interval mode)
     for kk in range(S):
         o = kk * J
         if shapes[kk] == SHAPE_TYRE:
@@ -193,6 +194,7 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
             for i in range(4):
                 fx, fy, _mz = surface_force_tan(ks, s[i], ta[i], fz[i], v[i])
                 pk, _ps = surface_peak(ks, v[i])
+                pks[kk, i] = pk
                 nx[i] = fx / pk
                 ny[i] = fy / pk
             for j in range(J):
@@ -224,7 +226,7 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
                         hi[o + j, i] = max(ta_n, tb_n, T[o + j, i])
                 else:
                     ks = shapes[kk]
-                    pk, _ps = surface_peak(ks, v[i])
+                    pk = pks[kk, i]
                     fa, _fya, _ma = surface_force_tan(ks, s_a, ta[i], fz[i], v[i])
                     fb, _fyb, _mb = surface_force_tan(ks, s_b, ta[i], fz[i], v[i])
                     for j in range(J):
@@ -232,7 +234,7 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
                         tb_n = fb / pk * hyps[j] / fz[i] if fz[i] > 0.0 else 0.0
                         lo[o + j, i] = min(ta_n, tb_n, T[o + j, i])
                         hi[o + j, i] = max(ta_n, tb_n, T[o + j, i])
-    # per-component variance: the report's P, plus (mode 1) the slip and slip-angle
+    # per-component variance: the report's P, plus (modes 1, 2) the slip and slip-angle
     # uncertainty propagated through the configured tyre's force curves, averaged over the
     # hypotheses so that every hypothesis sees the same variance (no |P_j| term to bias the comparison)
     var = np.empty(6)
@@ -305,7 +307,7 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
         for k in range(6):
             if uu[k]:
                 if mode == MODE_INTERVAL and k < 4:
-                    d = fn[k] - min(max(fn[k], lo[r, k]), hi[r, k])  # distance from the cell's range
+                    d = fn[k] - min(max(fn[k], lo[r, k]), hi[r, k])  # distance from the interval's force range
                 else:
                     d = fn[k] - T[r, k]
                 acc += d * d / var[k]
