@@ -209,6 +209,55 @@ def _cornering_stiffness_sti(tp, fz):
 
 
 @jit
+def tire_force_tan_hyps(kind, tp, s, ta, fz, v, mus, fx_out, fy_out):
+    """:func:`tire_force_tan` at one operating point (s, tan(alpha), load, speed) for every friction
+    value of ``mus`` (J,) into fx_out, fy_out (J,): the identification's hypotheses. For the STI tyre
+    the friction-independent parts (slip transforms, stiffnesses, sliding speed, the resultant
+    stiffness force) are computed once; every other expression is :func:`tire_force_tan`'s, in its
+    order (the same numbers). Other tyres call :func:`tire_force_tan` per value."""
+    J = mus.shape[0]
+    if kind != TIRE_STI or fz <= 0.0:
+        for j in range(J):
+            fx, fy, _mz = tire_force_tan(kind, tp, s, ta, fz, v, mus[j])
+            fx_out[j] = fx
+            fy_out[j] = fy
+        return
+    if s > S_CAP:
+        s_c = S_CAP
+    elif s < -1.0:
+        s_c = -1.0
+    else:
+        s_c = s
+    big_s = s_c / (1.0 - s_c)
+    t2 = ta * ta
+    vs = abs(v) * math.sqrt((t2 + s_c * s_c) / (1.0 + t2))  # as _mu_eff
+    cs = tp[T_CX] * fz
+    ca = _cornering_stiffness_sti(tp, fz)
+    gx = cs * big_s
+    gy = ca * ta
+    q = math.sqrt(gx * gx + gy * gy)
+    for j in range(J):
+        mu0 = mus[j]
+        if mu0 <= 0.0 or q <= 0.0:
+            fx_out[j] = 0.0
+            fy_out[j] = 0.0
+            continue
+        mu = mu0 * (1.0 - tp[T_KMU] * vs)
+        floor = tp[T_MU_FLOOR] * mu0
+        if not mu > floor:
+            mu = floor
+        sig = math.pi / (4.0 * mu0 * fz) * q
+        s2 = sig * sig
+        s3 = s2 * sig
+        f = (tp[T_C1] * s3 + tp[T_C2] * s2 + (4.0 / math.pi) * sig) / (
+            tp[T_C1] * s3 + tp[T_C3] * s2 + tp[T_C4] * sig + 1.0
+        )
+        fm = mu * fz * f / q
+        fx_out[j] = fm * gx
+        fy_out[j] = fm * gy
+
+
+@jit
 def tire_force_tan(kind, tp, s, ta, fz, v, mu0):
     """(Fx, Fy, Mz) from slip s and tan(alpha); the hot-path form of :func:`tire_force`."""
     if fz <= 0.0 or mu0 <= 0.0:

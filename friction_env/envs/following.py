@@ -493,6 +493,17 @@ _INFO_TABLE: tuple[tuple[str, str, int, bool], ...] = (
 )
 
 
+_SRC = {"I": FC.SRC_INFO, "F": FC.SRC_F, "O": FC.SRC_OUT, "H": FC.SRC_HS}
+#: the info row's columns (:func:`following_core.gather_info`): the table's keys, then the brake
+#: ratio band (2), the CG position (2) and the set speed
+_INFO_COLS = np.array([(_SRC[w], c) for _k, w, c, _b in _INFO_TABLE]
+                      + [(FC.SRC_F, FC.F_BR_LO), (FC.SRC_F, FC.F_BR_HI), (FC.SRC_X, D.X_X), (FC.SRC_X, D.X_Y),
+                         (FC.SRC_VSET, 0)], dtype=np.int64)
+_INFO_KEYS = tuple(k for k, _w, _c, _b in _INFO_TABLE)
+_INFO_BOOL = tuple(k for k, _w, _c, b in _INFO_TABLE if b)
+_N_TAB = len(_INFO_TABLE)
+
+
 # ---------------------------------------------------------------------------- the task
 class FollowingTask(Task):
     """Car following on the shared stack."""
@@ -524,6 +535,9 @@ class FollowingTask(Task):
         self.F = np.zeros((nn, FC.N_F))
         self.INFO = np.zeros((nn, FC.N_INFO))
         self.OBS = np.zeros((nn, FC.N_F))
+        self.ROW = np.zeros((nn, _INFO_COLS.shape[0]))
+        self.ACC = np.zeros(nn)
+        self.MUCAP = np.zeros(nn)
         self.REW = np.zeros(nn)
         self.TERM = np.zeros(nn, dtype=bool)
         self.TRUNC = np.zeros(nn, dtype=bool)
@@ -547,10 +561,15 @@ class FollowingTask(Task):
         self._lp = (float(cfg.lead_efficiency), float(cfg.lead_max_accel_mps2), G_MPS2)
         self._t0 = np.zeros(nn)
         self._adv_fn: Any = None
+        self._step_fn: Any = None
+        self._bundle: Any = None
+        self._limits = (float(cfg.max_accel_mps2), float(cfg.max_decel_mps2))
 
     def __getstate__(self) -> dict[str, Any]:
         d = self.__dict__.copy()
         d["_adv_fn"] = None  # a compiled entry point does not pickle
+        d["_step_fn"] = None
+        d["_bundle"] = None  # holds compiled references to the arrays: rebuilt after unpickling
         return d
 
     # ---------------------------------------------------------------- hooks
@@ -593,7 +612,7 @@ class FollowingTask(Task):
         return (self.mode, st.X, st.DG, st.XA, st.OUT, st.PROB, st.hyps, self.prior, self.prior_prob, st.tables,
                 self._roads, self.LX, self.LV, self.LA, self.RS, self.KX, self.KP, self.AXP, st.t, self.v_set,
                 self._geo, self._radar, self._rew, self._dec, self.F, self.INFO, self.REW, self.TERM, self.TRUNC,
-                self.scale, self.OBS)
+                self.scale, self.OBS, st.HS, _INFO_COLS, self.ROW)
 
     def _post(self, idx: np.ndarray, advanced: bool) -> None:
         FC.post_and_scale(idx, advanced, self._post_args())
@@ -624,6 +643,34 @@ class FollowingTask(Task):
         else:
             fn(*args)
 
+    def act_and_advance(self, actions: np.ndarray) -> None:
+        """``accel`` actions without a steer profile: the whole step in one compiled call
+        (:func:`following_core.accel_step`, bit for bit :meth:`apply_action` + :meth:`advance`); otherwise
+        (and while the stack times its compiled step) those two."""
+        st = self.stack
+        if self.config.action_mode != "accel" or st.steer_profile or st.timing:
+            self.apply_action(actions)
+            self.advance()
+            return
+        a = np.ascontiguousarray(actions, dtype=np.float64)  # (N, 1): the compiled entry point's exact type
+        if not (st.active[0] if self.n == 1 else st.active.all()):
+            self.apply_action(actions)
+            self.advance()
+            return
+        b = self._bundle
+        if b is None:  # every array it holds is allocated once, in __init__: build it once
+            b = self._bundle = FC.StepBundle(
+                st.active_index(), self._limits, self.ACC, self.MUCAP, st.accel_args(self._feedback), st.step_args(),
+                (self.LX, self.LV, self.LA, self.LK, self.LREF, self._t0, st.dt, st.RA, st.RB, st.RL, st.RR, st.RY)
+                + self._lp, self._post_args())
+        fn = self._step_fn
+        if fn is None:  # resolve the compiled overload once, then call it directly (as the stack does)
+            FC.accel_step_bundled(a, b)
+            sig = (FC.accel_step_bundled.typeof_pyval(a), FC.accel_step_bundled.typeof_pyval(b))
+            self._step_fn = FC.accel_step_bundled.overloads[sig].entry_point
+        else:
+            fn(a, b)
+
     def observe(self) -> np.ndarray:
         return self.OBS.astype(np.float32)
 
@@ -644,14 +691,15 @@ class FollowingTask(Task):
         return self.REW.copy(), self.TERM.copy(), self.TRUNC.copy(), info
 
     def evaluate_one(self, i: int) -> tuple[float, bool, bool, dict[str, Any]]:
-        lists = {k: v.tolist() for k, v in self._sources(i).items()}
-        info: dict[str, Any] = {}
-        for key, where, col, is_bool in _INFO_TABLE:
-            v = lists[where][col]
-            info[key] = v > 0.5 if is_bool else v
-        info["brake_ratio_band"] = self.F[i, FC.F_BR_LO:FC.F_BR_HI + 1].copy()
-        info["position_m"] = self.stack.X[i, D.X_X:D.X_Y + 1].copy()
-        info["set_speed_mps"] = float(self.v_set[i])
+        # one row the post kernel gathered (gather_info): one tolist, one zip
+        vals = self.ROW[i].tolist()
+        info: dict[str, Any] = dict(zip(_INFO_KEYS, vals))
+        for key in _INFO_BOOL:
+            info[key] = info[key] > 0.5
+        n = _N_TAB
+        info["brake_ratio_band"] = np.array(vals[n:n + 2])
+        info["position_m"] = np.array(vals[n + 2:n + 4])
+        info["set_speed_mps"] = vals[n + 4]
         return float(self.REW[i]), bool(self.TERM[i]), bool(self.TRUNC[i]), info
 
     # ---------------------------------------------------------------- feasibility reference

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba.core import types
+from numba.experimental import structref
 
 from .. import dynamics as D
 from .. import sensor_core as SC
@@ -18,6 +20,8 @@ from ..estimation import core as EC
 from ..estimation.decision import interp_tables, stopping_distance_core
 from ..estimation.ekf_core import E_VX
 from ..road import mu_at
+from ..stack.actuators import accel_control_from_state
+from ..stack.kernels import stack_step
 from ..surfaces import SURFACE_CODE_BASE, surface_peak
 
 #: radar noise stream tag (beside the stack's measurement and static-load streams)
@@ -463,10 +467,88 @@ def advance_and_post(idx, lead_args, post_args):
     post_and_scale(idx, True, post_args)
 
 
+#: sources of an info row's columns (:func:`gather_info`)
+SRC_INFO, SRC_F, SRC_OUT, SRC_HS, SRC_X, SRC_VSET = 0, 1, 2, 3, 4, 5
+
+
+@jit
+def gather_info(idx, INFO, F, OUT, HS, X, VSET, cols, ROW):
+    """ROW[c, j] = the value column j of the info row reads: cols[j] = (source SRC_*, column) (one
+    contiguous row per car, so that the scalar env builds its info dict from one ``tolist``)."""
+    for c in idx:
+        for j in range(cols.shape[0]):
+            s = cols[j, 0]
+            k = cols[j, 1]
+            if s == SRC_INFO:
+                ROW[c, j] = INFO[c, k]
+            elif s == SRC_F:
+                ROW[c, j] = F[c, k]
+            elif s == SRC_OUT:
+                ROW[c, j] = OUT[c, k]
+            elif s == SRC_HS:
+                ROW[c, j] = HS[c, k]
+            elif s == SRC_X:
+                ROW[c, j] = X[c, k]
+            else:
+                ROW[c, j] = VSET[c]
+
+
 @jit(fastmath=False)
 def post_and_scale(idx, advanced, post_args):
     (mode, X, DG, XA, OUT, PROB, hyps, prior, prior_prob, tables, roads, LX, LV, LA, RS, KX, KP, AXP, t, VSET, geo,
-     radar, rew_p, dec_p, F, INFO, REW, TERM, TRUNC, scale, OBS) = post_args
+     radar, rew_p, dec_p, F, INFO, REW, TERM, TRUNC, scale, OBS, HS, cols, ROW) = post_args
     post_step(idx, mode, advanced, X, DG, XA, OUT, PROB, hyps, prior, prior_prob, tables, roads, LX, LV, LA, RS, KX,
               KP, AXP, t, VSET, geo, radar, rew_p, dec_p, F, INFO, REW, TERM, TRUNC)
     scale_obs(idx, F, scale, OBS)
+    gather_info(idx, INFO, F, OUT, HS, X, VSET, cols, ROW)
+
+
+@structref.register
+class StepBundleType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((n, types.unliteral(t)) for n, t in fields)
+
+
+class StepBundle(structref.StructRefProxy):
+    """The arguments of :func:`accel_step` after the action, bundled once per env: numba unboxes a
+    bundle as one pointer instead of ~130 arrays (~11 us per call measured with the tuples). Valid
+    for as long as the arrays it holds are the env's (the stack and the task allocate theirs once,
+    in ``__init__``); not picklable (the env drops it and rebuilds it)."""
+
+    def __new__(cls, idx, limits, acc, mucap, ctrl, step, lead, post):
+        return structref.StructRefProxy.__new__(cls, idx, limits, acc, mucap, ctrl, step, lead, post)
+
+
+structref.define_proxy(StepBundle, StepBundleType, ["idx", "limits", "acc", "mucap", "ctrl", "step", "lead", "post"])
+
+
+@jit(fastmath=False)
+def accel_step_bundled(a, b):
+    """:func:`accel_step` with its arguments from a :class:`StepBundle`."""
+    accel_step(b.idx, a, b.limits, b.acc, b.mucap, b.ctrl, b.step, b.lead, b.post)
+
+
+@jit(fastmath=False)
+def accel_step(idx, a, limits, ACC, MUCAP, ctrl_args, step_args, lead_args, post_args):
+    """The scalar env's whole control step in one compiled call, in the order the Python path takes
+    (:meth:`FollowingTask.apply_action` for ``action_mode="accel"``, the stack's
+    :func:`~friction_env.stack.kernels.stack_step`, :func:`advance_and_post`): the actions a (N, 1) in
+    [-1, 1] scaled by limits = (max accel, max decel) into ACC, the slip cap MUCAP from the
+    observation's mu_hi90 (F), the accel controller, the stack step, the lead and the post step.
+    Same kernels, same arithmetic: bit for bit the Python path."""
+    max_acc, max_dec = limits
+    (true_fb, active, X, DG, XA, OUT, UM, Z, handover, slip_fb_mode, tables, shares, state, integ_slip, ap,
+     U) = ctrl_args
+    F = post_args[24]
+    for c in range(a.shape[0]):
+        ACC[c] = a[c, 0] * max_acc if a[c, 0] >= 0.0 else a[c, 0] * max_dec
+        MUCAP[c] = F[c, F_MU_HI]
+    accel_control_from_state(true_fb, active, ACC, MUCAP, X, DG, XA, OUT, UM, Z, handover, slip_fb_mode, tables,
+                             shares, state, integ_slip, ap, U)
+    LX, LV, LA, LK, LREF, t0, dt, RA, RB, RL, RR, RY, eff, a_up, g = lead_args
+    (tr, cars, roads, sn, noise, reaction, fl, dt_truth, n_sub, dt_ctrl, model, ws) = step_args
+    for c in range(t0.shape[0]):
+        t0[c] = tr.t[c]
+    stack_step(idx, tr, cars, roads, sn, noise, reaction, fl, dt_truth, n_sub, dt_ctrl, model, ws)
+    lead_step(idx, LX, LV, LA, LK, LREF, t0, dt, RA, RB, RL, RR, RY, eff, a_up, g)
+    post_and_scale(idx, True, post_args)

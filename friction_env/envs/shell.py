@@ -69,8 +69,7 @@ class TaskEnv(gym.Env):
     def step(self, action):
         a = check_actions(action, self.action_space.shape)
         t = self.task
-        t.apply_action(a[None, :])
-        t.advance()
+        t.act_and_advance(a[None, :])
         r, term, trunc, info = t.evaluate_one(0)
         self._last_info = info
         if self.render_mode is not None:

@@ -44,10 +44,11 @@ def check_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
     a = np.asarray(actions, dtype=np.float64)
     if a.shape != shape:
         raise ConfigError(f"action must have shape {shape}, got {a.shape}")
-    if not all(-1.000001 <= x <= 1.000001 for x in a.ravel().tolist()):  # NaN fails the comparison too
-        if not np.all(np.isfinite(a)):
-            raise ConfigError(f"action must be finite, got {a.tolist()}")
-        raise ConfigError(f"action must lie in [-1, 1], got {a.tolist()}")
+    for x in a.ravel().tolist():
+        if not -1.000001 <= x <= 1.000001:  # NaN fails the comparison too
+            if not np.all(np.isfinite(a)):
+                raise ConfigError(f"action must be finite, got {a.tolist()}")
+            raise ConfigError(f"action must lie in [-1, 1], got {a.tolist()}")
     return a
 
 
@@ -85,6 +86,12 @@ class Task:
     def advance(self) -> None:
         """One control period for the active cars (the stack, then any task state)."""
         self.stack.advance()
+
+    def act_and_advance(self, actions: np.ndarray) -> None:
+        """:meth:`apply_action` then :meth:`advance` (the scalar env's path; a task may fuse the two
+        into one compiled call, bit for bit the same)."""
+        self.apply_action(actions)
+        self.advance()
 
     def observe(self) -> np.ndarray:  # pragma: no cover - interface
         """Observations (N, layout.size) float32."""

@@ -73,16 +73,19 @@ def interp_tables(eta, ps, mus, fzs, mu, fz_f, fz_r):
     i = int(min(max(math.floor(x), 0), mus.shape[0] - 2))
     w = min(max(x - i, 0.0), 1.0)
     e = eta[i] + w * (eta[i + 1] - eta[i])
-    out = np.empty(2)
-    for k in range(2):
-        fz = fz_f if k == 0 else fz_r
-        y = (fz - fzs[0]) / (fzs[1] - fzs[0])
-        j = int(min(max(math.floor(y), 0), fzs.shape[0] - 2))
-        u = min(max(y - j, 0.0), 1.0)
-        a0 = ps[i, j] + u * (ps[i, j + 1] - ps[i, j])
-        a1 = ps[i + 1, j] + u * (ps[i + 1, j + 1] - ps[i + 1, j])
-        out[k] = a0 + w * (a1 - a0)
-    return e, out[0], out[1]
+    return e, _interp_ps(ps, fzs, i, w, fz_f), _interp_ps(ps, fzs, i, w, fz_r)
+
+
+@jit
+def _interp_ps(ps, fzs, i, w, fz):
+    """The peak-slip table at mu cell (i, w) and load fz (no allocation: the hot paths call
+    :func:`interp_tables` tens of times per control step)."""
+    y = (fz - fzs[0]) / (fzs[1] - fzs[0])
+    j = int(min(max(math.floor(y), 0), fzs.shape[0] - 2))
+    u = min(max(y - j, 0.0), 1.0)
+    a0 = ps[i, j] + u * (ps[i, j + 1] - ps[i, j])
+    a1 = ps[i + 1, j] + u * (ps[i + 1, j + 1] - ps[i + 1, j])
+    return a0 + w * (a1 - a0)
 
 
 def peak_force_ratio(mu: float, vehicle: str | VehicleParams = "taurus-1990-sim", tire: str | TireParams = "sti",

@@ -27,7 +27,7 @@ import numpy as np
 
 from .._jit import jit
 from ..surfaces import surface_force_tan, surface_peak
-from ..tires import tire_force_tan
+from ..tires import tire_force_tan, tire_force_tan_hyps
 
 MODE_FIXED = 0
 MODE_EXCITATION = 1
@@ -165,6 +165,10 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
     fn[5] = fhat[5] / zr if zr > 0.0 else 0.0
     fxb = np.empty((J, 4))  # each tyre hypothesis's wheel forces, kept for the excitation-aware slopes
     fyb = np.empty((J, 4))
+    fxj = np.empty(J)  # one wheel's forces over the hypotheses (tire_force_tan_hyps)
+    fyj = np.empty(J)
+    fxk = np.empty(J)
+    fyk = np.empty(J)
     have_tyre = False
     nx = np.empty(4)  # a library curve's normalised forces at its own peak, per wheel
     ny = np.empty(4)
@@ -173,13 +177,17 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
         o = kk * J
         if shapes[kk] == SHAPE_TYRE:
             have_tyre = True
+            for i in range(4):
+                tire_force_tan_hyps(kind, tp, s[i], ta[i], fz[i], v[i], hyps, fxj, fyj)
+                for j in range(J):
+                    fxb[j, i] = fxj[j]
+                    fyb[j, i] = fyj[j]
             for j in range(J):
                 fyf = 0.0
                 fyr = 0.0
                 for i in range(4):
-                    fx, fy, _mz = tire_force_tan(kind, tp, s[i], ta[i], fz[i], v[i], hyps[j])
-                    fxb[j, i] = fx
-                    fyb[j, i] = fy
+                    fx = fxb[j, i]
+                    fy = fyb[j, i]
                     T[o + j, i] = fx / fz[i] if fz[i] > 0.0 else 0.0  # eq. (4), as model_vector
                     if i < 2:
                         fyf += fy
@@ -217,9 +225,11 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
             for kk in range(S):
                 o = kk * J
                 if shapes[kk] == SHAPE_TYRE:
+                    tire_force_tan_hyps(kind, tp, s_a, ta[i], fz[i], v[i], hyps, fxj, fyj)
+                    tire_force_tan_hyps(kind, tp, s_b, ta[i], fz[i], v[i], hyps, fxk, fyk)
                     for j in range(J):
-                        fa, _fya, _ma = tire_force_tan(kind, tp, s_a, ta[i], fz[i], v[i], hyps[j])
-                        fb, _fyb, _mb = tire_force_tan(kind, tp, s_b, ta[i], fz[i], v[i], hyps[j])
+                        fa = fxj[j]
+                        fb = fxk[j]
                         ta_n = fa / fz[i] if fz[i] > 0.0 else 0.0
                         tb_n = fb / fz[i] if fz[i] > 0.0 else 0.0
                         lo[o + j, i] = min(ta_n, tb_n, T[o + j, i])
@@ -245,15 +255,33 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
         # depend on its slip): component i (Fx_i / Fz_i) and its axle's lateral component
         add = np.zeros(6)
         hs = 1e-4
+        if not have_tyre:
+            for i in range(4):
+                tire_force_tan_hyps(kind, tp, s[i], ta[i], fz[i], v[i], hyps, fxj, fyj)
+                for j in range(J):
+                    fxb[j, i] = fxj[j]
+                    fyb[j, i] = fyj[j]
+        # the configured tyre at slip + hs and at tan(alpha) + hs, every hypothesis, per wheel
+        fx1b = np.empty((J, 4))
+        fy1b = np.empty((J, 4))
+        fx2b = np.empty((J, 4))
+        fy2b = np.empty((J, 4))
+        for i in range(4):
+            tire_force_tan_hyps(kind, tp, s[i] + hs, ta[i], fz[i], v[i], hyps, fxj, fyj)
+            tire_force_tan_hyps(kind, tp, s[i], ta[i] + hs, fz[i], v[i], hyps, fxk, fyk)
+            for j in range(J):
+                fx1b[j, i] = fxj[j]
+                fy1b[j, i] = fyj[j]
+                fx2b[j, i] = fxk[j]
+                fy2b[j, i] = fyk[j]
         for j in range(J):
             for i in range(4):
-                if have_tyre:
-                    fx0 = fxb[j, i]
-                    fy0 = fyb[j, i]
-                else:
-                    fx0, fy0, _m0 = tire_force_tan(kind, tp, s[i], ta[i], fz[i], v[i], hyps[j])
-                fx1, fy1, _m1 = tire_force_tan(kind, tp, s[i] + hs, ta[i], fz[i], v[i], hyps[j])
-                fx2, fy2, _m2 = tire_force_tan(kind, tp, s[i], ta[i] + hs, fz[i], v[i], hyps[j])
+                fx0 = fxb[j, i]
+                fy0 = fyb[j, i]
+                fx1 = fx1b[j, i]
+                fy1 = fy1b[j, i]
+                fx2 = fx2b[j, i]
+                fy2 = fy2b[j, i]
                 zi = fz[i]
                 za = zf if i < 2 else zr
                 ka = 4 if i < 2 else 5

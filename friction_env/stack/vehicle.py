@@ -391,10 +391,9 @@ class VehicleStack:
         cap off below ``slip_handover_mps`` as in :meth:`slip_control`
         (see :func:`friction_env.stack.actuators.accel_control_batch`). feedback: "estimated"
         (EKF slip or the ``accel_slip_feedback`` reference, acceleration, loads) or "true"."""
-        args = (feedback == "true", self.active, np.ascontiguousarray(a_mps2, dtype=np.float64),
-                np.ascontiguousarray(mu_cap, dtype=np.float64), self.X, self.DG, self.XA, self.OUT, self.UM, self.Z,
-                float(self.cfg.slip_handover_mps), self._slip_fb_mode, self.tables, self.vehicle.valve_shares,
-                self.accel_state, self.integ, self._ap, self.U)
+        b = self.accel_args(feedback)
+        args = b[:2] + (np.ascontiguousarray(a_mps2, dtype=np.float64),
+                        np.ascontiguousarray(mu_cap, dtype=np.float64)) + b[2:]
         fn = self._accel_fn
         if fn is None:
             A.accel_control_from_state(*args)
@@ -402,6 +401,18 @@ class VehicleStack:
             self._accel_fn = A.accel_control_from_state.overloads[sig].entry_point
         else:
             fn(*args)
+
+    def accel_args(self, feedback: str = "estimated") -> tuple:
+        """The accel controller's arguments (:func:`~friction_env.stack.actuators.accel_control_from_state`)
+        without the request and the cap: for a task that fuses its whole step into one compiled call."""
+        return (feedback == "true", self.active, self.X, self.DG, self.XA, self.OUT, self.UM, self.Z,
+                float(self.cfg.slip_handover_mps), self._slip_fb_mode, self.tables, self.vehicle.valve_shares,
+                self.accel_state, self.integ, self._ap, self.U)
+
+    def step_args(self) -> tuple:
+        """:func:`~friction_env.stack.kernels.stack_step`'s arguments after idx (see :meth:`advance`)."""
+        return (self.truth_b, self.cars_b, self.roads_b, self.sensors_b, self.noise, self.reaction,
+                self.filters_b, M.TRUTH_DT_S, self.n_sub, self.dt, self.est.model, self.ws)
 
     # ---------------------------------------------------------------- step
     def _measure(self, idx: np.ndarray) -> None:
@@ -419,8 +430,7 @@ class VehicleStack:
         idx = self.active_index()
         if self.steer_profile:
             self.U[idx, D.U_DELTA] = self.cfg.steer(self.t[idx])
-        args = (idx, self.truth_b, self.cars_b, self.roads_b, self.sensors_b, self.noise, self.reaction,
-                self.filters_b, M.TRUTH_DT_S, self.n_sub, self.dt, self.est.model, self.ws)
+        args = (idx,) + self.step_args()
         fn = self._step_fn
         if self.timing:
             t0 = time.perf_counter()

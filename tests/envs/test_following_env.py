@@ -97,6 +97,33 @@ def test_vector_equals_single_bit_for_bit_with_autoreset(obs_mode, action_mode):
     assert resets == n  # every car went through one autoreset
 
 
+def test_fused_scalar_step_equals_the_kernel_by_kernel_path():
+    """The scalar env's accel step is one compiled call (following_core.accel_step over a bundle);
+    the stack's timing flag forces the kernel-by-kernel path (apply_action, stack step, lead and
+    post): both routes give the same episode bit for bit, across an episode end and a pickle."""
+    kw = dict(scenario="stop_and_go", max_time_s=2.0)
+    fused, plain = FollowingEnv(**kw), FollowingEnv(**kw)
+    plain.stack.timing = True
+    rng = np.random.default_rng(3)
+    o1, _ = fused.reset(seed=21)
+    o2, _ = plain.reset(seed=21)
+    for k in range(120):
+        a = rng.uniform(-1, 1, (1,)).astype(np.float32)
+        r1 = fused.step(a)
+        r2 = plain.step(a)
+        np.testing.assert_array_equal(r1[0], r2[0])
+        assert r1[1:4] == r2[1:4]
+        assert r1[4].keys() == r2[4].keys()
+        for key in r1[4]:
+            np.testing.assert_array_equal(r1[4][key], r2[4][key], err_msg=key)
+        if r1[2] or r1[3]:
+            fused.reset(seed=22 + k)
+            plain.reset(seed=22 + k)
+        if k == 60:
+            fused = pickle.loads(pickle.dumps(fused))  # the bundle is dropped and rebuilt
+    assert fused.task._bundle is not None and plain.task._bundle is None
+
+
 def test_info_fields_and_mismatch_flag():
     env = FollowingEnv(scenario="ccrb_d2_g40", road="wet_asphalt")
     _, info = env.reset(seed=0)
