@@ -18,6 +18,8 @@ import os
 import pathlib
 
 import numba as nb
+from numba.core import cgutils, types
+from numba.extending import intrinsic
 
 FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
@@ -43,3 +45,34 @@ def jit(fn=None, **kw):
     if fn is None:
         return lambda f: nb.njit(**opts)(f)
     return nb.njit(**opts)(fn)
+
+
+@intrinsic
+def borrow(typingctx, arr):
+    """A view of ``arr`` (same data, shape and strides) without its memory-info pointer: numba's
+    reference counting on it becomes a null check instead of an atomic add.
+
+    numba increfs every array argument of a compiled callee on entry and decrefs it on every exit;
+    in the truth's RK4 step (four right-hand sides, ~14 arrays each) those atomics cost about a
+    third of the step (measured: 1.67 -> 1.09 us per RK4 step, the same numbers bit for bit). A
+    hot kernel borrows the arrays once at its top and passes the borrowed views down. Only valid
+    while the original array is alive: borrow only the current function's *arguments* (or views
+    of them) — the caller holds those for the whole call — never a local array, which numba may
+    release after its last use; a borrowed view must never be returned or stored beyond the call."""
+    if not isinstance(arr, types.Array):
+        return None
+    sig = arr(arr)
+
+    def codegen(context, builder, signature, args):
+        src = context.make_array(arr)(context, builder, value=args[0])
+        dst = context.make_array(arr)(context, builder)
+        dst.meminfo = cgutils.get_null_value(dst.meminfo.type)
+        dst.parent = src.parent
+        dst.nitems = src.nitems
+        dst.itemsize = src.itemsize
+        dst.data = src.data
+        dst.shape = src.shape
+        dst.strides = src.strides
+        return dst._getvalue()
+
+    return sig, codegen

@@ -34,7 +34,7 @@ import numba as nb  # noqa: F401
 import numpy as np
 
 from . import params as P
-from ._jit import jit
+from ._jit import borrow, jit
 from .road import mu_at
 from .surfaces import SURFACE_CODE_BASE, surface_force_tan, surface_peak
 from .surfaces import SURFACES as _SURFACES
@@ -319,19 +319,32 @@ def integrate(x0, U, t0, dt, p, kind, tp, ra, rb, rl, rr, ry, stop_speed, X_out,
     """Integrate from x0 with inputs U[k] held over step k; record state and outputs at
     every step. Stops after the record at which vx and every omega R_w are below
     stop_speed (if stop_speed > 0). Returns the number of records written."""
+    return _integrate(x0.copy(), U, t0, dt, p, kind, tp, ra, rb, rl, rr, ry, stop_speed, X_out, D_out, np.empty(N_X),
+                      np.empty(N_X), np.empty(N_X), np.empty(N_X), np.empty(N_X), np.zeros(N_DIAG), np.zeros(N_DIAG))
+
+
+@jit
+def _integrate(x, U, t0, dt, p, kind, tp, ra, rb, rl, rr, ry, stop_speed, X_out, D_out, k1, k2, k3, k4, xt, diag,
+               dtmp):
+    """:func:`integrate`'s loop on its scratch arrays (arguments, so that borrowing them is safe)."""
+    x = borrow(x)
+    p = borrow(p)
+    tp = borrow(tp)
+    rb = borrow(rb)
+    rl = borrow(rl)
+    rr = borrow(rr)
+    k1 = borrow(k1)
+    k2 = borrow(k2)
+    k3 = borrow(k3)
+    k4 = borrow(k4)
+    xt = borrow(xt)
+    diag = borrow(diag)
+    dtmp = borrow(dtmp)
     n_steps = U.shape[0]
-    x = x0.copy()
-    k1 = np.empty(N_X)
-    k2 = np.empty(N_X)
-    k3 = np.empty(N_X)
-    k4 = np.empty(N_X)
-    xt = np.empty(N_X)
-    diag = np.zeros(N_DIAG)
-    dtmp = np.zeros(N_DIAG)
     rw = p[P.P_RW]
     for k in range(n_steps + 1):
         t = t0 + k * dt
-        uk = U[k] if k < n_steps else U[n_steps - 1]
+        uk = borrow(U[k] if k < n_steps else U[n_steps - 1])
         for j in range(N_X):
             X_out[k, j] = x[j]
         if k < n_steps:
@@ -358,11 +371,27 @@ def advance_car(c, X, U, t, dt, n_sub, Pm, kinds, TP, RA, RB, RL, RR, RY, D_out,
     """Advance car c (row c of every array) by n_sub RK4 steps in place; D_out[c] receives the
     outputs at the last stage-1 evaluation (the state one step before the end). k1..k4, xt
     (N_X,) and dtmp (N_DIAG,) are scratch."""
-    x = X[c]
+    # borrowed views (friction_env._jit.borrow): no atomic reference counting in the RK4 calls
+    x = borrow(X[c])
+    u = borrow(U[c])
+    p = borrow(Pm[c])
+    tp = borrow(TP[c])
+    rb = borrow(RB[c])
+    rl = borrow(RL[c])
+    rr = borrow(RR[c])
+    dg = borrow(D_out[c])
+    b1 = borrow(k1)
+    b2 = borrow(k2)
+    b3 = borrow(k3)
+    b4 = borrow(k4)
+    bt = borrow(xt)
+    bd = borrow(dtmp)
+    kind = kinds[c]
+    ra = RA[c]
+    ry = RY[c]
     for j in range(n_sub):
-        rk4_step_stable(x, U[c], t[c] + j * dt, dt, Pm[c], kinds[c], TP[c], RA[c], RB[c], RL[c], RR[c], RY[c],
-                        k1, k2, k3, k4, xt, D_out[c], dtmp)
-    finish_diag(D_out[c])
+        rk4_step_stable(x, u, t[c] + j * dt, dt, p, kind, tp, ra, rb, rl, rr, ry, b1, b2, b3, b4, bt, dg, bd)
+    finish_diag(dg)
     t[c] += n_sub * dt
 
 

@@ -15,7 +15,7 @@ from numba.experimental import structref
 
 from .. import dynamics as D
 from .. import sensor_core as SC
-from .._jit import jit
+from .._jit import borrow, jit
 from ..estimation import core as EC
 from ..estimation.decision import interp_tables, stopping_distance_core
 from ..estimation.ekf_core import E_VX
@@ -201,6 +201,13 @@ def post_step(idx, mode, advanced, X, DG, XA, OUT, PROB, hyps, prior, prior_prob
     RR, RY) for the friction under the lead.
     """
     eta_tab, ps_tab, mus, fzs = tables
+    # borrowed (friction_env._jit.borrow): the decision-parameter calls below (~90 per car) pass
+    # these tables down without atomic reference counting
+    eta_tab = borrow(eta_tab)
+    ps_tab = borrow(ps_tab)
+    mus = borrow(mus)
+    fzs = borrow(fzs)
+    hyps = borrow(hyps)
     RA, RB, RL, RR, RY = roads
     front_off, g = geo
     sr, srr, rmax, q_acc, dt = radar

@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from .. import params as P
-from .._jit import jit
+from .._jit import borrow, jit
 from ..dynamics import U_T
 from ..sensor_core import Z_AX, Z_AY, Z_OMEGA, Z_P, Z_R
 from .ekf_core import (
@@ -33,7 +33,7 @@ from .ekf_core import (
     propagate_state,
     wheel_estimates,
 )
-from .mu_core import SHAPE_TYRE, credible_set, joint_marginal, mu_update, posterior_moments
+from .mu_core import SHAPE_TYRE, credible_set, joint_marginal, mu_scratch, mu_update_ws, posterior_moments
 
 O_MU_HAT, O_MU_STD, O_NIS, O_NIS_DOF, O_UPDATED = 0, 1, 2, 3, 4
 O_S, O_ALPHA, O_V, O_FZ = 5, 9, 13, 17
@@ -116,6 +116,7 @@ def new_workspace(n_hyp: int, n_shapes: int = 1) -> tuple[np.ndarray, ...]:
         np.zeros((N_Z, N_Z)),
         np.zeros((n_hyp * n_shapes, 6)),
         np.zeros(n_hyp * n_shapes),
+        mu_scratch(n_hyp, n_shapes),
     )
 
 
@@ -223,11 +224,28 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, mo
     update with z_k (channels where zvalid) if do_update, then derive slips, loads and mu.
 
     model: the tuple from :func:`model_tuple` (vehicle, tyre, noise and identification
-    constants); ws: the scratch tuple from :func:`new_workspace`.
+    constants); ws: the scratch tuple from :func:`new_workspace`. Every array is borrowed
+    (:func:`friction_env._jit.borrow`: no atomic reference counting in the nested calls) and
+    handed to :func:`estimator_step_borrowed`.
     """
     (p_model, p_fz, q, rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0, robust, shapes,
      shape_prior) = model
-    M, V, FI, FV, HI, HV, U, S, T, LL = ws
+    M, V, FI, FV, HI, HV, U, S, T, LL, MSCR = ws
+    MS, MJ, LH, PK, SM = MSCR
+    bm = (borrow(p_model), borrow(p_fz), borrow(q), borrow(rdiag), w_lock, n_sub, borrow(hyps), kind, borrow(tp),
+          borrow(pinv), borrow(use6), eps, mode, min_speed, borrow(p0), robust, borrow(shapes), borrow(shape_prior))
+    bws = (borrow(M), borrow(V), borrow(FI), borrow(FV), borrow(HI), borrow(HV), borrow(U), borrow(S), borrow(T),
+           borrow(LL), (borrow(MS), borrow(MJ), borrow(LH), borrow(PK), borrow(SM)))
+    estimator_step_borrowed(borrow(xa), borrow(Pm), borrow(prob), borrow(hs), borrow(u_prev), borrow(u_k), borrow(z_k),
+                            borrow(zvalid), dt, do_update, bm, bws, borrow(out))
+
+
+@jit
+def estimator_step_borrowed(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, model, ws, out):
+    """:func:`estimator_step`'s body (its arguments already borrowed)."""
+    (p_model, p_fz, q, rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0, robust, shapes,
+     shape_prior) = model
+    M, V, FI, FV, HI, HV, U, S, T, LL, MSCR = ws
     dx = V[0]
     # F evaluated at the start of the interval (x_{k-1}(+)), held over it for eq. (A.22)
     nnz, _nh, _ax, _ay = model_and_jacobian(xa, u_prev, p_model, w_lock, dx, True, FI[0], FI[1], FV, HI[0], HI[1], HV)
@@ -323,9 +341,9 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, mo
                 # mu marginal, restart the shapes from their prior
                 joint_from_marginal(joint, prob, shape_prior)
             lo_prev, hi_prev = credible_set(prob, hyps, 0.9)
-        mu_hat, mu_std, _ok, fit, best_row = mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps,
-                                                       mode, sig_s, sig_ta, T, LL, locked,
-                                                       not (robust and flagged), temper, shapes, joint)
+        mu_hat, mu_std, _ok, fit, best_row = mu_update_ws(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps,
+                                                          mode, sig_s, sig_ta, T, LL, locked,
+                                                          not (robust and flagged), temper, shapes, joint, MSCR)
         if robust:
             jb = best_row % J
             outside = hyps[jb] < lo_prev or hyps[jb] > hi_prev

@@ -134,10 +134,28 @@ def credible_set(prob, hyps, mass):
 SHAPE_TYRE = -1
 
 
+def mu_scratch(n_hyp: int, n_shapes: int) -> tuple[np.ndarray, ...]:
+    """Scratch arrays for :func:`mu_update_ws` (allocated once per estimator; the estimator's
+    workspace holds them)."""
+    return (np.zeros((6, n_hyp, 4)), np.zeros((4, n_hyp)), np.zeros((2, n_hyp * n_shapes, 4)),
+            np.zeros((n_shapes, 4)), np.zeros((5, 6)))
+
+
 @jit
 def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, sig_s, sig_ta, T, loglik, locked,
               do_update, temper, shapes, joint):
-    """One identification step. fhat: EKF forces [Fx x4, Fy_f, Fy_r] [N]; use: which of the
+    """:func:`mu_update_ws` with its scratch allocated here (tests, one-off calls)."""
+    J = hyps.shape[0]
+    S = shapes.shape[0]
+    scr = (np.zeros((6, J, 4)), np.zeros((4, J)), np.zeros((2, J * S, 4)), np.zeros((S, 4)), np.zeros((5, 6)))
+    return mu_update_ws(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, sig_s, sig_ta, T, loglik,
+                        locked, do_update, temper, shapes, joint, scr)
+
+
+@jit
+def mu_update_ws(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, sig_s, sig_ta, T, loglik, locked,
+                 do_update, temper, shapes, joint, scr):
+    """One identification step (scr: :func:`mu_scratch`, no allocation here). fhat: EKF forces [Fx x4, Fy_f, Fy_r] [N]; use: which of the
     six components enter (a bad wheel is left out); sig_s, sig_ta: standard deviations of the
     slip and tan(slip angle) estimates (modes 1 and 2); locked (4,): wheels whose Fx is not
     observable (robust identification: pooled per axle, or over the car when both axles have
@@ -156,23 +174,24 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
     normalised residual per component used."""
     J = hyps.shape[0]
     S = shapes.shape[0]
-    fn = np.empty(6)
+    MS, MJ, LH, pks, SM = scr
+    fn = SM[0]
     for i in range(4):
         fn[i] = fhat[i] / fz[i] if fz[i] > 0.0 else 0.0
     zf = fz[0] + fz[1]
     zr = fz[2] + fz[3]
     fn[4] = fhat[4] / zf if zf > 0.0 else 0.0
     fn[5] = fhat[5] / zr if zr > 0.0 else 0.0
-    fxb = np.empty((J, 4))  # each tyre hypothesis's wheel forces, kept for the excitation-aware slopes
-    fyb = np.empty((J, 4))
-    fxj = np.empty(J)  # one wheel's forces over the hypotheses (tire_force_tan_hyps)
-    fyj = np.empty(J)
-    fxk = np.empty(J)
-    fyk = np.empty(J)
+    fxb = MS[0]  # (J, 4) each tyre hypothesis's wheel forces, kept for the excitation-aware slopes
+    fyb = MS[1]
+    fxj = MJ[0]  # (J,) one wheel's forces over the hypotheses (tire_force_tan_hyps)
+    fyj = MJ[1]
+    fxk = MJ[2]
+    fyk = MJ[3]
     have_tyre = False
-    nx = np.empty(4)  # a library curve's normalised forces at its own peak, per wheel
-    ny = np.empty(4)
-    pks = np.empty((S, 4))  # each library curve's peak at each wheel's speed (reused by the interval mode)
+    nx = SM[1]  # a library curve's normalised forces at its own peak, per wheel (first 4 entries)
+    ny = SM[2]
+    # pks (S, 4): each library curve's peak at each wheel's speed (reused by the interval mode)
     for kk in range(S):
         o = kk * J
         if shapes[kk] == SHAPE_TYRE:
@@ -216,8 +235,8 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
     # (the range of the curve sampled at both ends and the centre): a hypothesis is penalised only
     # by the distance of the measured force from that range
     n_rng = J * S if mode == MODE_INTERVAL else 1  # the ranges are only needed in interval mode
-    lo = np.empty((n_rng, 4))
-    hi = np.empty((n_rng, 4))
+    lo = LH[0, :n_rng]
+    hi = LH[1, :n_rng]
     if mode == MODE_INTERVAL:
         for i in range(4):
             s_a = max(s[i] - SLIP_INTERVAL_SIGMAS * sig_s[i], -1.0)
@@ -247,13 +266,15 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
     # per-component variance: the report's P, plus (modes 1, 2) the slip and slip-angle
     # uncertainty propagated through the configured tyre's force curves, averaged over the
     # hypotheses so that every hypothesis sees the same variance (no |P_j| term to bias the comparison)
-    var = np.empty(6)
+    var = SM[3]
     for k in range(6):
         var[k] = 1.0 / pinv[k]
     if mode == MODE_EXCITATION or mode == MODE_INTERVAL:
         # one-sided differences of each wheel's own force only (the other wheels' forces do not
         # depend on its slip): component i (Fx_i / Fz_i) and its axle's lateral component
-        add = np.zeros(6)
+        add = SM[4]
+        for k in range(6):
+            add[k] = 0.0
         hs = 1e-4
         if not have_tyre:
             for i in range(4):
@@ -262,10 +283,10 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
                     fxb[j, i] = fxj[j]
                     fyb[j, i] = fyj[j]
         # the configured tyre at slip + hs and at tan(alpha) + hs, every hypothesis, per wheel
-        fx1b = np.empty((J, 4))
-        fy1b = np.empty((J, 4))
-        fx2b = np.empty((J, 4))
-        fy2b = np.empty((J, 4))
+        fx1b = MS[2]
+        fy1b = MS[3]
+        fx2b = MS[4]
+        fy2b = MS[5]
         for i in range(4):
             tire_force_tan_hyps(kind, tp, s[i] + hs, ta[i], fz[i], v[i], hyps, fxj, fyj)
             tire_force_tan_hyps(kind, tp, s[i], ta[i] + hs, fz[i], v[i], hyps, fxk, fyk)
