@@ -45,3 +45,12 @@ def test_mu_calibration_scores_a_small_grid(tmp_path):
     # the robust identification is never less honest than the report's on the same runs
     assert d["after"]["coverage_90"] >= d["before"]["coverage_90"]
     assert d["after"]["dangerously_high_fraction"] <= d["before"]["dangerously_high_fraction"]
+
+
+def test_fig2_posterior_diagnostic_runs_and_reports_a_normalised_posterior():
+    from benchmarks.diagnostics.fig2_posterior import main
+
+    out = main()
+    assert abs(sum(out["shape_marginal"]) - 1.0) < 1e-6
+    assert 0.3 < out["mu_hat_final"] < 0.7
+    assert 0.3 < out["front_axle_fx_over_fz_true_mean"] < 0.55

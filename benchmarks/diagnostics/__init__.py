@@ -1,0 +1,1 @@
+"""One-off diagnostics quoted in docs (each runnable with ``python -m benchmarks.diagnostics.<name>``)."""
