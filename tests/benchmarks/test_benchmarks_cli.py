@@ -51,6 +51,6 @@ def test_fig2_posterior_diagnostic_runs_and_reports_a_normalised_posterior():
     from benchmarks.diagnostics.fig2_posterior import main
 
     out = main()
-    assert abs(sum(out["shape_marginal"]) - 1.0) < 1e-6
+    assert abs(sum(out["shape_marginal"]) - 1.0) < 0.01  # rounded to 3 decimals
     assert 0.3 < out["mu_hat_final"] < 0.7
     assert 0.3 < out["front_axle_fx_over_fz_true_mean"] < 0.55
