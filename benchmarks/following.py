@@ -216,7 +216,7 @@ def summarise(records: list[dict[str, Any]], key: tuple[str, ...]) -> list[dict[
 def cost_of_estimation(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per agent: mode minus oracle in collision rate and mean impact speed (all cases, and mu <= 0.5)."""
     out = []
-    for agent in AGENTS:
+    for agent in dict.fromkeys(r["agent"] for r in records):
         for low in (False, True):
             rs = [r for r in records if r["agent"] == agent and (r["mu"] <= 0.5 or not low)]
             base = [r for r in rs if r["obs_mode"] == "oracle"]
@@ -281,6 +281,48 @@ def checks(records: list[dict[str, Any]]) -> dict[str, Any]:
     return res
 
 
+#: the learned following policies' training distribution (agents.train): the stop-and-go lead on
+#: RandomSurfaceRoad(dry asphalt, wet asphalt, wet cobblestone, snow, ice); every other cell of the
+#: grid (the Euro NCAP and Fig. 17b scenarios, plain mu 0.5 with the STI tyre, the dry -> ice patch)
+#: is out of distribution
+IN_DISTRIBUTION = {"scenarios": ("stop_and_go",), "surfaces": ("dry_asphalt", "wet_asphalt", "snow", "ice")}
+
+
+def in_distribution(r: dict[str, Any]) -> bool:
+    return r["scenario"] in IN_DISTRIBUTION["scenarios"] and r["surface"] in IN_DISTRIBUTION["surfaces"]
+
+
+def learned_checks(records: list[dict[str, Any]], policies: list[str]) -> dict[str, Any]:
+    """Tracker issue 10's following goal per learned policy and obs mode: no more collisions than
+    BrakeRatioLogic (same obs mode) on the feasible cases, with a higher mean speed or a lower RMS
+    jerk; and the in- / out-of-distribution split of the same metrics."""
+    out: dict[str, Any] = {}
+    for name in policies:
+        for m in dict.fromkeys(r["obs_mode"] for r in records if r["agent"] == name):
+            mine = [r for r in records if r["agent"] == name and r["obs_mode"] == m]
+            brl = [r for r in records if r["agent"] == "brake_ratio_logic" and r["obs_mode"] == m]
+            row: dict[str, Any] = {}
+            for split, keep in (("all", lambda r: True), ("in_distribution", in_distribution),
+                                ("out_of_distribution", lambda r: not in_distribution(r))):
+                for who, rs in (("policy", mine), ("brake_ratio_logic", brl)):
+                    sub = [r for r in rs if keep(r)]
+                    feas = [r for r in sub if r["feasible"]]
+                    row[f"{split}_{who}"] = {
+                        "n": len(sub), "collision_rate": float(np.mean([r["collided"] for r in sub])) if sub else None,
+                        "feasible_collisions": sum(r["collided"] for r in feas), "n_feasible": len(feas),
+                        "mean_speed_mps": float(np.mean([r["mean_speed_mps"] for r in sub])) if sub else None,
+                        "rms_jerk_mps3": float(np.mean([r["rms_jerk_mps3"] for r in sub])) if sub else None,
+                        "ttc_exposure_s": float(np.mean([r["ttc_exposure_s"] for r in sub])) if sub else None,
+                        "mean_impact_speed_mps": float(np.mean([r["impact_speed_mps"] for r in sub])) if sub else None}
+            a, b = row["all_policy"], row["all_brake_ratio_logic"]
+            if b["n"]:
+                row["goal_met"] = bool(a["feasible_collisions"] <= b["feasible_collisions"]
+                                       and (a["mean_speed_mps"] > b["mean_speed_mps"]
+                                            or a["rms_jerk_mps3"] < b["rms_jerk_mps3"]))
+            out[f"{name}@{m}"] = row
+    return out
+
+
 def fig17b(seeds: list[int]) -> list[dict[str, Any]]:
     """The report's Fig. 17b as rollouts: a straight-line stop from 55 mph closing on 30 mph at 75 m
     and 125 m on mu = 0.3 (oracle and estimated), beside the brake-ratio bands."""
@@ -306,6 +348,21 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     surfs = args.surfaces.split(",") if args.surfaces else list(SURFACES)
     agents = args.agents.split(",") if args.agents else list(AGENTS)
     modes = args.obs_modes.split(",") if args.obs_modes else list(OBS_MODES)
+    unknown = [a for a in agents if a not in AGENTS]
+    if unknown:
+        raise SystemExit(f"--agents: unknown {unknown}; allowed: {sorted(AGENTS)} (learned policies: --policy)")
+    policies = list(getattr(args, "policy", None) or [])
+    learned = {}
+    if policies:
+        import pathlib
+
+        from agents.learned import load
+
+        # a bad name fails here, before any rollout; records name a folder by its last component
+        learned = {pathlib.Path(name).name: load(name) for name in policies}
+        policies = list(learned)
+    pol_modes = (getattr(args, "policy_obs_modes", None) or "").split(",") if getattr(args, "policy_obs_modes", None) \
+        else modes
     records: list[dict[str, Any]] = []
     series: dict[str, Any] = {}
     for sc in scen:
@@ -317,6 +374,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                     records.extend(recs)
                     if keep:
                         series[m] = ser
+            for name, pol in learned.items():
+                for m in pol_modes:
+                    recs, _ser = rollout(sc, sf, name, m, seeds, agent=pol)
+                    records.extend(recs)
             print(f"{sc:12s} {sf:12s} done ({time.perf_counter() - t0:.0f} s)", flush=True)
     out: dict[str, Any] = {
         "machine": machine(), "seeds": seeds, "n_records": len(records),
@@ -325,6 +386,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "feasibility": summarise([r for r in records if r["agent"] == agents[0] and r["obs_mode"] == modes[0]],
                                  ("scenario", "surface")),
         "cost_of_estimation": cost_of_estimation(records), "checks": checks(records),
+        "policies": {name: pol.metadata.get("command") for name, pol in learned.items()},
+        "learned_checks": learned_checks(records, policies) if policies else {},
+        "in_distribution": IN_DISTRIBUTION,
         "fig17b": fig17b(seeds[:2]) if not args.no_fig17b else [],
         "ccrb_wet_series": series, "records": records, "wall_s": time.perf_counter() - t0,
     }
@@ -345,6 +409,12 @@ def _print(out: dict[str, Any]) -> None:
     for k, v in out["checks"].items():
         if not k.endswith("_misses"):
             print(k, v)
+    for k, row in out.get("learned_checks", {}).items():
+        a, b = row["all_policy"], row["all_brake_ratio_logic"]
+        print(f"{k}: feasible collisions {a['feasible_collisions']}/{a['n_feasible']} (BrakeRatioLogic "
+              f"{b['feasible_collisions']}/{b['n_feasible']}), mean speed {a['mean_speed_mps']} vs "
+              f"{b['mean_speed_mps']}, "
+              f"RMS jerk {a['rms_jerk_mps3']} vs {b['rms_jerk_mps3']}; goal met: {row.get('goal_met')}")
 
 
 def plot(out: dict[str, Any], folder) -> None:
@@ -425,6 +495,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--agents", help="comma-separated subset of " + ",".join(AGENTS))
     p.add_argument("--obs-modes", dest="obs_modes", help="comma-separated subset of " + ",".join(OBS_MODES))
     p.add_argument("--no-fig17b", dest="no_fig17b", action="store_true")
+    p.add_argument("--policy", action="append", default=[],
+                   help="a learned policy (shipped name or agents.train folder) run beside the agents (repeatable)")
+    p.add_argument("--policy-obs-modes", dest="policy_obs_modes",
+                   help="obs modes for the learned policies (default: --obs-modes); a policy trained on one mode "
+                        "run on the others measures how much it relies on that observation")
     p.add_argument("--json", help="write results to this JSON file")
     p.add_argument("--plots", help="write figures to this folder")
     p.set_defaults(func=run)

@@ -129,12 +129,35 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     fig13 = fig13_series()
     summary = summarise(records, match_pct, fig13)
     print_summary(summary)
-    res = {"machine": machine(), "records": records, "summary": summary, "report": REPORT, "fig13": fig13}
+    res: dict[str, Any] = {"machine": machine(), "records": records, "summary": summary, "report": REPORT,
+                           "fig13": fig13}
     p = plots_dir(args)
     if p is not None:
         plot(records, paths, fig13, p)
+    res["learned"] = learned_section(args)
     write_json(args.json, res)
     return res
+
+
+def learned_section(args: argparse.Namespace) -> dict[str, Any] | None:
+    """The learned braking policies beside PID/EKF and PID/ideal on the Fig. 14 cells and the sweep
+    (:mod:`benchmarks.learned_braking`, in the policies' own env: the report's estimator above has
+    another observation layout). ``--policy`` names them (default: every shipped braking-* policy;
+    ``--no-learned`` skips the section)."""
+    if not getattr(args, "learned", True):
+        return None
+    from agents.learned import available
+
+    from . import learned_braking
+
+    policies = list(getattr(args, "policy", None) or []) or [n for n in available() if n.startswith("braking-")]
+    if not policies:
+        print("learned policies: none shipped and no --policy given; section skipped")
+        return None
+    print(f"\n--- learned braking policies {policies} ---")
+    ns = argparse.Namespace(seeds=int(getattr(args, "learned_seeds", 10) or 10), policy=policies, sweep=True,
+                            json=None, plots=getattr(args, "plots", None))
+    return learned_braking.run(ns)
 
 
 def fig13_series() -> dict[str, Any]:
@@ -285,4 +308,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("stopping_distance", help="Figs. 13-16 and a mu x speed sweep as env rollouts")
     p.add_argument("--json")
     p.add_argument("--plots")
+    p.add_argument("--policy", action="append", default=[],
+                   help="a learned braking policy (shipped name or folder; repeatable; default: every shipped "
+                        "braking-* policy) compared on the Fig. 14 cells and the sweep")
+    p.add_argument("--learned-seeds", dest="learned_seeds", type=int, default=10,
+                   help="noise seeds per Fig. 14 cell for the learned comparison")
+    p.add_argument("--no-learned", dest="learned", action="store_false", help="skip the learned policies")
     p.set_defaults(func=run)

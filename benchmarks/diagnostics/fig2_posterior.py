@@ -37,7 +37,8 @@ def main() -> dict:
         "mu_marginal": {f"{h:.2f}": round(float(p), 3) for h, p in zip(est.hypotheses, joint.sum(axis=0)) if p > 1e-3},
         "front_axle_fx_over_fz_est_mean": float(((df.Fx_fl_hat_N + df.Fx_fr_hat_N)[m] / zf).mean()),
         "front_axle_fx_over_fz_true_mean": float(((tr.Fx_fl_N + tr.Fx_fr_N)[m] / zf).mean()),
-        "front_axle_fx_over_fz_est_final": float(((df.Fx_fl_hat_N + df.Fx_fr_hat_N) / (tr.Fz_fl_N + tr.Fz_fr_N)).iloc[-1]),
+        "front_axle_fx_over_fz_est_final": float(((df.Fx_fl_hat_N + df.Fx_fr_hat_N)
+                                                  / (tr.Fz_fl_N + tr.Fz_fr_N)).iloc[-1]),
     }
     for k, v in out.items():
         print(f"{k}: {v}")

@@ -5,6 +5,7 @@ compiled loop over a whole log. The envs, the offline CLI and the benchmarks all
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -103,7 +104,7 @@ def health_size(n_hyp: int, n_shapes: int = 1) -> int:
     return N_HEALTH + (n_hyp * n_shapes if n_shapes > 1 else 0)
 
 
-def new_workspace(n_hyp: int, n_shapes: int = 1) -> tuple[np.ndarray, ...]:
+def new_workspace(n_hyp: int, n_shapes: int = 1) -> tuple[Any, ...]:
     """Scratch arrays for :func:`estimator_step` (allocated once per estimator)."""
     return (
         np.zeros((7, N_E, N_E)),

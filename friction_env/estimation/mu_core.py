@@ -155,7 +155,8 @@ def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, si
 @jit
 def mu_update_ws(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, sig_s, sig_ta, T, loglik, locked,
                  do_update, temper, shapes, joint, scr):
-    """One identification step (scr: :func:`mu_scratch`, no allocation here). fhat: EKF forces [Fx x4, Fy_f, Fy_r] [N]; use: which of the
+    """One identification step (scr: :func:`mu_scratch`, no allocation here). fhat: EKF forces
+    [Fx x4, Fy_f, Fy_r] [N]; use: which of the
     six components enter (a bad wheel is left out); sig_s, sig_ta: standard deviations of the
     slip and tan(slip angle) estimates (modes 1 and 2); locked (4,): wheels whose Fx is not
     observable (robust identification: pooled per axle, or over the car when both axles have
