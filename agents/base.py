@@ -84,7 +84,8 @@ def run_episode(env: Any, agent: Any, seed: int = 0, max_steps: int = 100_000) -
         if term or trunc:
             break
     return {"x_m": np.array(xs), "y_m": np.array(ys), "t_s": np.array(ts), "ax_mps2": np.array(ax),
-            "ay_mps2": np.array(ay), "obs": np.array(extra), "infos": infos, "stopped": bool(info["stopped"]),
+            "ay_mps2": np.array(ay), "obs": np.array(extra), "infos": infos,
+            "stopped": bool(info.get("stopped", False)),  # Braking-v0's flag (other envs: False)
             "stable": not bool(info["unstable"]), "terminated": bool(term), "truncated": bool(trunc),
             "stopping_distance_m": float(np.hypot(xs[-1], ys[-1])) if xs else 0.0,
             "distance_x_m": float(xs[-1]) if xs else 0.0}
