@@ -27,3 +27,5 @@ friction_env/Following-v0:
   normalize: true
   env_kwargs:
     scenario: stop_and_go
+    w_collision: 500.0   # the training CLI's weights (docs/parameter-provenance.md, "Learned policies")
+    w_headway: 0.5
