@@ -660,7 +660,8 @@ class FollowingTask(Task):
         b = self._bundle
         if b is None:  # every array it holds is allocated once, in __init__: build it once
             b = self._bundle = FC.StepBundle(
-                st.active_index(), self._limits, self.ACC, self.MUCAP, st.accel_args(self._feedback), st.step_args(),
+                st.active_index(), self._limits, self.ACC, self.MUCAP, self.F, st.accel_args(self._feedback),
+                st.step_args(),
                 (self.LX, self.LV, self.LA, self.LK, self.LREF, self._t0, st.dt, st.RA, st.RB, st.RL, st.RR, st.RY)
                 + self._lp, self._post_args())
         fn = self._step_fn

@@ -522,31 +522,32 @@ class StepBundle(structref.StructRefProxy):
     for as long as the arrays it holds are the env's (the stack and the task allocate theirs once,
     in ``__init__``); not picklable (the env drops it and rebuilds it)."""
 
-    def __new__(cls, idx, limits, acc, mucap, ctrl, step, lead, post):
-        return structref.StructRefProxy.__new__(cls, idx, limits, acc, mucap, ctrl, step, lead, post)
+    def __new__(cls, idx, limits, acc, mucap, features, ctrl, step, lead, post):
+        return structref.StructRefProxy.__new__(cls, idx, limits, acc, mucap, features, ctrl, step, lead, post)
 
 
-structref.define_proxy(StepBundle, StepBundleType, ["idx", "limits", "acc", "mucap", "ctrl", "step", "lead", "post"])
+structref.define_proxy(StepBundle, StepBundleType,
+                       ["idx", "limits", "acc", "mucap", "features", "ctrl", "step", "lead", "post"])
 
 
 @jit(fastmath=False)
 def accel_step_bundled(a, b):
     """:func:`accel_step` with its arguments from a :class:`StepBundle`."""
-    accel_step(b.idx, a, b.limits, b.acc, b.mucap, b.ctrl, b.step, b.lead, b.post)
+    accel_step(b.idx, a, b.limits, b.acc, b.mucap, b.features, b.ctrl, b.step, b.lead, b.post)
 
 
 @jit(fastmath=False)
-def accel_step(idx, a, limits, ACC, MUCAP, ctrl_args, step_args, lead_args, post_args):
+def accel_step(idx, a, limits, ACC, MUCAP, F, ctrl_args, step_args, lead_args, post_args):
     """The scalar env's whole control step in one compiled call, in the order the Python path takes
     (:meth:`FollowingTask.apply_action` for ``action_mode="accel"``, the stack's
     :func:`~friction_env.stack.kernels.stack_step`, :func:`advance_and_post`): the actions a (N, 1) in
     [-1, 1] scaled by limits = (max accel, max decel) into ACC, the slip cap MUCAP from the
-    observation's mu_hi90 (F), the accel controller, the stack step, the lead and the post step.
+    observation's mu_hi90 (F: the feature array, the one post_args holds), the accel controller,
+    the stack step, the lead and the post step.
     Same kernels, same arithmetic: bit for bit the Python path."""
     max_acc, max_dec = limits
     (true_fb, active, X, DG, XA, OUT, UM, Z, handover, slip_fb_mode, tables, shares, state, integ_slip, ap,
      U) = ctrl_args
-    F = post_args[24]
     for c in range(a.shape[0]):
         ACC[c] = a[c, 0] * max_acc if a[c, 0] >= 0.0 else a[c, 0] * max_dec
         MUCAP[c] = F[c, F_MU_HI]
