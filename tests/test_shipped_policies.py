@@ -31,3 +31,24 @@ def test_a_shipped_policy_loads_runs_and_reproduces_its_evaluation(name):
     ev = evaluate(meta["task"], pol.env_kwargs(), pol)
     saved = meta["saved"]["eval"]["metric"]
     assert abs(ev["metric"] - saved) <= 1e-3 * max(abs(saved), 1.0), (ev["metric"], saved)
+
+
+def test_following_benchmark_runs_a_shipped_policy_beside_brake_ratio_logic(tmp_path):
+    import argparse
+
+    from benchmarks import following
+
+    ns = argparse.Namespace(seeds=1, seed=0, scenarios="stop_and_go,ccrb_d6_g12", surfaces="snow",
+                            agents="brake_ratio_logic", obs_modes="estimated", no_fig17b=True,
+                            policy=["following-ppo-estimated"], policy_obs_modes="estimated,oracle",
+                            json=str(tmp_path / "f.json"), plots=None)
+    out = following.run(ns)
+    names = {r["agent"] for r in out["records"]}
+    assert names == {"brake_ratio_logic", "following-ppo-estimated"}
+    assert {r["obs_mode"] for r in out["records"] if r["agent"] == "following-ppo-estimated"} == {"estimated",
+                                                                                                  "oracle"}
+    row = out["learned_checks"]["following-ppo-estimated@estimated"]
+    assert row["in_distribution_policy"]["n"] == 1 and row["out_of_distribution_policy"]["n"] == 1
+    assert row["all_policy"]["n"] == 2 and "goal_met" in row
+    with pytest.raises(Exception, match="no policy"):
+        following.run(argparse.Namespace(**{**vars(ns), "policy": ["no-such-policy"]}))
