@@ -119,7 +119,9 @@ class LearnedPolicy(SB3Agent):
         super().__init__(model, deterministic)
         self.system = f"learned-{self.folder.name}"
         norm = self.folder / "normalize.npz"
-        self._norm = dict(np.load(norm)) if norm.is_file() else None
+        # the metadata says whether the policy was trained on normalised observations (a stray file
+        # of another run in the folder is not applied)
+        self._norm = dict(np.load(norm)) if (norm.is_file() and self.metadata.get("normalize", True)) else None
 
     def env_kwargs(self) -> dict[str, Any]:
         """The env keys the policy was trained with (the training distribution), re-evaluated."""

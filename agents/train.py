@@ -215,6 +215,8 @@ def train(task: str, algo: str = "ppo", obs_mode: str = "estimated", timesteps: 
             rms = venv.obs_rms
             np.savez(out / "normalize.npz", mean=rms.mean, var=rms.var, clip=np.float64(venv.clip_obs),
                      epsilon=np.float64(venv.epsilon))
+        elif (out / "normalize.npz").exists():  # a previous run's file in the same folder must not apply
+            (out / "normalize.npz").unlink()
 
     class EvalCallback(BaseCallback):
         def __init__(self) -> None:

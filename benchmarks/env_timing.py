@@ -65,14 +65,24 @@ def _vector(n: int, steps: int, following: bool = False) -> dict[str, float]:
             "compiled_us_per_car_step": st.compiled_s / max(st.compiled_car_steps, 1) * 1e6}
 
 
-def _highway(steps: int) -> dict[str, Any]:
+def _highway(steps: int, env_id: str = "highway-fast-v0", **kw: Any) -> dict[str, Any]:
+    """Policy steps/s with random actions (highway-fast-v0, or friction_env/Highway-v0 with the same
+    highway-env config: 5 Hz simulation, 1 Hz policy, 20 vehicles, 3 lanes); 5 warm-up steps."""
     try:
         import gymnasium as gym
         import highway_env  # noqa: F401
+
+        import friction_env  # noqa: F401
     except ImportError as e:  # pragma: no cover
         return {"error": str(e)}
-    env = gym.make("highway-fast-v0")
+    env = gym.make(env_id, **kw)
     env.reset(seed=0)
+    env.action_space.seed(0)
+    for _ in range(5):
+        _, _, te, tr, _ = env.step(env.action_space.sample())
+        if te or tr:
+            env.reset()
+    env.reset(seed=1)
     env.action_space.seed(0)
     t0 = time.perf_counter()
     for _ in range(steps):
@@ -96,6 +106,7 @@ def measure(single_steps: int = 20000, vector_steps: int = 40000, highway_steps:
     f_runs = [_vector(256, vector_steps, following=True) for _ in range(repeats)]
     f256 = {key: statistics.median(r[key] for r in f_runs) for key in f_runs[0]}
     hw = _highway(highway_steps)
+    fhw = _highway(highway_steps, "friction_env/Highway-v0", road="wet_asphalt")
     single = statistics.median(singles)
     return {
         "braking_env_steps_per_s": single,
@@ -109,6 +120,9 @@ def measure(single_steps: int = 20000, vector_steps: int = 40000, highway_steps:
         "repeats": repeats,
         "highway_fast_steps_per_s": hw.get("steps_per_s"),
         "braking_over_highway_fast": (single / hw["steps_per_s"]) if hw.get("steps_per_s") else None,
+        "highway_friction_steps_per_s": fhw.get("steps_per_s"),
+        "highway_friction_over_highway_fast": (fhw["steps_per_s"] / hw["steps_per_s"])
+        if hw.get("steps_per_s") and fhw.get("steps_per_s") else None,
         "floor_braking_env_steps_per_s": 10000.0,
         "goal_braking_env_steps_per_s": 20000.0,
         "floor_vector_env_steps_per_s": 16000.0,

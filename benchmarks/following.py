@@ -195,6 +195,12 @@ def rollout(scenario: str, surface: str, agent_name: str, obs_mode: str, seeds: 
     return recs, series
 
 
+def _mean_headway(rs: list[dict[str, Any]]) -> float | None:
+    """Mean over the records that had a target in range of their mean time headway."""
+    h = [r["mean_time_headway_s"] for r in rs if r.get("mean_time_headway_s") is not None]
+    return float(np.mean(h)) if h else None
+
+
 def summarise(records: list[dict[str, Any]], key: tuple[str, ...]) -> list[dict[str, Any]]:
     groups: dict[tuple, list] = {}
     for r in records:
@@ -209,7 +215,8 @@ def summarise(records: list[dict[str, Any]], key: tuple[str, ...]) -> list[dict[
                     "feasible_avoided": (sum(not r["collided"] for r in feas) / len(feas)) if feas else None,
                     "mean_speed_mps": float(np.mean([r["mean_speed_mps"] for r in rs])),
                     "rms_jerk_mps3": float(np.mean([r["rms_jerk_mps3"] for r in rs])),
-                    "ttc_exposure_s": float(np.mean([r["ttc_exposure_s"] for r in rs]))})
+                    "ttc_exposure_s": float(np.mean([r["ttc_exposure_s"] for r in rs])),
+                    "mean_time_headway_s": _mean_headway(rs)})
     return out
 
 
@@ -313,6 +320,7 @@ def learned_checks(records: list[dict[str, Any]], policies: list[str]) -> dict[s
                         "mean_speed_mps": float(np.mean([r["mean_speed_mps"] for r in sub])) if sub else None,
                         "rms_jerk_mps3": float(np.mean([r["rms_jerk_mps3"] for r in sub])) if sub else None,
                         "ttc_exposure_s": float(np.mean([r["ttc_exposure_s"] for r in sub])) if sub else None,
+                        "mean_time_headway_s": _mean_headway(sub),
                         "mean_impact_speed_mps": float(np.mean([r["impact_speed_mps"] for r in sub])) if sub else None}
             a, b = row["all_policy"], row["all_brake_ratio_logic"]
             if b["n"]:

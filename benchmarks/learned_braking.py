@@ -52,17 +52,35 @@ class ConstantSlip:
 CONSTANT_SLIP = 0.15
 
 
-def _systems(policies: list[str]) -> list[tuple[str, Any, Any]]:
-    """(name, agent, make_env) — the learned policies in their own envs, and PID/EKF, PID/ideal and
-    the constant set-point baseline in the first policy's env (obs_mode oracle for PID/ideal)."""
+def _systems(policies: list[str], cross: bool = True) -> list[tuple[str, Any, Any]]:
+    """(name, agent, make_env) — the learned policies in their own envs (and, with ``cross``, each
+    also on the other of the estimated / oracle observations: ``name@oracle`` / ``name@estimated``,
+    the same layout), and PID/EKF, PID/ideal and the constant set-point baseline in the env of the
+    first slip set-point policy (or, if there is none, the training CLI's braking env with slip
+    set-point actions); PID/ideal with oracle observations."""
     import functools
 
     from agents.braking import PIDSlip
     from agents.learned import load
 
     learned = [(name, load(name)) for name in policies]
-    base = learned[0][1].make_env
+    slip = [pol for _n, pol in learned if pol.metadata.get("action_config", {}).get("action_mode") == "slip_setpoint"]
+    if slip:
+        base = slip[0].make_env
+    else:
+        import gymnasium as gym
+
+        from agents.train import training_defaults
+
+        kw = {**training_defaults("braking"), "action_mode": "slip_setpoint"}
+        base = functools.partial(lambda **o: gym.make("friction_env/Braking-v0", **{**kw, **o}))
     out: list[tuple[str, Any, Any]] = [(name, pol, pol.make_env) for name, pol in learned]
+    if cross:
+        for name, pol in learned:
+            mine = pol.metadata.get("obs_mode")
+            other = {"estimated": "oracle", "oracle": "estimated"}.get(mine)
+            if other:
+                out.append((f"{name}@{other}", pol, functools.partial(pol.make_env, obs_mode=other)))
     out.append(("pid_ekf", PIDSlip(), functools.partial(base, obs_mode="estimated")))
     out.append(("pid_ideal", PIDSlip(), functools.partial(base, obs_mode="oracle")))
     out.append((f"constant_slip_{CONSTANT_SLIP}", ConstantSlip(CONSTANT_SLIP),
@@ -70,10 +88,29 @@ def _systems(policies: list[str]) -> list[tuple[str, Any, Any]]:
     return out
 
 
-def rollout(make_env: Any, agent: Any, mu: float, v0: float, seed: int) -> dict[str, Any]:
+#: held-out conditions (none is in the training distribution: a patch road, grades, a heavier
+#: car than the estimator's model): (name, env keys), from 25 m/s
+OOD_CASES: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("dry_to_ice_patch_20m", {"road": "__patch__", "max_time_s": 120.0}),  # ~60 s to stop on ice
+    ("wet_asphalt_downhill_6pct", {"road": "wet_asphalt", "grade": -0.06}),
+    ("snow_uphill_6pct", {"road": "snow", "grade": 0.06}),
+    ("mu0.5_headwind_15mps", {"road": 0.5, "headwind_mps": 15.0}),
+)
+OOD_V0 = 25.0
+
+
+def _ood_keys(keys: dict[str, Any]) -> dict[str, Any]:
+    from friction_env.road import DistancePatchRoad
+
+    if keys.get("road") == "__patch__":
+        return {**keys, "road": DistancePatchRoad((20.0,), ("dry_asphalt", "ice"))}
+    return keys
+
+
+def rollout(make_env: Any, agent: Any, mu: Any, v0: float, seed: int, **extra: Any) -> dict[str, Any]:
     from agents.braking import run_episode
 
-    env = make_env(road=mu, v0_mps=v0, road_mu_range=None, max_time_s=30.0)
+    env = make_env(road=mu, v0_mps=v0, road_mu_range=None, **{"max_time_s": 30.0, **extra})
     r = run_episode(env, agent, seed=seed)
     return {"stopping_distance_m": r["distance_x_m"], "stable": r["stable"], "stopped": r["stopped"]}
 
@@ -99,6 +136,14 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             for name, agent, make_env in systems:
                 rec = rollout(make_env, agent, mu, v0, 0)
                 records.append({"figure": "sweep", "system": name, "mu": mu, "v0_mps": v0, "seed": 0, **rec})
+    for case, keys in OOD_CASES if getattr(args, "ood", True) else ():
+        kk = _ood_keys(keys)
+        road = kk.pop("road")
+        for name, agent, make_env in systems:
+            for seed in range(min(args.seeds, 5)):
+                rec = rollout(make_env, agent, road, OOD_V0, seed, **kk)
+                records.append({"figure": "ood", "case": case, "system": name, "mu": None, "v0_mps": OOD_V0,
+                                "seed": seed, **rec})
     summary = summarise(records, [s[0] for s in systems], args.sweep)
     res = {"machine": machine(), "policies": {name: agent.metadata.get("command") for name, agent, _ in systems
                                               if name in policies},
@@ -109,6 +154,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     for name, s in summary["vs_pid_ekf"].items():
         print(f"{name:28s} vs PID/EKF: Fig. 14 cells {[round(x, 2) for x in s['fig14_pct']]} %, sweep mean "
               f"{s['sweep_mean_pct']} %, all stable {s['all_stable']}; goals {s['goals']}")
+    for case, rows in summary["ood"].items():
+        print(f"held out: {case:28s} " + ", ".join(
+            f"{n} {d['mean_m']:.1f} m{'' if d['all_stable'] and d['all_stopped'] else ' (NOT all stable stops)'}"
+            for n, d in rows.items()))
     p = plots_dir(args)
     if p is not None and args.sweep:
         plot(records, [s[0] for s in systems], p)
@@ -138,14 +187,25 @@ def summarise(records: list[dict[str, Any]], names: list[str], sweep: bool = Tru
                 b = next(r for r in records if r["figure"] == "sweep" and r["system"] == "pid_ekf" and r["mu"] == mu
                          and r["v0_mps"] == v0)
                 sw.append(100.0 * (a["stopping_distance_m"] / b["stopping_distance_m"] - 1.0))
-        stable = all(r["stable"] for r in records if r["system"] == name)
+        stable = all(r["stable"] for r in records if r["system"] == name and r["figure"] in ("fig14", "sweep"))
         sw_mean = float(np.mean(sw)) if sw else None
         vs[name] = {"fig14_pct": cells, "sweep_mean_pct": sw_mean, "sweep_pct": sw, "all_stable": stable,
                     "goals": {"fig14_per_cell_vs_pid_ekf_pct": max(cells) <= GOALS["fig14_per_cell_vs_pid_ekf_pct"][1],
                               "sweep_mean_vs_pid_ekf_pct": (sw_mean is not None
                                                             and sw_mean <= GOALS["sweep_mean_vs_pid_ekf_pct"][1]),
                               "stable": stable}}
-    return {"fig14": fig14, "vs_pid_ekf": vs, "goals": {k: f"{a} {b}" for k, (a, b) in GOALS.items()}}
+    ood: dict[str, Any] = {}
+    for case, _k in OOD_CASES:
+        rows = {}
+        for name in names:
+            d = [r for r in records if r["figure"] == "ood" and r.get("case") == case and r["system"] == name]
+            if d:
+                rows[name] = {"mean_m": float(np.mean([r["stopping_distance_m"] for r in d])), "n": len(d),
+                              "all_stable": all(r["stable"] for r in d), "all_stopped": all(r["stopped"] for r in d)}
+        if rows:
+            ood[case] = rows
+    return {"fig14": fig14, "vs_pid_ekf": vs, "ood": ood,
+            "goals": {k: f"{a} {b}" for k, (a, b) in GOALS.items()}}
 
 
 def plot(records: list[dict[str, Any]], names: list[str], out: Any) -> None:
@@ -187,6 +247,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--policy", action="append", default=[],
                    help="a policy name or folder (repeatable; default: every shipped braking-* policy)")
     p.add_argument("--no-sweep", dest="sweep", action="store_false", help="the Fig. 14 cells only")
+    p.add_argument("--no-ood", dest="ood", action="store_false",
+                   help="skip the held-out conditions (patch road, grades, headwind)")
     p.add_argument("--json", help="write results to this JSON file")
     p.add_argument("--plots", help="write figures to this folder")
     p.set_defaults(func=run)

@@ -102,6 +102,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if envt["highway_fast_steps_per_s"]:
         print(f"highway-env highway-fast-v0, random actions: {envt['highway_fast_steps_per_s']:.0f} steps/s; "
               f"Braking-v0 / highway-fast = {envt['braking_over_highway_fast']:.0f}x")
+    if envt.get("highway_friction_steps_per_s"):
+        print(f"friction_env/Highway-v0 (same highway-env config, wet asphalt, 8-DOF ego + estimator): "
+              f"{envt['highway_friction_steps_per_s']:.1f} steps/s = {envt['highway_friction_over_highway_fast']:.2f}x "
+              "highway-fast-v0 (floor 0.8x)")
     res["truth_fig2"] = t_fig2
     res["truth_straight_braking"] = t_straight
     res["commonroad_straight_braking"] = cr

@@ -132,8 +132,13 @@ def test_learned_braking_benchmark_compares_a_policy_with_pid(tiny, tmp_path):
     res = LB.run(argparse.Namespace(policy=[str(tiny)], seeds=1, sweep=False, json=str(tmp_path / "lb.json"),
                                     plots=None))
     s = res["summary"]
-    assert set(s["fig14"]) == {str(tiny), "pid_ekf", "pid_ideal", "constant_slip_0.15"}
-    assert set(s["vs_pid_ekf"]) == {str(tiny), "pid_ideal", "constant_slip_0.15"}
+    cross = f"{tiny}@oracle"  # the estimated-trained policy on oracle observations
+    assert set(s["fig14"]) == {str(tiny), cross, "pid_ekf", "pid_ideal", "constant_slip_0.15"}
+    assert set(s["vs_pid_ekf"]) == {str(tiny), cross, "pid_ideal", "constant_slip_0.15"}
+    # the held-out conditions ran for every system
+    assert set(s["ood"]) == {c for c, _k in LB.OOD_CASES}
+    assert all(set(rows) == set(s["fig14"]) for rows in s["ood"].values())
+    assert s["ood"]["snow_uphill_6pct"]["pid_ideal"]["mean_m"] > s["ood"]["mu0.5_headwind_15mps"]["pid_ideal"]["mean_m"]
     for name in s["fig14"]:
         for mu in ("0.3", "0.5", "0.85"):
             assert 20.0 < s["fig14"][name][mu]["mean_m"] < 200.0
@@ -152,3 +157,23 @@ def test_the_evaluation_runs_rule_based_agents_too():
 
     r = evaluate("following", {**training_defaults("following"), "obs_mode": "estimated"}, BrakeRatioLogic())
     assert r["collision_rate"] == 0.0 and r["stop_and_go_heldout"]["mean_return"] > 100.0
+
+
+def test_baselines_do_not_depend_on_the_first_policy_and_no_stale_normalisation(tmp_path):
+    """A wheel-torque policy alone: the PID baselines still get a slip set-point env; a run without
+    normalisation into a folder that holds an older normalize.npz removes it (and the loader would
+    not apply it)."""
+    from benchmarks import learned_braking as LB
+
+    out = tmp_path / "wt"
+    out.mkdir()
+    np.savez(out / "normalize.npz", mean=np.ones(3), var=np.ones(3), clip=np.float64(10), epsilon=np.float64(1e-8))
+    rc = main(["braking", "--timesteps", "512", "--eval-every", "512", "--num-envs", "2", "--out", str(out),
+               "--set", "action_mode=wheel_torque", "--algo-kw", "n_steps=128", "--algo-kw", "batch_size=64",
+               "--no-normalize", "--no-progress"])
+    assert rc == 0 and not (out / "normalize.npz").exists()
+    assert load(str(out))._norm is None
+    systems = LB._systems([str(out)], cross=False)
+    assert [n for n, _a, _m in systems] == [str(out), "pid_ekf", "pid_ideal", "constant_slip_0.15"]
+    env = systems[1][2](road=0.5, v0_mps=20.0)
+    assert env.unwrapped.config.action_mode == "slip_setpoint"

@@ -1,5 +1,6 @@
-# rl-zoo3 hyperparameters for the friction_env tasks (PPO), the training CLI's settings
-# (agents/train.py, docs/learned-policies.md):
+# rl-zoo3 hyperparameters for the friction_env tasks (PPO): the training CLI's PPO settings
+# (agents/train.py, docs/learned-policies.md); Braking-v0 trains on plain mu 0.2-1.0 here (the
+# first runs' distribution, expressible in yml) where the CLI draws random library surfaces:
 #   python -m rl_zoo3.train --algo ppo --env friction_env/Braking-v0 --gym-packages friction_env \
 #       --conf-file agents/rl_zoo/ppo.yml
 # The lock penalty of 0.002 (the env's default is 0.05) and the slip set-point actions are the

@@ -8,6 +8,7 @@ _REGISTRY = {
     "friction_env/Following-v0": "friction_env.envs.following:Following",
 }
 ENV_IDS = tuple(_REGISTRY)
+HIGHWAY_ID = "friction_env/Highway-v0"
 
 
 def register_envs() -> None:
@@ -17,3 +18,6 @@ def register_envs() -> None:
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point=stem + "Env", vector_entry_point=stem + "VectorEnv",
                          disable_env_checker=False)
+    # highway-env's traffic around our ego (no native vector env; needs the optional highway-env)
+    if HIGHWAY_ID not in gym.registry:
+        gym.register(id=HIGHWAY_ID, entry_point="friction_env.envs.highway:FrictionHighwayEnv")

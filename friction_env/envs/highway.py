@@ -1,0 +1,288 @@
+"""``friction_env/Highway-v0``: highway-env's multi-lane highway (``HighwayEnvFast``) around our ego.
+
+**State: first slice of tracker issue 11** (docs/highway.md): the ego is the shared stack (8-DOF
+truth at 1 kHz, sensors, EKF + mu identification, actuators) stepped inside highway-env's
+simulation; traffic is highway-env's IDM/MOBIL with its acceleration limited by the friction under
+each vehicle; friction stretches run along the road across all lanes. Not yet: per-lane stretches,
+rendering of the stretches, the decision parameters in the observation, the lane-change agents,
+``benchmarks highway``.
+
+Coordinates: highway-env's x along the road and y to the right (lane k at y = 4 k m), heading
+clockwise; the stack's X is highway-env's x, its Y = -y and its yaw = -heading (left-handed
+conversion), so a distance patch of the stack's road *is* a stretch at highway-env's x.
+
+## Action
+
+highway-env's action types, realised through our actuators: ``DiscreteMetaAction`` (highway-env's
+own lane and speed controllers compute a steering angle and an acceleration, as for its
+``MDPVehicle``) or ``ContinuousAction`` ([acceleration, steering] mapped by highway-env's ranges).
+The acceleration goes to the stack's slip-capped acceleration controller, the steering angle to the
+front wheels (sign converted).
+
+## Observation
+
+highway-env's ``Kinematics`` observation of the traffic (its config), flattened, followed by the
+ego features of the observation mode, each scaled as listed in ``EGO_FEATURES``: ``estimated`` (EKF
+speed and acceleration, the mu posterior's mean, spread and 90 % interval), ``oracle`` (the truth:
+speed, acceleration, the mean peak mu under the wheels, spread 0), ``assumed`` (EKF, mu fixed at
+``assumed_mu``).
+
+## Rewards, episode end, info
+
+highway-env's (``HighwayEnv._reward``, crash = termination, ``duration`` truncation); ``info`` keeps
+highway-env's keys and adds ``mu_true``, ``mu_hat``, ``mu_std``, ``mu_obs`` and ``cost`` (1 on a
+crash).
+
+## Arguments
+
+``gym.make("friction_env/Highway-v0", config={...highway-env keys...}, road=..., obs_mode=...,
+assumed_mu=..., vehicle=..., tire=..., control_dt_s=..., traffic_efficiency=...)``. highway-env's
+``simulation_frequency`` must make 1 / frequency a whole number of control periods (default 5 Hz:
+8 periods of 25 ms).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from .. import dynamics as D
+from .._validate import ConfigError, check_range
+from ..params import G_MPS2
+from ..road import ConstantRoad, DistancePatchRoad, as_road
+from ..stack import StackConfig, VehicleStack
+from ..surfaces import SURFACE_CODE_BASE, SURFACES, surface_peak
+
+try:  # highway-env is an optional dependency (the ``rl`` and ``dev`` extras)
+    from highway_env.envs.common.action import ContinuousAction
+    from highway_env.envs.common.observation import KinematicObservation
+    from highway_env.envs.highway_env import HighwayEnvFast
+    from highway_env.vehicle.behavior import IDMVehicle
+    from highway_env.vehicle.controller import MDPVehicle
+    from highway_env.vehicle.kinematics import Vehicle
+except ImportError as _e:  # pragma: no cover
+    raise ImportError("friction_env/Highway-v0 needs highway-env >= 1.10 (pip install 'friction_env[rl]')") from _e
+
+OBS_MODES = ("estimated", "oracle", "assumed")
+#: the ego features appended to highway-env's observation: (name, scale)
+EGO_FEATURES = (("ego_speed_mps", 40.0), ("ego_accel_mps2", 10.0), ("mu", 1.5), ("mu_std", 1.0),
+                ("mu_lo90", 1.5), ("mu_hi90", 1.5))
+
+
+class FrictionMap:
+    """Peak friction along highway x of a road (a constant or a DistancePatchRoad): the value a
+    traffic vehicle's acceleration is limited by. A library surface's peak is its curve's at the
+    vehicle's speed; a plain value is itself. The same road, packed the same way, drives the ego's
+    truth (its wheels' contact points)."""
+
+    def __init__(self, road: Any):
+        r = as_road(road)
+        if not isinstance(r, (ConstantRoad, DistancePatchRoad)):
+            raise ConfigError(f"road: a friction value, a surface name or a DistancePatchRoad; got {type(r).__name__}")
+        packed = r.pack()
+        self.breaks = [float(b) for b in packed.breaks]
+        self.codes = [float(c) for c in packed.left]
+
+    def peak_mu(self, x_m: float, v_mps: float) -> float:
+        code = self.codes[bisect.bisect_right(self.breaks, x_m)]
+        if code >= SURFACE_CODE_BASE:
+            return float(surface_peak(int(code - SURFACE_CODE_BASE + 0.5), max(v_mps, 0.0))[0])
+        return code
+
+
+def peak_mu_at(road: Any, x_m: np.ndarray, v_mps: float = 20.0) -> np.ndarray:
+    """Peak friction of ``road`` at highway x positions (vectorised :meth:`FrictionMap.peak_mu`)."""
+    fm = FrictionMap(road)
+    x = np.asarray(x_m, float)
+    if x.ndim == 0:
+        return np.asarray(fm.peak_mu(float(x), v_mps))
+    return np.vectorize(lambda xx: fm.peak_mu(float(xx), v_mps))(x)
+
+
+@dataclass(frozen=True)
+class HighwayFrictionConfig:
+    """Our keys of Highway-v0 (highway-env's own stay in its ``config`` dict)."""
+
+    road: Any = 0.85
+    obs_mode: str = "estimated"
+    assumed_mu: float = 0.85
+    vehicle: Any = "taurus-1990-sim"
+    tire: Any = "sti"
+    control_dt_s: float = 0.025
+    traffic_efficiency: float = 0.9
+
+    def __post_init__(self) -> None:
+        r = as_road(self.road)
+        if not isinstance(r, (ConstantRoad, DistancePatchRoad)):
+            raise ConfigError(f"road: a friction value, a surface name ({', '.join(SURFACES)}) or a "
+                              f"DistancePatchRoad along highway x; got {type(r).__name__}")
+        object.__setattr__(self, "road", r)
+        if self.obs_mode not in OBS_MODES:
+            raise ConfigError(f"obs_mode = {self.obs_mode!r}; allowed: {list(OBS_MODES)}")
+        check_range("assumed_mu", self.assumed_mu, 0.0, 1.5, lo_open=True)
+        check_range("traffic_efficiency", self.traffic_efficiency, 0.0, 1.0, lo_open=True)
+
+
+class _StackDriven:
+    """Mixin for a highway-env vehicle whose motion comes from a :class:`VehicleStack` (car 0)."""
+
+    stack: VehicleStack
+    crashed: bool
+    impact: Any
+    action: dict
+
+    def bind_stack(self, stack: VehicleStack, feedback: str, mu_cap: Any) -> None:
+        """feedback: the accel controller's ("estimated" or "true"); mu_cap() -> the slip cap's mu."""
+        self.stack = stack
+        self.feedback = feedback
+        self.mu_cap = mu_cap
+
+    def step(self, dt: float) -> None:  # overrides highway-env's kinematic bicycle
+        st = self.stack
+        n = int(round(dt / st.dt))
+        if abs(n * st.dt - dt) > 1e-9 or n < 1:
+            raise ConfigError(f"simulation step {dt:g} s is not a whole number of control periods ({st.dt:g} s); "
+                              "choose simulation_frequency accordingly")
+        act = self.action
+        a = -8.0 if self.crashed else float(act["acceleration"])
+        steer = 0.0 if self.crashed else -float(act["steering"])
+        for _ in range(n):
+            st.U[0, D.U_DELTA] = steer
+            st.accel_request(np.array([a]), np.array([max(float(self.mu_cap()), 0.05)]), self.feedback)
+            st.advance()
+        x = st.X[0]
+        self.position = np.array([x[D.X_X], -x[D.X_Y]])  # type: ignore[attr-defined]
+        self.heading = -float(x[D.X_PSI])  # type: ignore[attr-defined]
+        self.speed = float(math.hypot(x[D.X_VX], x[D.X_VY]))  # type: ignore[attr-defined]
+        if self.impact is not None:  # highway-env's collision response
+            self.crashed = True
+            self.impact = None
+        self.on_state_update()  # type: ignore[attr-defined]
+
+
+class StackVehicle(_StackDriven, Vehicle):
+    """The ego for ``ContinuousAction``."""
+
+
+class StackMDPVehicle(_StackDriven, MDPVehicle):
+    """The ego for ``DiscreteMetaAction`` (highway-env's lane and speed controllers)."""
+
+
+class FrictionIDMVehicle(IDMVehicle):
+    """highway-env's IDM/MOBIL traffic with its acceleration limited to +- efficiency x peak mu x g
+    at its position: a friction limit on a kinematic model (no sliding, no lateral limit)."""
+
+    friction: FrictionMap = FrictionMap(0.85)
+    efficiency: float = 0.9
+
+    def act(self, action: dict | str | None = None) -> None:
+        super().act(action)
+        if self.crashed:
+            return
+        lim = self.efficiency * self.friction.peak_mu(float(self.position[0]), float(self.speed)) * G_MPS2
+        self.action["acceleration"] = float(np.clip(self.action["acceleration"], -lim, lim))
+
+
+class FrictionHighwayEnv(HighwayEnvFast):
+    __doc__ = __doc__
+    observation_type: Any
+    controlled_vehicles: list
+
+    def __init__(self, config: dict | None = None, render_mode: str | None = None, **kwargs: Any):
+        self.friction = HighwayFrictionConfig(**kwargs)
+        f = self.friction
+        self.friction_map = FrictionMap(f.road)
+        self.stack = VehicleStack(StackConfig(vehicle=f.vehicle, tire=f.tire, road=f.road, v0_mps=25.0,
+                                              control_dt_s=f.control_dt_s), 1)
+        super().__init__(config=config, render_mode=render_mode)
+
+    @classmethod
+    def default_config(cls) -> dict:
+        cfg = super().default_config()
+        cfg["other_vehicles_type"] = "friction_env.envs.highway.FrictionIDMVehicle"
+        return cfg
+
+    def define_spaces(self) -> None:
+        super().define_spaces()
+        self._kin = self.observation_type
+        n = int(np.prod(self._kin.space().shape))
+        # highway-env's kinematics features are normalised and clipped to [-1, 1] by default (its space
+        # says +-inf); with normalize or clip off they are unbounded
+        bound = 1.0 if getattr(self._kin, "normalize", False) and getattr(self._kin, "clip", False) else np.inf
+        lo = np.concatenate([np.full(n, -bound), np.full(len(EGO_FEATURES), -10.0)]).astype(np.float32)
+        self.observation_space = spaces.Box(lo, -lo, dtype=np.float32)
+        self.observation_type = _FrictionObservation(self)
+
+    def _reset(self) -> None:
+        hz = self.config["simulation_frequency"]
+        per = 1.0 / float(hz) / self.stack.dt
+        if abs(per - round(per)) > 1e-9 or round(per) < 1:
+            raise ConfigError(f"config['simulation_frequency'] = {hz!r}: 1 / frequency must be a whole number of "
+                              f"control periods ({self.stack.dt:g} s): e.g. 5, 8, 10, 20 or 40 Hz")
+        super()._reset()
+
+    def _create_vehicles(self) -> None:
+        f = self.friction
+        FrictionIDMVehicle.friction = self.friction_map
+        FrictionIDMVehicle.efficiency = f.traffic_efficiency
+        super()._create_vehicles()
+        old = self.controlled_vehicles[0]
+        cls = StackVehicle if isinstance(self.action_type, ContinuousAction) else StackMDPVehicle
+        ego = cls(self.road, old.position.copy(), old.heading, old.speed)
+        ego.bind_stack(self.stack, "true" if f.obs_mode == "oracle" else "estimated",
+                       lambda: self.ego_features()[5])
+        st = self.stack
+        st.reset(0, int(self.np_random.integers(2**31)))
+        st.X[0, D.X_X] = float(old.position[0])
+        st.X[0, D.X_Y] = -float(old.position[1])
+        st.x_start[0] = st.X[0, D.X_X]
+        st.active[0] = True
+        self.road.vehicles[self.road.vehicles.index(old)] = ego
+        self.controlled_vehicles = [ego]
+
+    def ego_features(self) -> np.ndarray:
+        st, f = self.stack, self.friction
+        if f.obs_mode == "oracle":
+            tr = st.truth()
+            mu = float(np.mean(tr["mu"][0]))
+            return np.array([tr["speed_mps"][0], tr["ax_mps2"][0], mu, 0.0, mu, mu])
+        est = st.estimate()
+        v, a = est["speed_mps"][0], est["ax_mps2"][0]
+        if f.obs_mode == "assumed":
+            m = f.assumed_mu
+            return np.array([v, a, m, 0.0, m, m])
+        return np.array([v, a, est["mu_hat"][0], est["mu_std"][0], est["mu_lo90"][0], est["mu_hi90"][0]])
+
+    def _info(self, obs: np.ndarray, action: Any) -> dict:
+        info = super()._info(obs, action)
+        est = self.stack.estimate()
+        info["mu_true"] = float(np.mean(self.stack.truth()["mu"][0]))
+        info["mu_hat"] = float(est["mu_hat"][0])
+        info["mu_std"] = float(est["mu_std"][0])
+        info["mu_obs"] = float(self.ego_features()[2])
+        info["cost"] = float(self.vehicle.crashed) if self.vehicle is not None else 0.0
+        return info
+
+
+class _FrictionObservation:
+    """highway-env's observation of the traffic, flattened, plus the scaled ego features."""
+
+    def __init__(self, env: FrictionHighwayEnv):
+        self.env = env
+
+    def space(self) -> spaces.Space:
+        return self.env.observation_space
+
+    def observe(self) -> np.ndarray:
+        kin = np.asarray(self.env._kin.observe(), dtype=np.float32).ravel()
+        ego = self.env.ego_features() / np.array([s for _n, s in EGO_FEATURES])
+        return np.concatenate([kin, np.clip(ego, -10.0, 10.0).astype(np.float32)])
+
+
+__all__ = ["FrictionHighwayEnv", "FrictionIDMVehicle", "HighwayFrictionConfig", "StackMDPVehicle", "StackVehicle",
+           "peak_mu_at", "KinematicObservation"]

@@ -1,0 +1,98 @@
+"""friction_env/Highway-v0 (first slice of tracker issue 11): highway-env's traffic around the
+stack's ego; the API checkers, determinism, the ego's pose from the truth, friction-limited traffic."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+pytest.importorskip("highway_env")
+
+import friction_env  # noqa: E402,F401
+from friction_env import dynamics as D  # noqa: E402
+from friction_env._validate import ConfigError  # noqa: E402
+from friction_env.envs.highway import FrictionIDMVehicle, FrictionMap  # noqa: E402
+from friction_env.road import DistancePatchRoad  # noqa: E402
+
+ID = "friction_env/Highway-v0"
+
+
+@pytest.mark.parametrize("action", ["DiscreteMetaAction", "ContinuousAction"])
+def test_checkers_pass(action):
+    from checkers import assert_checkers_clean
+
+    assert_checkers_clean(gym.make(ID, config={"action": {"type": action}}, road="wet_asphalt"))
+
+
+def _roll(seed, n=15, **kw):
+    env = gym.make(ID, **kw)
+    obs, _ = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    out = [obs]
+    for _ in range(n):
+        obs, r, te, tr, info = env.step(env.action_space.sample())
+        out.append(np.append(obs, [r, info["mu_hat"]]))
+        if te or tr:
+            break
+    return np.concatenate(out)
+
+
+def test_same_seed_same_episode_other_seed_differs():
+    a, b, c = _roll(3, road="snow"), _roll(3, road="snow"), _roll(4, road="snow")
+    np.testing.assert_array_equal(a, b)
+    assert a.shape != c.shape or not np.array_equal(a, c)
+
+
+def test_the_ego_pose_is_the_truth_and_the_estimator_runs():
+    env = gym.make(ID, road="wet_asphalt", config={"action": {"type": "ContinuousAction"}})
+    env.reset(seed=0)
+    for _ in range(3):
+        _, _, te, _, info = env.step(np.array([0.0, 0.0], np.float32))
+        assert not te
+    u = env.unwrapped
+    x = u.stack.X[0]
+    assert u.vehicle.position[0] == x[D.X_X] and u.vehicle.position[1] == -x[D.X_Y]
+    assert u.vehicle.heading == -x[D.X_PSI] and abs(u.vehicle.speed - x[D.X_VX]) < 0.05
+    assert u.stack.t[0] == pytest.approx(3.0)  # 3 policy steps of 1 s: 120 control periods of 25 ms
+    # the true mu is the surface curve's peak at the wheels' speed (the same map the traffic uses)
+    assert abs(info["mu_true"] - FrictionMap("wet_asphalt").peak_mu(x[D.X_X], x[D.X_VX])) < 0.01
+    assert np.isfinite(info["mu_hat"]) and info["mu_std"] >= 0.0
+    assert set(info) >= {"speed", "crashed", "action", "rewards", "mu_true", "mu_hat", "mu_std", "mu_obs", "cost"}
+
+
+def test_traffic_brakes_no_harder_than_the_friction_under_it():
+    """An ice stretch ahead: every traffic vehicle's commanded acceleration stays within
+    +- efficiency x peak mu x g of where it is, at every simulation frame."""
+    road = DistancePatchRoad((150.0,), ("dry_asphalt", "ice"))
+    env = gym.make(ID, road=road, config={"vehicles_count": 15})
+    env.reset(seed=1)
+    fm = FrictionMap(road)
+    u = env.unwrapped
+    worst = 0.0
+    n_ice = 0
+    orig = FrictionIDMVehicle.act
+
+    def spy(self, action=None):
+        orig(self, action)
+        lim = u.friction.traffic_efficiency * fm.peak_mu(float(self.position[0]), float(self.speed)) * 9.80665
+        nonlocal worst, n_ice
+        worst = max(worst, abs(self.action["acceleration"]) - lim)
+        n_ice += self.position[0] >= 150.0
+
+    FrictionIDMVehicle.act = spy
+    try:
+        for _ in range(10):
+            _, _, te, tr, _ = env.step(1)
+            if te or tr:
+                break
+    finally:
+        FrictionIDMVehicle.act = orig
+    assert n_ice > 0 and worst <= 1e-9
+
+
+def test_bad_input_names_the_key():
+    with pytest.raises(ConfigError, match="obs_mode"):
+        gym.make(ID, obs_mode="psychic")
+    with pytest.raises(ConfigError, match="simulation_frequency"):
+        gym.make(ID, config={"simulation_frequency": 15}).reset(seed=0)
+    with pytest.raises(ConfigError, match="road"):
+        gym.make(ID, road=friction_env.FIG2_ROAD)
