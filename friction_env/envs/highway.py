@@ -56,6 +56,7 @@ from .._validate import ConfigError, check_range
 from ..params import G_MPS2
 from ..road import ConstantRoad, DistancePatchRoad, as_road
 from ..stack import StackConfig, VehicleStack
+from ..stack import loops as L
 from ..surfaces import SURFACE_CODE_BASE, SURFACES, surface_peak
 
 try:  # highway-env is an optional dependency (the ``rl`` and ``dev`` extras)
@@ -136,11 +137,14 @@ class _StackDriven:
     impact: Any
     action: dict
 
-    def bind_stack(self, stack: VehicleStack, feedback: str, mu_cap: Any) -> None:
-        """feedback: the accel controller's ("estimated" or "true"); mu_cap() -> the slip cap's mu."""
+    def bind_stack(self, stack: VehicleStack, obs_mode: str, assumed_mu: float) -> None:
+        """The stack (car 0) this vehicle's motion comes from; the obs mode sets the accel
+        controller's feedback (oracle: the truth) and the mu its slip cap trusts."""
         self.stack = stack
-        self.feedback = feedback
-        self.mu_cap = mu_cap
+        self.feedback = "true" if obs_mode == "oracle" else "estimated"
+        self.cap_mode = {"estimated": L.CAP_ESTIMATED, "oracle": L.CAP_TRUE, "assumed": L.CAP_FIXED}[obs_mode]
+        self.cap_value = float(assumed_mu)
+        self._bufs = (np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1))
 
     def step(self, dt: float) -> None:  # overrides highway-env's kinematic bicycle
         st = self.stack
@@ -151,10 +155,12 @@ class _StackDriven:
         act = self.action
         a = -8.0 if self.crashed else float(act["acceleration"])
         steer = 0.0 if self.crashed else -float(act["steering"])
-        for _ in range(n):
-            st.U[0, D.U_DELTA] = steer
-            st.accel_request(np.array([a]), np.array([max(float(self.mu_cap()), 0.05)]), self.feedback)
-            st.advance()
+        a_req, st_req, acc, cap = self._bufs
+        a_req[0] = a
+        st_req[0] = steer
+        # n control periods in one compiled call (accel controller + stack step each period)
+        L.accel_periods(n, st.active_index(), a_req, st_req, self.cap_mode, self.cap_value, acc, cap,
+                        st.accel_args(self.feedback), st.step_args())
         x = st.X[0]
         self.position = np.array([x[D.X_X], -x[D.X_Y]])  # type: ignore[attr-defined]
         self.heading = -float(x[D.X_PSI])  # type: ignore[attr-defined]
@@ -218,6 +224,11 @@ class FrictionHighwayEnv(HighwayEnvFast):
         self.observation_space = spaces.Box(lo, -lo, dtype=np.float32)
         self.observation_type = _FrictionObservation(self)
 
+    def reset(self, *, seed: int | None = None, options: dict | None = None):  # type: ignore[override]
+        if seed is not None:
+            self._episode = -1  # a seeded reset replays: the ego's streams restart with the seed
+        return super().reset(seed=seed, options=options)
+
     def _reset(self) -> None:
         hz = self.config["simulation_frequency"]
         per = 1.0 / float(hz) / self.stack.dt
@@ -234,10 +245,13 @@ class FrictionHighwayEnv(HighwayEnvFast):
         old = self.controlled_vehicles[0]
         cls = StackVehicle if isinstance(self.action_type, ContinuousAction) else StackMDPVehicle
         ego = cls(self.road, old.position.copy(), old.heading, old.speed)
-        ego.bind_stack(self.stack, "true" if f.obs_mode == "oracle" else "estimated",
-                       lambda: self.ego_features()[5])
+        ego.bind_stack(self.stack, f.obs_mode, f.assumed_mu)
         st = self.stack
-        st.reset(0, int(self.np_random.integers(2**31)))
+        # the ego's noise streams from the reset seed and an episode counter, not from np_random: the
+        # traffic is then highway-env's own draw (the same as highway-fast-v0's for the same seed)
+        self._episode = getattr(self, "_episode", -1) + 1
+        base = self.np_random_seed if self.np_random_seed is not None else 0
+        st.reset(0, int(np.random.SeedSequence([int(base) % 2**63, self._episode]).generate_state(1)[0] % 2**31))
         st.X[0, D.X_X] = float(old.position[0])
         st.X[0, D.X_Y] = -float(old.position[1])
         st.x_start[0] = st.X[0, D.X_X]

@@ -7,6 +7,8 @@ import pytest
 
 pytest.importorskip("highway_env")
 
+import highway_env  # noqa: E402,F401
+
 import friction_env  # noqa: E402,F401
 from friction_env import dynamics as D  # noqa: E402
 from friction_env._validate import ConfigError  # noqa: E402
@@ -40,6 +42,25 @@ def test_same_seed_same_episode_other_seed_differs():
     a, b, c = _roll(3, road="snow"), _roll(3, road="snow"), _roll(4, road="snow")
     np.testing.assert_array_equal(a, b)
     assert a.shape != c.shape or not np.array_equal(a, c)
+    # a seeded reset of the same env replays the episode too
+    env = gym.make(ID, road="snow")
+    o1, _ = env.reset(seed=7)
+    r1 = env.step(1)[0]
+    o2, _ = env.reset(seed=7)
+    r2 = env.step(1)[0]
+    np.testing.assert_array_equal(o1, o2)
+    np.testing.assert_array_equal(r1, r2)
+
+
+def test_the_traffic_is_highway_envs_own_draw_for_the_seed():
+    """The ego's noise does not consume highway-env's generator: the same traffic as highway-fast-v0."""
+    ours = gym.make(ID, road="dry_asphalt")
+    ours.reset(seed=11)
+    ref = gym.make("highway-fast-v0")
+    ref.reset(seed=11)
+    pos = [v.position for v in ours.unwrapped.road.vehicles]
+    ref_pos = [v.position for v in ref.unwrapped.road.vehicles]
+    np.testing.assert_array_equal(np.array(pos), np.array(ref_pos))
 
 
 def test_the_ego_pose_is_the_truth_and_the_estimator_runs():

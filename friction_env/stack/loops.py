@@ -1,0 +1,42 @@
+"""Compiled multi-period loops over the stack's kernels (one call for several control periods).
+
+``accel_periods`` holds an acceleration request and a steering angle for ``n`` control periods:
+each period runs the accel controller (its slip cap from the mu the caller's observation mode
+trusts) and the stack's step, exactly as ``VehicleStack.accel_request`` + ``VehicleStack.advance``
+would — a highway-env simulation frame (0.2 s at 5 Hz) is 8 periods of 25 ms in one call.
+"""
+
+from __future__ import annotations
+
+from .. import dynamics as D
+from .._jit import jit
+from ..estimation.core import O_MU_HI90
+from .actuators import accel_control_from_state
+from .kernels import stack_step
+
+#: where the slip cap's mu comes from: the estimator's 90 % upper bound, the true mean peak mu under
+#: the wheels, or a fixed value
+CAP_ESTIMATED, CAP_TRUE, CAP_FIXED = 0, 1, 2
+
+
+@jit(fastmath=False)
+def accel_periods(n, idx, a_req, steer, cap_mode, cap_value, ACC, MUCAP, ctrl_args, step_args):
+    """n control periods for cars idx with the request a_req (N,) [m/s^2] and front steer (N,) [rad]."""
+    (true_fb, active, X, DG, XA, OUT, UM, Z, handover, slip_fb_mode, tables, shares, state, integ_slip, ap,
+     U) = ctrl_args
+    (tr, cars, roads, sn, noise, reaction, fl, dt_truth, n_sub, dt_ctrl, model, ws) = step_args
+    for _k in range(n):
+        for ii in range(idx.shape[0]):
+            c = idx[ii]
+            ACC[c] = a_req[c]
+            U[c, D.U_DELTA] = steer[c]
+            if cap_mode == CAP_ESTIMATED:
+                m = OUT[c, O_MU_HI90]
+            elif cap_mode == CAP_TRUE:
+                m = 0.25 * (DG[c, D.D_MU] + DG[c, D.D_MU + 1] + DG[c, D.D_MU + 2] + DG[c, D.D_MU + 3])
+            else:
+                m = cap_value
+            MUCAP[c] = max(m, 0.05)
+        accel_control_from_state(true_fb, active, ACC, MUCAP, X, DG, XA, OUT, UM, Z, handover, slip_fb_mode, tables,
+                                 shares, state, integ_slip, ap, U)
+        stack_step(idx, tr, cars, roads, sn, noise, reaction, fl, dt_truth, n_sub, dt_ctrl, model, ws)
