@@ -117,3 +117,13 @@ def test_bad_input_names_the_key():
         gym.make(ID, config={"simulation_frequency": 15}).reset(seed=0)
     with pytest.raises(ConfigError, match="road"):
         gym.make(ID, road=friction_env.FIG2_ROAD)
+
+
+def test_rgb_frames_are_not_blank_headless():
+    env = gym.make(ID, road="snow", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(1)
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+    assert frame.std() > 5.0  # the road, the lanes and the vehicles drawn (a black frame has 0)
+    env.close()
