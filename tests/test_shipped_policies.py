@@ -25,12 +25,25 @@ def test_a_shipped_policy_loads_runs_and_reproduces_its_evaluation(name):
     env = pol.make_env()
     r = run_episode(env, pol, seed=123)
     assert len(r["t_s"]) > 10 and np.all(np.isfinite(r["obs"]))
-    # the saved model's held-back evaluation, re-run through the loader (normalisation included);
-    # a tolerance for the env's floating-point drift across code changes (fast-math codegen), far
-    # below what another policy or a missing normalisation gives
+    # the saved model's held-back evaluation, re-run through the loader (normalisation included).
+    # Bit-identical only within one compiled build: numba's fast-math code differs in the last bits
+    # between builds (another checkout path recompiles), and a closed loop with collisions amplifies
+    # that (measured: a fresh clone's following-ppo-oracle return 46.63 against the saved 45.48).
+    # Tolerances: braking 0.1 % of the stopping distance (the shipped braking policies are close to
+    # a constant set-point, docs/learned-policies.md, so even their normalisation moves it by only
+    # ~0.05 %); following the same collision rate and the return within 10 %, which the policy
+    # without its normalisation misses
     ev = evaluate(meta["task"], pol.env_kwargs(), pol)
-    saved = meta["saved"]["eval"]["metric"]
-    assert abs(ev["metric"] - saved) <= 1e-3 * max(abs(saved), 1.0), (ev["metric"], saved)
+    saved = meta["saved"]["eval"]
+    if meta["task"] == "braking":
+        assert abs(ev["metric"] - saved["metric"]) <= 1e-3 * saved["metric"], (ev["metric"], saved["metric"])
+    else:
+        assert ev["collision_rate"] == saved["collision_rate"]
+        assert abs(ev["metric"] - saved["metric"]) <= 0.1 * abs(saved["metric"]), (ev["metric"], saved["metric"])
+        pol._norm = None  # the same evaluation without the saved normalisation: far off
+        raw = evaluate(meta["task"], pol.env_kwargs(), pol)
+        assert (raw["collision_rate"] != saved["collision_rate"]
+                or abs(raw["metric"] - saved["metric"]) > 0.1 * abs(saved["metric"]))
 
 
 def test_following_benchmark_runs_a_shipped_policy_beside_brake_ratio_logic(tmp_path):
