@@ -209,6 +209,25 @@ def _cornering_stiffness_sti(tp, fz):
 
 
 @jit
+def _cap_slip(s):
+    """The slip the force laws see: at most S_CAP (a locked wheel), at least -1."""
+    if s > S_CAP:
+        return S_CAP
+    if s < -1.0:
+        return -1.0
+    return s
+
+
+@jit
+def _sti_ratio(tp, sig):
+    """The STI composite force function f(sigma) (eq. of the report's ref. 10)."""
+    s2 = sig * sig
+    s3 = s2 * sig
+    return (tp[T_C1] * s3 + tp[T_C2] * s2 + (4.0 / math.pi) * sig) / (tp[T_C1] * s3 + tp[T_C3] * s2 + tp[T_C4] * sig
+                                                                      + 1.0)
+
+
+@jit
 def tire_force_tan_hyps(kind, tp, s, ta, fz, v, mus, fx_out, fy_out):
     """:func:`tire_force_tan` at one operating point (s, tan(alpha), load, speed) for every friction
     value of ``mus`` (J,) into fx_out, fy_out (J,): the identification's hypotheses. For the STI tyre
@@ -222,12 +241,7 @@ def tire_force_tan_hyps(kind, tp, s, ta, fz, v, mus, fx_out, fy_out):
             fx_out[j] = fx
             fy_out[j] = fy
         return
-    if s > S_CAP:
-        s_c = S_CAP
-    elif s < -1.0:
-        s_c = -1.0
-    else:
-        s_c = s
+    s_c = _cap_slip(s)
     big_s = s_c / (1.0 - s_c)
     t2 = ta * ta
     vs = abs(v) * math.sqrt((t2 + s_c * s_c) / (1.0 + t2))  # as _mu_eff
@@ -246,12 +260,7 @@ def tire_force_tan_hyps(kind, tp, s, ta, fz, v, mus, fx_out, fy_out):
         floor = tp[T_MU_FLOOR] * mu0
         if not mu > floor:
             mu = floor
-        sig = math.pi / (4.0 * mu0 * fz) * q
-        s2 = sig * sig
-        s3 = s2 * sig
-        f = (tp[T_C1] * s3 + tp[T_C2] * s2 + (4.0 / math.pi) * sig) / (
-            tp[T_C1] * s3 + tp[T_C3] * s2 + tp[T_C4] * sig + 1.0
-        )
+        f = _sti_ratio(tp, math.pi / (4.0 * mu0 * fz) * q)
         fm = mu * fz * f / q
         fx_out[j] = fm * gx
         fy_out[j] = fm * gy
@@ -262,12 +271,7 @@ def tire_force_tan(kind, tp, s, ta, fz, v, mu0):
     """(Fx, Fy, Mz) from slip s and tan(alpha); the hot-path form of :func:`tire_force`."""
     if fz <= 0.0 or mu0 <= 0.0:
         return 0.0, 0.0, 0.0
-    if s > S_CAP:
-        s_c = S_CAP
-    elif s < -1.0:
-        s_c = -1.0
-    else:
-        s_c = s
+    s_c = _cap_slip(s)
     big_s = s_c / (1.0 - s_c)
     mu = _mu_eff(tp, mu0, s_c, ta, v)
     cs = tp[T_CX] * fz
@@ -278,12 +282,7 @@ def tire_force_tan(kind, tp, s, ta, fz, v, mu0):
         q = math.sqrt(gx * gx + gy * gy)
         if q <= 0.0:
             return 0.0, 0.0, 0.0
-        sig = math.pi / (4.0 * mu0 * fz) * q
-        s2 = sig * sig
-        s3 = s2 * sig
-        f = (tp[T_C1] * s3 + tp[T_C2] * s2 + (4.0 / math.pi) * sig) / (
-            tp[T_C1] * s3 + tp[T_C3] * s2 + tp[T_C4] * sig + 1.0
-        )
+        f = _sti_ratio(tp, math.pi / (4.0 * mu0 * fz) * q)
         fm = mu * fz * f / q
         return fm * gx, fm * gy, 0.0
     elif kind == TIRE_DUGOFF:
