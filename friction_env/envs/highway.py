@@ -239,9 +239,11 @@ class FrictionHighwayEnv(HighwayEnvFast):
 
     def _create_vehicles(self) -> None:
         f = self.friction
-        FrictionIDMVehicle.friction = self.friction_map
-        FrictionIDMVehicle.efficiency = f.traffic_efficiency
         super()._create_vehicles()
+        for v in self.road.vehicles:  # per instance: two envs in one process may have other roads
+            if isinstance(v, FrictionIDMVehicle):
+                v.friction = self.friction_map
+                v.efficiency = f.traffic_efficiency
         old = self.controlled_vehicles[0]
         cls = StackVehicle if isinstance(self.action_type, ContinuousAction) else StackMDPVehicle
         ego = cls(self.road, old.position.copy(), old.heading, old.speed)

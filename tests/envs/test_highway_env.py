@@ -127,3 +127,14 @@ def test_rgb_frames_are_not_blank_headless():
     assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
     assert frame.std() > 5.0  # the road, the lanes and the vehicles drawn (a black frame has 0)
     env.close()
+
+
+def test_two_envs_in_one_process_keep_their_own_road():
+    dry = gym.make(ID, road="dry_asphalt")
+    ice = gym.make(ID, road="ice")
+    dry.reset(seed=0)
+    ice.reset(seed=0)
+    dry.step(1)
+    peaks = {round(v.friction.peak_mu(0.0, 20.0), 3) for v in dry.unwrapped.road.vehicles
+             if isinstance(v, FrictionIDMVehicle)}
+    assert len(peaks) == 1 and peaks.pop() > 1.0  # dry asphalt's peak, not the ice of the other env
