@@ -261,6 +261,44 @@ class FrictionHighwayEnv(HighwayEnvFast):
         self.road.vehicles[self.road.vehicles.index(old)] = ego
         self.controlled_vehicles = [ego]
 
+    def render(self) -> np.ndarray | None:  # type: ignore[override]
+        """highway-env's frame with the friction stretches tinted on the road (the lower the peak mu,
+        the stronger the blue) and, top left, a gauge of the ego's mu: the observed value (white bar),
+        its 90 % interval (grey band) and the true peak mu (red tick), on a 0-1.2 scale."""
+        frame = super().render()
+        if frame is None or self.viewer is None:
+            return frame
+        frame = np.array(frame, copy=True)
+        surf = self.viewer.sim_surface
+        h, w = frame.shape[:2]
+        lanes = int(self.config["lanes_count"])
+        y0 = int(np.clip((-2.0 - surf.origin[1]) * surf.scaling, 0, h))
+        y1 = int(np.clip((4.0 * (lanes - 1) + 2.0 - surf.origin[1]) * surf.scaling, 0, h))
+        edges = [-np.inf] + self.friction_map.breaks + [np.inf]
+        v = max(float(self.vehicle.speed), 1.0) if self.vehicle is not None else 20.0
+        for k in range(len(edges) - 1):
+            xa = int(np.clip((edges[k] - surf.origin[0]) * surf.scaling, 0, w))
+            xb = int(np.clip((edges[k + 1] - surf.origin[0]) * surf.scaling, 0, w))
+            if xb <= xa or y1 <= y0:
+                continue
+            mid = 0.5 * (max(edges[k], -1e6) + min(edges[k + 1], 1e6))
+            mu = self.friction_map.peak_mu(mid, v)
+            alpha = 0.55 * float(np.clip(1.0 - mu / 1.2, 0.0, 1.0))
+            tint = np.array([90.0, 160.0, 255.0])
+            region = frame[y0:y1, xa:xb].astype(float)
+            frame[y0:y1, xa:xb] = ((1.0 - alpha) * region + alpha * tint).astype(np.uint8)
+        feat = self.ego_features()
+        mu_true = float(np.mean(self.stack.truth()["mu"][0]))
+
+        def col(m: float) -> int:
+            return 6 + int(np.clip(m / 1.2, 0.0, 1.0) * 120)
+
+        frame[4:16, 6:126] = (40, 40, 40)
+        frame[7:13, col(feat[4]):max(col(feat[5]), col(feat[4]) + 1)] = (150, 150, 150)
+        frame[9:11, 6:col(feat[2])] = (255, 255, 255)
+        frame[4:16, col(mu_true):col(mu_true) + 2] = (230, 40, 40)
+        return frame
+
     def ego_features(self) -> np.ndarray:
         st, f = self.stack, self.friction
         if f.obs_mode == "oracle":

@@ -138,3 +138,23 @@ def test_two_envs_in_one_process_keep_their_own_road():
     peaks = {round(v.friction.peak_mu(0.0, 20.0), 3) for v in dry.unwrapped.road.vehicles
              if isinstance(v, FrictionIDMVehicle)}
     assert len(peaks) == 1 and peaks.pop() > 1.0  # dry asphalt's peak, not the ice of the other env
+
+
+def test_friction_stretches_are_tinted_in_the_frame():
+    """The same scene (same seed) on dry asphalt and with ice everywhere: the ice frame is bluer on the
+    road, the dry one untinted; the mu gauge is drawn top left."""
+    frames = {}
+    for name, road in (("dry", "dry_asphalt"), ("ice", "ice")):
+        env = gym.make(ID, road=road, render_mode="rgb_array")
+        env.reset(seed=0)
+        frames[name] = env.render().astype(float)
+        env.close()
+    h = frames["dry"].shape[0]
+    band = slice(h // 4, 3 * h // 4)  # the lanes
+
+    def blue_excess(f):
+        return float((f[band, :, 2] - f[band, :, 0]).mean())
+
+    assert blue_excess(frames["ice"]) > blue_excess(frames["dry"]) + 20.0
+    gauge = frames["dry"][4:16, 6:126]
+    assert np.all(gauge[0] == 40.0) and (gauge == 255.0).all(axis=2).any()  # its frame and its white bar
