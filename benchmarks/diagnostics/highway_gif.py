@@ -12,6 +12,7 @@ import argparse
 def main(argv: list[str] | None = None) -> int:
     import gymnasium as gym
     import highway_env  # noqa: F401
+    import numpy as np
     from PIL import Image
 
     import friction_env  # noqa: F401
@@ -26,11 +27,17 @@ def main(argv: list[str] | None = None) -> int:
     env = gym.make("friction_env/Highway-v0", road=road, render_mode="rgb_array",
                    config={"action": {"type": "DiscreteMetaAction"}})
     env.reset(seed=a.seed)
-    frames = [Image.fromarray(env.render())]
+
+    def frame() -> Image.Image:
+        f = env.render()
+        assert isinstance(f, np.ndarray)
+        return Image.fromarray(f)
+
+    frames = [frame()]
     for _ in range(a.steps):
         _, _, te, tr, info = env.step(1)  # IDLE
-        frames.append(Image.fromarray(env.render()))
-        x = env.unwrapped.vehicle.position[0]
+        frames.append(frame())
+        x = info["ego_x_m"]
         print(f"x {x:7.1f} m  mu_true {info['mu_true']:.2f}  mu_hat {info['mu_hat']:.2f} +- {info['mu_std']:.2f}  "
               f"crashed {info['crashed']}")
         if te or tr:

@@ -320,6 +320,7 @@ class FrictionHighwayEnv(HighwayEnvFast):
         info["mu_std"] = float(est["mu_std"][0])
         info["mu_obs"] = float(self.ego_features()[2])
         info["cost"] = float(self.vehicle.crashed) if self.vehicle is not None else 0.0
+        info["ego_x_m"] = float(self.stack.X[0, D.X_X])  # along the road (highway-env's x)
         return info
 
 
