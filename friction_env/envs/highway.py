@@ -30,8 +30,9 @@ speed, acceleration, the mean peak mu under the wheels, spread 0), ``assumed`` (
 ## Rewards, episode end, info
 
 highway-env's (``HighwayEnv._reward``, crash = termination, ``duration`` truncation); ``info`` keeps
-highway-env's keys and adds ``mu_true``, ``mu_hat``, ``mu_std``, ``mu_obs`` and ``cost`` (1 on a
-crash).
+highway-env's keys and adds ``mu_true``, ``mu_hat``, ``mu_std``, ``mu_obs``, ``cost`` (1 on a
+crash), ``ego_x_m`` and the decision parameters as observed (``front_gap_m``,
+``closing_speed_mps``, ``brake_ratio``, ``brake_ratio_band``, ``stopping_distance_m``).
 
 ## Arguments
 
@@ -53,11 +54,13 @@ from gymnasium import spaces
 
 from .. import dynamics as D
 from .._validate import ConfigError, check_range
+from ..estimation.decision import stopping_distance_core
 from ..params import G_MPS2
 from ..road import ConstantRoad, DistancePatchRoad, as_road
 from ..stack import StackConfig, VehicleStack
 from ..stack import loops as L
 from ..surfaces import SURFACE_CODE_BASE, SURFACES, surface_peak
+from . import following_core as FC
 
 try:  # highway-env is an optional dependency (the ``rl`` and ``dev`` extras)
     from highway_env.envs.common.action import ContinuousAction
@@ -72,7 +75,11 @@ except ImportError as _e:  # pragma: no cover
 OBS_MODES = ("estimated", "oracle", "assumed")
 #: the ego features appended to highway-env's observation: (name, scale)
 EGO_FEATURES = (("ego_speed_mps", 40.0), ("ego_accel_mps2", 10.0), ("mu", 1.5), ("mu_std", 1.0),
-                ("mu_lo90", 1.5), ("mu_hi90", 1.5))
+                ("mu_lo90", 1.5), ("mu_hi90", 1.5), ("front_gap_m", 100.0), ("front_closing_mps", 30.0),
+                ("brake_ratio", 1.0), ("brake_ratio_lo", 1.0), ("brake_ratio_hi", 1.0),
+                ("stopping_distance_m", 100.0))
+#: the range the front-vehicle features report when no vehicle is ahead in the ego's lane [m]
+FRONT_RANGE_M = 200.0
 
 
 class FrictionMap:
@@ -300,17 +307,50 @@ class FrictionHighwayEnv(HighwayEnvFast):
         return frame
 
     def ego_features(self) -> np.ndarray:
+        """The ego features (``EGO_FEATURES``, physical units) of the obs mode: speed, acceleration,
+        mu with its spread and 90 % interval, then the decision parameters of Following-v0 against
+        the vehicle ahead in the ego's lane (highway-env's ``neighbour_vehicles``; the gap bumper to
+        bumper from highway-env's positions and lengths, no radar noise yet): the closing speed, the
+        brake ratio of eq. (8) with its band (A(mu) at the posterior's 5 and 95 % quantiles; a point
+        mu in the oracle and assumed modes collapses it), the stopping distance at the mu."""
         st, f = self.stack, self.friction
+        point = True
         if f.obs_mode == "oracle":
             tr = st.truth()
             mu = float(np.mean(tr["mu"][0]))
-            return np.array([tr["speed_mps"][0], tr["ax_mps2"][0], mu, 0.0, mu, mu])
-        est = st.estimate()
-        v, a = est["speed_mps"][0], est["ax_mps2"][0]
-        if f.obs_mode == "assumed":
-            m = f.assumed_mu
-            return np.array([v, a, m, 0.0, m, m])
-        return np.array([v, a, est["mu_hat"][0], est["mu_std"][0], est["mu_lo90"][0], est["mu_hi90"][0]])
+            base = [tr["speed_mps"][0], tr["ax_mps2"][0], mu, 0.0, mu, mu]
+        else:
+            est = st.estimate()
+            v, a = est["speed_mps"][0], est["ax_mps2"][0]
+            if f.obs_mode == "assumed":
+                m = f.assumed_mu
+                base = [v, a, m, 0.0, m, m]
+            else:
+                base = [v, a, est["mu_hat"][0], est["mu_std"][0], est["mu_lo90"][0], est["mu_hi90"][0]]
+                point = False
+        v, mu = float(base[0]), float(base[2])
+        eta_tab, ps_tab, mus, fzs = st.tables
+        if point:
+            q05 = q95 = mu
+        else:
+            q05 = FC.cell_quantile(st.PROB[0], st.hyps, 0.05)
+            q95 = FC.cell_quantile(st.PROB[0], st.hyps, 0.95)
+        d_hat = max(FC.max_decel(eta_tab, ps_tab, mus, fzs, mu, G_MPS2), 1e-3)
+        d_lo = max(FC.max_decel(eta_tab, ps_tab, mus, fzs, q05, G_MPS2), 1e-3)
+        d_hi = max(FC.max_decel(eta_tab, ps_tab, mus, fzs, q95, G_MPS2), 1e-3)
+        gap, closing = FRONT_RANGE_M, 0.0
+        ego = self.vehicle
+        if ego is not None and self.road is not None:
+            front, _rear = self.road.neighbour_vehicles(ego, ego.lane_index)
+            if front is not None:
+                gap = min(float(ego.lane_distance_to(front)) - 0.5 * (ego.LENGTH + front.LENGTH), FRONT_RANGE_M)
+                closing = float(ego.speed - front.speed)
+        vl = max(v - closing, 0.0)
+        d_lit = max(v * v - vl * vl, 0.0) / (2.0 * max(gap, 0.1))  # eq. (8): the deceleration the gap asks for
+        br = min(d_lit / d_hat, FC.BR_MAX)
+        sd = stopping_distance_core(v, d_hat, float(st.vehicle.brake_time_constant_s), float(st.cdrag)) if v > 0.1 \
+            else 0.0
+        return np.array(base + [gap, closing, br, min(d_lit / d_hi, FC.BR_MAX), min(d_lit / d_lo, FC.BR_MAX), sd])
 
     def _info(self, obs: np.ndarray, action: Any) -> dict:
         info = super()._info(obs, action)
@@ -318,7 +358,12 @@ class FrictionHighwayEnv(HighwayEnvFast):
         info["mu_true"] = float(np.mean(self.stack.truth()["mu"][0]))
         info["mu_hat"] = float(est["mu_hat"][0])
         info["mu_std"] = float(est["mu_std"][0])
-        info["mu_obs"] = float(self.ego_features()[2])
+        feat = self.ego_features()
+        info["mu_obs"] = float(feat[2])
+        info["front_gap_m"], info["closing_speed_mps"] = float(feat[6]), float(feat[7])
+        info["brake_ratio"] = float(feat[8])
+        info["brake_ratio_band"] = (float(feat[9]), float(feat[10]))
+        info["stopping_distance_m"] = float(feat[11])
         info["cost"] = float(self.vehicle.crashed) if self.vehicle is not None else 0.0
         info["ego_x_m"] = float(self.stack.X[0, D.X_X])  # along the road (highway-env's x)
         return info

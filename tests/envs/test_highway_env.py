@@ -158,3 +158,26 @@ def test_friction_stretches_are_tinted_in_the_frame():
     assert blue_excess(frames["ice"]) > blue_excess(frames["dry"]) + 20.0
     gauge = frames["dry"][4:16, 6:126]
     assert (gauge[0] == 40.0).all(axis=1).mean() > 0.9 and (gauge == 255.0).all(axis=2).any()  # frame, white bar
+
+
+def test_decision_parameters_two_routes_and_a_wide_band_when_the_posterior_is_flat():
+    """Oracle mode on a plain mu: the env's brake ratio is eq. (8) of the decision module at the same
+    speeds, gap and mu; estimated mode with no excitation yet: the band is wide."""
+    from friction_env.estimation import decision as dec
+
+    env = gym.make(ID, road=0.5, obs_mode="oracle")
+    env.reset(seed=2)
+    _, _, _, _, info = env.step(1)
+    f = env.unwrapped.ego_features()
+    v, gap, closing, mu = f[0], f[6], f[7], f[2]
+    assert 0.0 < gap < 200.0 and closing > 1.0  # a vehicle ahead, closing, in this seed
+    ref = dec.brake_ratio(v, v - closing, gap, mu)
+    assert ref.value > 0.2
+    assert info["brake_ratio"] == pytest.approx(ref.value, rel=0.02, abs=1e-6)
+    assert info["brake_ratio_band"][0] == pytest.approx(info["brake_ratio_band"][1])
+    assert info["stopping_distance_m"] > v * v / (2 * 9.81)  # at mu 0.5 longer than a 1 g stop
+    env = gym.make(ID, road=0.5, obs_mode="estimated")
+    env.reset(seed=2)
+    _, _, _, _, info = env.step(1)
+    lo, hi = info["brake_ratio_band"]
+    assert hi > 3.0 * max(lo, 1e-6)
