@@ -54,7 +54,9 @@ from gymnasium import spaces
 
 from .. import dynamics as D
 from .._validate import ConfigError, check_range
+from ..estimation import core as EC
 from ..estimation.decision import stopping_distance_core
+from ..estimation.ekf_core import E_VX
 from ..params import G_MPS2
 from ..road import ConstantRoad, DistancePatchRoad, as_road
 from ..stack import StackConfig, VehicleStack
@@ -212,6 +214,9 @@ class FrictionHighwayEnv(HighwayEnvFast):
         self.friction_map = FrictionMap(f.road)
         self.stack = VehicleStack(StackConfig(vehicle=f.vehicle, tire=f.tire, road=f.road, v0_mps=25.0,
                                               control_dt_s=f.control_dt_s), 1)
+        self._feat_key: tuple | None = None
+        self._feat = np.zeros(len(EGO_FEATURES))
+        self._episode = -1
         super().__init__(config=config, render_mode=render_mode)
 
     @classmethod
@@ -258,7 +263,8 @@ class FrictionHighwayEnv(HighwayEnvFast):
         st = self.stack
         # the ego's noise streams from the reset seed and an episode counter, not from np_random: the
         # traffic is then highway-env's own draw (the same as highway-fast-v0's for the same seed)
-        self._episode = getattr(self, "_episode", -1) + 1
+        self._episode += 1
+        self._feat_key = None
         base = self.np_random_seed if self.np_random_seed is not None else 0
         st.reset(0, int(np.random.SeedSequence([int(base) % 2**63, self._episode]).generate_state(1)[0] % 2**31))
         st.X[0, D.X_X] = float(old.position[0])
@@ -314,19 +320,23 @@ class FrictionHighwayEnv(HighwayEnvFast):
         brake ratio of eq. (8) with its band (A(mu) at the posterior's 5 and 95 % quantiles; a point
         mu in the oracle and assumed modes collapses it), the stopping distance at the mu."""
         st, f = self.stack, self.friction
+        key = (float(st.t[0]), self._episode)
+        if self._feat_key == key:  # observe, info and render of one step share one evaluation
+            return self._feat.copy()
         point = True
         if f.obs_mode == "oracle":
-            tr = st.truth()
-            mu = float(np.mean(tr["mu"][0]))
-            base = [tr["speed_mps"][0], tr["ax_mps2"][0], mu, 0.0, mu, mu]
+            dg = st.DG[0]
+            mu = float(np.mean(dg[D.D_MU:D.D_MU + 4]))
+            base = [float(st.X[0, D.X_VX]), float(dg[D.D_AX]), mu, 0.0, mu, mu]
         else:
-            est = st.estimate()
-            v, a = est["speed_mps"][0], est["ax_mps2"][0]
+            out = st.OUT[0]
+            v, a = float(st.XA[0, E_VX]), float(out[EC.O_AX])
             if f.obs_mode == "assumed":
                 m = f.assumed_mu
                 base = [v, a, m, 0.0, m, m]
             else:
-                base = [v, a, est["mu_hat"][0], est["mu_std"][0], est["mu_lo90"][0], est["mu_hi90"][0]]
+                base = [v, a, float(out[EC.O_MU_HAT]), float(out[EC.O_MU_STD]), float(out[EC.O_MU_LO90]),
+                        float(out[EC.O_MU_HI90])]
                 point = False
         v, mu = float(base[0]), float(base[2])
         eta_tab, ps_tab, mus, fzs = st.tables
@@ -350,7 +360,10 @@ class FrictionHighwayEnv(HighwayEnvFast):
         br = min(d_lit / d_hat, FC.BR_MAX)
         sd = stopping_distance_core(v, d_hat, float(st.vehicle.brake_time_constant_s), float(st.cdrag)) if v > 0.1 \
             else 0.0
-        return np.array(base + [gap, closing, br, min(d_lit / d_hi, FC.BR_MAX), min(d_lit / d_lo, FC.BR_MAX), sd])
+        self._feat = np.array(base + [gap, closing, br, min(d_lit / d_hi, FC.BR_MAX), min(d_lit / d_lo, FC.BR_MAX),
+                                      sd])
+        self._feat_key = key
+        return self._feat.copy()
 
     def _info(self, obs: np.ndarray, action: Any) -> dict:
         info = super()._info(obs, action)
