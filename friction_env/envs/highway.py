@@ -32,7 +32,8 @@ speed, acceleration, the mean peak mu under the wheels, spread 0), ``assumed`` (
 highway-env's (``HighwayEnv._reward``, crash = termination, ``duration`` truncation); ``info`` keeps
 highway-env's keys and adds ``mu_true``, ``mu_hat``, ``mu_std``, ``mu_obs``, ``cost`` (1 on a
 crash), ``ego_x_m`` and the decision parameters as observed (``front_gap_m``,
-``closing_speed_mps``, ``brake_ratio``, ``brake_ratio_band``, ``stopping_distance_m``).
+``closing_speed_mps``, ``brake_ratio``, ``brake_ratio_band``, ``stopping_distance_m``,
+``stopping_distance_band_m``).
 
 ## Arguments
 
@@ -79,7 +80,7 @@ OBS_MODES = ("estimated", "oracle", "assumed")
 EGO_FEATURES = (("ego_speed_mps", 40.0), ("ego_accel_mps2", 10.0), ("mu", 1.5), ("mu_std", 1.0),
                 ("mu_lo90", 1.5), ("mu_hi90", 1.5), ("front_gap_m", 100.0), ("front_closing_mps", 30.0),
                 ("brake_ratio", 1.0), ("brake_ratio_lo", 1.0), ("brake_ratio_hi", 1.0),
-                ("stopping_distance_m", 100.0))
+                ("stopping_distance_m", 100.0), ("stopping_distance_lo_m", 100.0), ("stopping_distance_hi_m", 100.0))
 #: the range the front-vehicle features report when no vehicle is ahead in the ego's lane [m]
 FRONT_RANGE_M = 200.0
 
@@ -358,10 +359,15 @@ class FrictionHighwayEnv(HighwayEnvFast):
         vl = max(v - closing, 0.0)
         d_lit = max(v * v - vl * vl, 0.0) / (2.0 * max(gap, 0.1))  # eq. (8): the deceleration the gap asks for
         br = min(d_lit / d_hat, FC.BR_MAX)
-        sd = stopping_distance_core(v, d_hat, float(st.vehicle.brake_time_constant_s), float(st.cdrag)) if v > 0.1 \
-            else 0.0
+        tau, cd = float(st.vehicle.brake_time_constant_s), float(st.cdrag)
+
+        def sd(d: float) -> float:
+            return stopping_distance_core(v, d, tau, cd) if v > 0.1 else 0.0
+
+        # the stopping distance with its band: at the posterior's 95 % quantile of mu (shortest) and
+        # its 5 % quantile (longest)
         self._feat = np.array(base + [gap, closing, br, min(d_lit / d_hi, FC.BR_MAX), min(d_lit / d_lo, FC.BR_MAX),
-                                      sd])
+                                      sd(d_hat), sd(d_hi), sd(d_lo)])
         self._feat_key = key
         return self._feat.copy()
 
@@ -377,6 +383,7 @@ class FrictionHighwayEnv(HighwayEnvFast):
         info["brake_ratio"] = float(feat[8])
         info["brake_ratio_band"] = (float(feat[9]), float(feat[10]))
         info["stopping_distance_m"] = float(feat[11])
+        info["stopping_distance_band_m"] = (float(feat[12]), float(feat[13]))
         info["cost"] = float(self.vehicle.crashed) if self.vehicle is not None else 0.0
         info["ego_x_m"] = float(self.stack.X[0, D.X_X])  # along the road (highway-env's x)
         return info

@@ -181,3 +181,5 @@ def test_decision_parameters_two_routes_and_a_wide_band_when_the_posterior_is_fl
     _, _, _, _, info = env.step(1)
     lo, hi = info["brake_ratio_band"]
     assert hi > 3.0 * max(lo, 1e-6)
+    s_lo, s_hi = info["stopping_distance_band_m"]
+    assert s_lo < info["stopping_distance_m"] < s_hi and s_hi > 1.5 * s_lo
