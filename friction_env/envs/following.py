@@ -648,15 +648,12 @@ class FollowingTask(Task):
         (:func:`following_core.accel_step`, bit for bit :meth:`apply_action` + :meth:`advance`); otherwise
         (and while the stack times its compiled step) those two."""
         st = self.stack
-        if self.config.action_mode != "accel" or st.steer_profile or st.timing:
+        if (self.config.action_mode != "accel" or st.steer_profile or st.timing
+                or not (st.active[0] if self.n == 1 else st.active.all())):
             self.apply_action(actions)
             self.advance()
             return
         a = np.ascontiguousarray(actions, dtype=np.float64)  # (N, 1): the compiled entry point's exact type
-        if not (st.active[0] if self.n == 1 else st.active.all()):
-            self.apply_action(actions)
-            self.advance()
-            return
         b = self._bundle
         if b is None:  # every array it holds is allocated once, in __init__: build it once
             b = self._bundle = FC.StepBundle(

@@ -553,10 +553,9 @@ def accel_step(idx, a, limits, ACC, MUCAP, F, ctrl_args, step_args, lead_args, p
         MUCAP[c] = F[c, F_MU_HI]
     accel_control_from_state(true_fb, active, ACC, MUCAP, X, DG, XA, OUT, UM, Z, handover, slip_fb_mode, tables,
                              shares, state, integ_slip, ap, U)
-    LX, LV, LA, LK, LREF, t0, dt, RA, RB, RL, RR, RY, eff, a_up, g = lead_args
+    t0 = lead_args[5]
     (tr, cars, roads, sn, noise, reaction, fl, dt_truth, n_sub, dt_ctrl, model, ws) = step_args
     for c in range(t0.shape[0]):
         t0[c] = tr.t[c]
     stack_step(idx, tr, cars, roads, sn, noise, reaction, fl, dt_truth, n_sub, dt_ctrl, model, ws)
-    lead_step(idx, LX, LV, LA, LK, LREF, t0, dt, RA, RB, RL, RR, RY, eff, a_up, g)
-    post_and_scale(idx, True, post_args)
+    advance_and_post(idx, lead_args, post_args)

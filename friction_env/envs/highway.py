@@ -67,7 +67,6 @@ from . import following_core as FC
 
 try:  # highway-env is an optional dependency (the ``rl`` and ``dev`` extras)
     from highway_env.envs.common.action import ContinuousAction
-    from highway_env.envs.common.observation import KinematicObservation
     from highway_env.envs.highway_env import HighwayEnvFast
     from highway_env.vehicle.behavior import IDMVehicle
     from highway_env.vehicle.controller import MDPVehicle
@@ -104,15 +103,6 @@ class FrictionMap:
         if code >= SURFACE_CODE_BASE:
             return float(surface_peak(int(code - SURFACE_CODE_BASE + 0.5), max(v_mps, 0.0))[0])
         return code
-
-
-def peak_mu_at(road: Any, x_m: np.ndarray, v_mps: float = 20.0) -> np.ndarray:
-    """Peak friction of ``road`` at highway x positions (vectorised :meth:`FrictionMap.peak_mu`)."""
-    fm = FrictionMap(road)
-    x = np.asarray(x_m, float)
-    if x.ndim == 0:
-        return np.asarray(fm.peak_mu(float(x), v_mps))
-    return np.vectorize(lambda xx: fm.peak_mu(float(xx), v_mps))(x)
 
 
 @dataclass(frozen=True)
@@ -302,7 +292,7 @@ class FrictionHighwayEnv(HighwayEnvFast):
             region = frame[y0:y1, xa:xb].astype(float)
             frame[y0:y1, xa:xb] = ((1.0 - alpha) * region + alpha * tint).astype(np.uint8)
         feat = self.ego_features()
-        mu_true = float(np.mean(self.stack.truth()["mu"][0]))
+        mu_true = self.true_mu()
 
         def col(m: float) -> int:
             return 6 + int(np.clip(m / 1.2, 0.0, 1.0) * 120)
@@ -312,6 +302,10 @@ class FrictionHighwayEnv(HighwayEnvFast):
         frame[9:11, 6:col(feat[2])] = (255, 255, 255)
         frame[4:16, col(mu_true):col(mu_true) + 2] = (230, 40, 40)
         return frame
+
+    def true_mu(self) -> float:
+        """The ego's true mu: the mean peak friction under its four wheels."""
+        return float(np.mean(self.stack.DG[0, D.D_MU:D.D_MU + 4]))
 
     def ego_features(self) -> np.ndarray:
         """The ego features (``EGO_FEATURES``, physical units) of the obs mode: speed, acceleration,
@@ -326,9 +320,8 @@ class FrictionHighwayEnv(HighwayEnvFast):
             return self._feat.copy()
         point = True
         if f.obs_mode == "oracle":
-            dg = st.DG[0]
-            mu = float(np.mean(dg[D.D_MU:D.D_MU + 4]))
-            base = [float(st.X[0, D.X_VX]), float(dg[D.D_AX]), mu, 0.0, mu, mu]
+            mu = self.true_mu()
+            base = [float(st.X[0, D.X_VX]), float(st.DG[0, D.D_AX]), mu, 0.0, mu, mu]
         else:
             out = st.OUT[0]
             v, a = float(st.XA[0, E_VX]), float(out[EC.O_AX])
@@ -373,10 +366,10 @@ class FrictionHighwayEnv(HighwayEnvFast):
 
     def _info(self, obs: np.ndarray, action: Any) -> dict:
         info = super()._info(obs, action)
-        est = self.stack.estimate()
-        info["mu_true"] = float(np.mean(self.stack.truth()["mu"][0]))
-        info["mu_hat"] = float(est["mu_hat"][0])
-        info["mu_std"] = float(est["mu_std"][0])
+        out = self.stack.OUT[0]
+        info["mu_true"] = self.true_mu()
+        info["mu_hat"] = float(out[EC.O_MU_HAT])  # the estimator's, whatever the obs mode
+        info["mu_std"] = float(out[EC.O_MU_STD])
         feat = self.ego_features()
         info["mu_obs"] = float(feat[2])
         info["front_gap_m"], info["closing_speed_mps"] = float(feat[6]), float(feat[7])
@@ -404,5 +397,4 @@ class _FrictionObservation:
         return np.concatenate([kin, np.clip(ego, -10.0, 10.0).astype(np.float32)])
 
 
-__all__ = ["FrictionHighwayEnv", "FrictionIDMVehicle", "HighwayFrictionConfig", "StackMDPVehicle", "StackVehicle",
-           "peak_mu_at", "KinematicObservation"]
+__all__ = ["FrictionHighwayEnv", "FrictionIDMVehicle", "HighwayFrictionConfig", "StackMDPVehicle", "StackVehicle"]
