@@ -11,6 +11,7 @@ from .road import (
     FIG2_ROAD,
     ConstantRoad,
     DistancePatchRoad,
+    LaneRoad,
     PiecewiseTimeRoad,
     RandomConstantRoad,
     RandomSurfaceRoad,
@@ -30,7 +31,7 @@ except ImportError:  # pragma: no cover
 
 __all__ = [
     "ConfigError", "TAURUS_1990_SIM", "TAURUS_1994_FIELD", "VEHICLES", "VehicleParams", "get_vehicle",
-    "load_vehicle", "Profile", "ramp", "FIG2_ROAD", "ConstantRoad", "DistancePatchRoad",
+    "load_vehicle", "Profile", "ramp", "FIG2_ROAD", "ConstantRoad", "DistancePatchRoad", "LaneRoad",
     "PiecewiseTimeRoad", "RandomConstantRoad", "RandomSurfaceRoad", "SURFACES", "SplitMuRoad", "columns", "simulate",
     "peak_slip",
     "tire_forces", "sensors",

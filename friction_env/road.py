@@ -2,11 +2,15 @@
 
 All roads compile to one packed form read by the numba core::
 
-    axis     0 = no variation, 1 = piecewise in time t [s], 2 = patches in distance X [m]
+    axis     0 = no variation, 1 = piecewise in time t [s], 2 = patches in distance X [m],
+             3 = lane bands across Y, each with its own patches in distance X
     breaks   increasing breakpoints on that axis (length n)
     left     mu on the left  side (Y >= y_split) for each of the n + 1 segments
+             (axis 3: the table band-major, band b segment k at b * (n + 1) + k)
     right    mu on the right side (Y <  y_split)
+             (axis 3: the increasing band edges in Y, then +inf)
     y_split  lateral boundary [m] (global Y; the car starts at Y = 0 heading along +X)
+             (axis 3: n + 1, the table's stride)
 
 Segment k covers ``breaks[k-1] <= value < breaks[k]``. A segment's value is a friction in
 (0, 1.5] (the configured tyre model at that peak friction) or a surface name from
@@ -50,6 +54,7 @@ def _codes(values) -> np.ndarray:
 AXIS_NONE = 0
 AXIS_TIME = 1
 AXIS_DISTANCE = 2
+AXIS_LANES = 3
 MAX_SEGMENTS = 32
 
 
@@ -174,15 +179,76 @@ class RandomSurfaceRoad:
         return ConstantRoad(self.surfaces[int(rng.integers(len(self.surfaces)))])
 
 
-Road = Union[ConstantRoad, PiecewiseTimeRoad, DistancePatchRoad, SplitMuRoad, RandomConstantRoad, RandomSurfaceRoad]
+@dataclass(frozen=True)
+class LaneRoad:
+    """Bands across the road, each with its own friction along X: band b covers
+    ``y_edges_m[b-1] <= Y < y_edges_m[b]`` (global Y; the first band extends to -inf, the last to
+    +inf) and is a friction value, a surface name or a :class:`DistancePatchRoad` along X. The
+    per-lane friction of a multi-lane road (Highway-v0 builds one per lane with
+    ``friction_env.envs.highway.lane_road``). Packed as one grid over the union of the bands'
+    breakpoints: at most 32 cells (bands x segments) and 31 breakpoints."""
+
+    y_edges_m: tuple[float, ...]
+    bands: tuple[Friction | ConstantRoad | DistancePatchRoad, ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "y_edges_m", _check_breaks("road.y_edges_m", self.y_edges_m))
+        if len(self.bands) != len(self.y_edges_m) + 1:
+            raise ConfigError(f"road.bands needs len(y_edges_m) + 1 = {len(self.y_edges_m) + 1} entries, "
+                              f"got {len(self.bands)}")
+        bands = []
+        for i, b in enumerate(self.bands):
+            if isinstance(b, (ConstantRoad, DistancePatchRoad)):
+                bands.append(b)
+            elif isinstance(b, (str, int, float)) and not isinstance(b, bool):
+                bands.append(ConstantRoad(check_friction(f"road.bands[{i}]", b)))
+            else:
+                raise ConfigError(f"road.bands[{i}]: a friction value, a surface name or a DistancePatchRoad; "
+                                  f"got {type(b).__name__}")
+        object.__setattr__(self, "bands", tuple(bands))
+        n = len(self.breaks_m())
+        if len(self.bands) * (n + 1) > MAX_SEGMENTS:
+            raise ConfigError(f"road: {len(self.bands)} bands x {n + 1} segments (the union of the bands' "
+                              f"breakpoints) exceed the {MAX_SEGMENTS} cells of the packed road")
+
+    def breaks_m(self) -> tuple[float, ...]:
+        """The union of the bands' breakpoints along X."""
+        return tuple(sorted({x for b in self.bands if isinstance(b, DistancePatchRoad) for x in b.breaks_m}))
+
+    @staticmethod
+    def _band_value(band: ConstantRoad | DistancePatchRoad, x: float) -> Friction:
+        if isinstance(band, ConstantRoad):
+            return band.mu
+        k = 0
+        while k < len(band.breaks_m) and x >= band.breaks_m[k]:
+            k += 1
+        return band.mu[k]
+
+    def band_values(self, b: int) -> tuple[Friction, ...]:
+        """Band b's friction on each segment of the union grid."""
+        br = self.breaks_m()
+        starts = (-np.inf,) + br
+        band = self.bands[b]
+        assert isinstance(band, (ConstantRoad, DistancePatchRoad))  # normalised in __post_init__
+        return tuple(self._band_value(band, x) for x in starts)
+
+    def pack(self) -> PackedRoad:
+        br = self.breaks_m()
+        table = _codes([v for b in range(len(self.bands)) for v in self.band_values(b)])
+        edges = np.array(self.y_edges_m + (np.inf,), dtype=float)
+        return PackedRoad(AXIS_LANES, np.array(br, dtype=float), table, edges, float(len(br) + 1))
+
+
+Road = Union[ConstantRoad, PiecewiseTimeRoad, DistancePatchRoad, SplitMuRoad, LaneRoad, RandomConstantRoad,
+             RandomSurfaceRoad]
 
 #: The report's Fig. 2 road: 0.3, 0.85, 0.3, 0.5 with steps at 0.5, 1.5 and 2.25 s.
 FIG2_ROAD = PiecewiseTimeRoad(breaks_s=(0.5, 1.5, 2.25), mu=(0.3, 0.85, 0.3, 0.5))
 
 
 def as_road(road: Friction | Road) -> Road:
-    if isinstance(road, (ConstantRoad, PiecewiseTimeRoad, DistancePatchRoad, SplitMuRoad, RandomConstantRoad,
-                         RandomSurfaceRoad)):
+    if isinstance(road, (ConstantRoad, PiecewiseTimeRoad, DistancePatchRoad, SplitMuRoad, LaneRoad,
+                         RandomConstantRoad, RandomSurfaceRoad)):
         return road
     if isinstance(road, str):
         return ConstantRoad(check_friction("road", road))
@@ -204,7 +270,7 @@ def mu_at(axis, breaks, left, right, y_split, t, x, y):
     """Friction at time t [s] and global contact point (x, y) [m]."""
     if axis == AXIS_TIME:
         v = t
-    elif axis == AXIS_DISTANCE:
+    elif axis == AXIS_DISTANCE or axis == AXIS_LANES:
         v = x
     else:
         v = 0.0
@@ -213,6 +279,11 @@ def mu_at(axis, breaks, left, right, y_split, t, x, y):
     if axis != AXIS_NONE:
         while k < n and v >= breaks[k]:
             k += 1
+    if axis == AXIS_LANES:  # right holds the band edges (+inf padded), y_split the stride
+        b = 0
+        while y >= right[b]:
+            b += 1
+        return left[b * int(y_split + 0.5) + k]
     if y >= y_split:
         return left[k]
     return right[k]

@@ -187,6 +187,76 @@ def radar_kf(rr_m, x, P, dt, r_var, q_var):
 
 
 @jit(fastmath=False)
+def decision_features(f, v, a, gap, rr, valid, al, al_std, mu, mstd, mlo, mhi, point, pr, hyps, eta_tab, ps_tab, mus,
+                      fzs, g, tau, cdrag):
+    """The decision features of one car into ``f`` (the ``F_*`` columns: Following-v0's layout, also
+    Highway-v0's): from the observed ego speed v and acceleration a, the observed gap, range rate
+    rr and lead acceleration al (with its std), whether a target is valid, the mu the obs mode
+    gives (mu, std, 90 % interval) and, unless ``point``, the posterior pr over ``hyps``.
+    Returns the relative-motion required deceleration a_req [m/s^2]."""
+    if point:
+        q05 = mu
+        q95 = mu
+    else:
+        q05 = cell_quantile(pr, hyps, 0.05)
+        q95 = cell_quantile(pr, hyps, 0.95)
+    d_hat = max(max_decel(eta_tab, ps_tab, mus, fzs, mu, g), 1e-3)
+    d_lo = max(max_decel(eta_tab, ps_tab, mus, fzs, q05, g), 1e-3)
+    d_hi = max(max_decel(eta_tab, ps_tab, mus, fzs, q95, g), 1e-3)
+    # ---------------- decision parameters
+    vl = max(v + rr, 0.0)
+    gp = max(gap, 0.1)
+    if valid:
+        dv2 = max(v * v - vl * vl, 0.0)
+        d_lit = dv2 / (2.0 * gp)  # eq. (8) numerator over 2 dx: the deceleration it asks for
+        # the lead's deceleration counts beyond one standard deviation of its estimate (the
+        # estimate's noise, ~0.6 m/s^2, would otherwise be read as braking: more than ice offers)
+        a_req = required_decel(gap, v, vl, max(-al - al_std, 0.0))
+    else:
+        d_lit = 0.0
+        a_req = 0.0
+    br = min(d_lit / d_hat, BR_MAX)
+    br_lo = min(d_lit / d_hi, BR_MAX)
+    br_hi = min(d_lit / d_lo, BR_MAX)
+    br_rel = min(a_req / d_hat, BR_MAX)
+    br_rel_hi = min(a_req / d_lo, BR_MAX)
+    if point:
+        p_br = 1.0 if d_lit > d_hat else 0.0
+        p_rel = 1.0 if a_req > d_hat else 0.0
+    else:
+        p_br = cell_cdf(pr, hyps, mu_for_decel(eta_tab, ps_tab, mus, fzs, d_lit, g)) if d_lit > 0.0 else 0.0
+        p_rel = cell_cdf(pr, hyps, mu_for_decel(eta_tab, ps_tab, mus, fzs, a_req, g)) if a_req > 0.0 else 0.0
+    sd = stopping_distance_core(v, d_hat, tau, cdrag) if v > 0.1 else 0.0
+    th = min(gap / max(v, 0.1), TH_MAX_S) if valid else TH_MAX_S
+    ittc = min(max(-rr, 0.0) / gp, ITTC_MAX) if valid else 0.0
+    f[F_GAP] = gap
+    f[F_RR] = rr
+    f[F_VALID] = 1.0 if valid else 0.0
+    f[F_V] = v
+    f[F_A] = a
+    f[F_AL] = al
+    f[F_AL_STD] = al_std
+    f[F_MU] = mu
+    f[F_MU_STD] = mstd
+    f[F_MU_LO] = mlo
+    f[F_MU_HI] = mhi
+    f[F_D] = d_hat
+    f[F_D_LO] = d_lo
+    f[F_D_HI] = d_hi
+    f[F_BR] = br
+    f[F_BR_LO] = br_lo
+    f[F_BR_HI] = br_hi
+    f[F_P_BR] = p_br
+    f[F_BR_REL] = br_rel
+    f[F_BR_REL_HI] = br_rel_hi
+    f[F_P_REL] = p_rel
+    f[F_SD] = sd
+    f[F_TH] = th
+    f[F_ITTC] = ittc
+    return a_req
+
+
+@jit(fastmath=False)
 def post_step(idx, mode, advanced, X, DG, XA, OUT, PROB, hyps, prior, prior_prob, tables, roads, LX, LV, LA, RS, KX,
               KP, AXP, t, VSET, geo, radar, rew_p, dec_p, F, INFO, REW, TERM, TRUNC):
     """After the ego stack (and the lead) advanced: radar, features, reward, termination, info of
@@ -276,66 +346,8 @@ def post_step(idx, mode, advanced, X, DG, XA, OUT, PROB, hyps, prior, prior_prob
             point = False
             for j in range(J):
                 pr[j] = PROB[c, j]
-        if point:
-            q05 = mu
-            q95 = mu
-        else:
-            q05 = cell_quantile(pr, hyps, 0.05)
-            q95 = cell_quantile(pr, hyps, 0.95)
-        d_hat = max(max_decel(eta_tab, ps_tab, mus, fzs, mu, g), 1e-3)
-        d_lo = max(max_decel(eta_tab, ps_tab, mus, fzs, q05, g), 1e-3)
-        d_hi = max(max_decel(eta_tab, ps_tab, mus, fzs, q95, g), 1e-3)
-        # ---------------- decision parameters
-        vl = max(v + rr, 0.0)
-        gp = max(gap, 0.1)
-        if valid:
-            dv2 = max(v * v - vl * vl, 0.0)
-            d_lit = dv2 / (2.0 * gp)  # eq. (8) numerator over 2 dx: the deceleration it asks for
-            # the lead's deceleration counts beyond one standard deviation of its estimate (the
-            # estimate's noise, ~0.6 m/s^2, would otherwise be read as braking: more than ice offers)
-            a_req = required_decel(gap, v, vl, max(-al - al_std, 0.0))
-        else:
-            d_lit = 0.0
-            a_req = 0.0
-        br = min(d_lit / d_hat, BR_MAX)
-        br_lo = min(d_lit / d_hi, BR_MAX)
-        br_hi = min(d_lit / d_lo, BR_MAX)
-        br_rel = min(a_req / d_hat, BR_MAX)
-        br_rel_hi = min(a_req / d_lo, BR_MAX)
-        if point:
-            p_br = 1.0 if d_lit > d_hat else 0.0
-            p_rel = 1.0 if a_req > d_hat else 0.0
-        else:
-            p_br = cell_cdf(pr, hyps, mu_for_decel(eta_tab, ps_tab, mus, fzs, d_lit, g)) if d_lit > 0.0 else 0.0
-            p_rel = cell_cdf(pr, hyps, mu_for_decel(eta_tab, ps_tab, mus, fzs, a_req, g)) if a_req > 0.0 else 0.0
-        sd = stopping_distance_core(v, d_hat, tau, cdrag) if v > 0.1 else 0.0
-        th = min(gap / max(v, 0.1), TH_MAX_S) if valid else TH_MAX_S
-        ittc = min(max(-rr, 0.0) / gp, ITTC_MAX) if valid else 0.0
-        f = F[c]
-        f[F_GAP] = gap
-        f[F_RR] = rr
-        f[F_VALID] = 1.0 if valid else 0.0
-        f[F_V] = v
-        f[F_A] = a
-        f[F_AL] = al
-        f[F_AL_STD] = al_std
-        f[F_MU] = mu
-        f[F_MU_STD] = mstd
-        f[F_MU_LO] = mlo
-        f[F_MU_HI] = mhi
-        f[F_D] = d_hat
-        f[F_D_LO] = d_lo
-        f[F_D_HI] = d_hi
-        f[F_BR] = br
-        f[F_BR_LO] = br_lo
-        f[F_BR_HI] = br_hi
-        f[F_P_BR] = p_br
-        f[F_BR_REL] = br_rel
-        f[F_BR_REL_HI] = br_rel_hi
-        f[F_P_REL] = p_rel
-        f[F_SD] = sd
-        f[F_TH] = th
-        f[F_ITTC] = ittc
+        a_req = decision_features(F[c], v, a, gap, rr, valid, al, al_std, mu, mstd, mlo, mhi, point, pr, hyps,
+                                  eta_tab, ps_tab, mus, fzs, g, tau, cdrag)
         # ---------------- truth metrics, reward, termination
         closing = -rr_t
         ttc = gap_t / closing if (closing > 1e-6 and gap_t > 0.0) else np.inf

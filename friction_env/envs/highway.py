@@ -45,9 +45,9 @@ assumed_mu=..., vehicle=..., tire=..., control_dt_s=..., traffic_efficiency=...)
 
 from __future__ import annotations
 
-import bisect
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -59,47 +59,91 @@ from ..estimation import core as EC
 from ..estimation.decision import stopping_distance_core
 from ..estimation.ekf_core import E_VX
 from ..params import G_MPS2
-from ..road import ConstantRoad, DistancePatchRoad, as_road
+from ..road import ConstantRoad, DistancePatchRoad, LaneRoad, as_road, mu_at
 from ..stack import StackConfig, VehicleStack
 from ..stack import loops as L
+from ..stack.layout import Feature, ObsLayout
 from ..surfaces import SURFACE_CODE_BASE, SURFACES, surface_peak
 from . import following_core as FC
+from .following import RadarConfig, following_layout, get_radar
 
 try:  # highway-env is an optional dependency (the ``rl`` and ``dev`` extras)
     from highway_env.envs.common.action import ContinuousAction
     from highway_env.envs.highway_env import HighwayEnvFast
+    from highway_env.road.road import Road
     from highway_env.vehicle.behavior import IDMVehicle
-    from highway_env.vehicle.controller import MDPVehicle
+    from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
     from highway_env.vehicle.kinematics import Vehicle
 except ImportError as _e:  # pragma: no cover
     raise ImportError("friction_env/Highway-v0 needs highway-env >= 1.10 (pip install 'friction_env[rl]')") from _e
 
 OBS_MODES = ("estimated", "oracle", "assumed")
-#: the ego features appended to highway-env's observation: (name, scale)
-EGO_FEATURES = (("ego_speed_mps", 40.0), ("ego_accel_mps2", 10.0), ("mu", 1.5), ("mu_std", 1.0),
-                ("mu_lo90", 1.5), ("mu_hi90", 1.5), ("front_gap_m", 100.0), ("front_closing_mps", 30.0),
-                ("brake_ratio", 1.0), ("brake_ratio_lo", 1.0), ("brake_ratio_hi", 1.0),
-                ("stopping_distance_m", 100.0), ("stopping_distance_lo_m", 100.0), ("stopping_distance_hi_m", 100.0))
-#: the range the front-vehicle features report when no vehicle is ahead in the ego's lane [m]
-FRONT_RANGE_M = 200.0
+LANE_WIDTH_M = 4.0  # highway-env's StraightLane.DEFAULT_WIDTH
+#: the highway-specific features after Following-v0's (the lanes beside the ego; "side" radars with
+#: the forward radar's range noise; truth in the oracle mode; a missing lane or vehicle reads the
+#: radar's maximum range and 0)
+_SIDE = [("left", "to the left"), ("right", "to the right")]
+HIGHWAY_FEATURES = (
+    Feature("stopping_distance_lo", 1, "m", 100.0, "stopping distance at the 95 % mu quantile (the short end)"),
+    Feature("stopping_distance_hi", 1, "m", 100.0, "stopping distance at the 5 % mu quantile (the long end)"),
+    Feature("lane_index", 1, "-", 1.0, "the ego's lane (highway-env's index, 0 = leftmost)"),
+    *[f for side, txt in _SIDE for f in (
+        Feature(f"{side}_lane_valid", 1, "-", 1.0, f"1 when there is a lane {txt}"),
+        Feature(f"{side}_front_gap", 1, "m", 100.0, f"gap to the vehicle ahead in the lane {txt}"),
+        Feature(f"{side}_front_rr", 1, "m/s", 20.0, f"its speed minus the ego's (lane {txt})"),
+        Feature(f"{side}_rear_gap", 1, "m", 100.0, f"gap to the vehicle behind in the lane {txt}"),
+        Feature(f"{side}_rear_rr", 1, "m/s", 20.0, f"its speed minus the ego's (lane {txt})"))],
+)
+N_HW = len(HIGHWAY_FEATURES)
+(H_SD_LO, H_SD_HI, H_LANE) = range(3)
+H_SIDE0 = 3  # left: valid, front gap, front rr, rear gap, rear rr; then right
+
+
+def highway_layout(n_traffic: int, traffic_bound: float) -> ObsLayout:
+    """highway-env's kinematics (flattened) + Following-v0's features + the lanes beside the ego."""
+    traffic = Feature("traffic", n_traffic, "-", None, "highway-env's Kinematics observation, flattened "
+                      "(its features and normalisation)", transform="highway-env's")
+    return ObsLayout([traffic, *following_layout().features, *HIGHWAY_FEATURES],
+                     low=-max(10.0, traffic_bound), high=max(10.0, traffic_bound))
+
+
+def lane_road(lanes: Sequence[Any], lane_width_m: float = LANE_WIDTH_M) -> LaneRoad:
+    """Per-lane friction for highway-env's straight highway: ``lanes[k]`` (a friction value, a
+    surface name or a DistancePatchRoad along highway x) is lane k (highway-env's index, 0 =
+    leftmost, at y = k x width). In the stack's coordinates (Y = -y) lane k covers
+    -k w - w/2 <= Y < -k w + w/2; the outer lanes extend to the road's edges and beyond."""
+    n = len(lanes)
+    if n < 1:
+        raise ConfigError("lanes: at least one lane")
+    check_range("lane_width_m", lane_width_m, 1.0, 10.0, unit="m")
+    edges = tuple(-k * lane_width_m + 0.5 * lane_width_m for k in range(n - 1, 0, -1))
+    return LaneRoad(edges, tuple(lanes[k] for k in range(n - 1, -1, -1)))
 
 
 class FrictionMap:
-    """Peak friction along highway x of a road (a constant or a DistancePatchRoad): the value a
-    traffic vehicle's acceleration is limited by. A library surface's peak is its curve's at the
-    vehicle's speed; a plain value is itself. The same road, packed the same way, drives the ego's
-    truth (its wheels' contact points)."""
+    """Peak friction on the highway (a constant, a DistancePatchRoad across all lanes or a
+    LaneRoad of :func:`lane_road`): the value a traffic vehicle's acceleration is limited by. A
+    library surface's peak is its curve's at the vehicle's speed; a plain value is itself. The same
+    packed road drives the ego's truth (its wheels' contact points)."""
 
     def __init__(self, road: Any):
         r = as_road(road)
-        if not isinstance(r, (ConstantRoad, DistancePatchRoad)):
-            raise ConfigError(f"road: a friction value, a surface name or a DistancePatchRoad; got {type(r).__name__}")
-        packed = r.pack()
-        self.breaks = [float(b) for b in packed.breaks]
-        self.codes = [float(c) for c in packed.left]
+        if not isinstance(r, (ConstantRoad, DistancePatchRoad, LaneRoad)):
+            raise ConfigError(f"road: a friction value, a surface name, a DistancePatchRoad or a LaneRoad; got "
+                              f"{type(r).__name__}")
+        self.road = r
+        p = r.pack()
+        self._args = (int(p.axis), np.asarray(p.breaks, float), np.asarray(p.left, float),
+                      np.asarray(p.right, float), float(p.y_split_m))
+        self.breaks = [float(b) for b in (r.breaks_m() if isinstance(r, LaneRoad) else p.breaks)]
 
-    def peak_mu(self, x_m: float, v_mps: float) -> float:
-        code = self.codes[bisect.bisect_right(self.breaks, x_m)]
+    def code(self, x_m: float, y_m: float = 0.0) -> float:
+        """The packed value at highway (x, y): a friction or a surface code."""
+        a, b, lft, rgt, ys = self._args
+        return float(mu_at(a, b, lft, rgt, ys, 0.0, float(x_m), -float(y_m)))
+
+    def peak_mu(self, x_m: float, v_mps: float, y_m: float = 0.0) -> float:
+        code = self.code(x_m, y_m)
         if code >= SURFACE_CODE_BASE:
             return float(surface_peak(int(code - SURFACE_CODE_BASE + 0.5), max(v_mps, 0.0))[0])
         return code
@@ -116,13 +160,15 @@ class HighwayFrictionConfig:
     tire: Any = "sti"
     control_dt_s: float = 0.025
     traffic_efficiency: float = 0.9
+    radar: Any = field(default_factory=RadarConfig)
 
     def __post_init__(self) -> None:
         r = as_road(self.road)
-        if not isinstance(r, (ConstantRoad, DistancePatchRoad)):
-            raise ConfigError(f"road: a friction value, a surface name ({', '.join(SURFACES)}) or a "
-                              f"DistancePatchRoad along highway x; got {type(r).__name__}")
+        if not isinstance(r, (ConstantRoad, DistancePatchRoad, LaneRoad)):
+            raise ConfigError(f"road: a friction value, a surface name ({', '.join(SURFACES)}), a "
+                              f"DistancePatchRoad along highway x or a LaneRoad (lane_road); got {type(r).__name__}")
         object.__setattr__(self, "road", r)
+        object.__setattr__(self, "radar", get_radar(self.radar))
         if self.obs_mode not in OBS_MODES:
             raise ConfigError(f"obs_mode = {self.obs_mode!r}; allowed: {list(OBS_MODES)}")
         check_range("assumed_mu", self.assumed_mu, 0.0, 1.5, lo_open=True)
@@ -179,6 +225,50 @@ class StackMDPVehicle(_StackDriven, MDPVehicle):
     """The ego for ``DiscreteMetaAction`` (highway-env's lane and speed controllers)."""
 
 
+class StackLaneVehicle(_StackDriven, ControlledVehicle):
+    """The ego for :class:`LaneAccelAction`: highway-env's lane controller (``ControlledVehicle``:
+    target lane, steering control) with the commanded acceleration instead of its speed controller."""
+
+    _a_cmd: float = 0.0
+
+    def act(self, action: dict | str | None = None) -> None:
+        if isinstance(action, dict) and "lane" in action:
+            self._a_cmd = float(action["acceleration"])
+            cmd = {-1: "LANE_LEFT", 1: "LANE_RIGHT"}.get(int(action["lane"]))
+        else:  # highway-env's per-frame call (road.act): keep the lane, the acceleration
+            cmd = None
+        ControlledVehicle.act(self, cmd)
+        self.action["acceleration"] = self._a_cmd
+
+
+class LaneAccelAction(ContinuousAction):
+    """``[acceleration, lane]`` in [-1, 1]^2: the acceleration a > 0 is a x the range's upper end,
+    a < 0 is -a x its lower end (Following-v0's convention: 0 coasts; default range -10 to 4
+    m/s^2: the stack's controller brakes up to what the road gives, its slip cap holding the
+    wheels), the lane command < -1/3 a change to the left,
+    > 1/3 to the right, else keep the lane (highway-env's lane controller steers). Config:
+    ``{"type": "LaneAccelAction", "acceleration_range": [lo, hi]}``."""
+
+    LANE_THRESHOLD = 1.0 / 3.0
+
+    def __init__(self, env: Any, acceleration_range: tuple[float, float] = (-10.0, 4.0), **kwargs: Any) -> None:
+        kwargs.pop("type", None)
+        lo, hi = (float(v) for v in acceleration_range)
+        if not (lo < 0.0 < hi):
+            raise ConfigError(f"config['action']['acceleration_range'] = {acceleration_range!r}: needs lo < 0 < hi")
+        super().__init__(env, acceleration_range=(lo, hi), longitudinal=True, lateral=True, **kwargs)
+
+    @property
+    def vehicle_class(self) -> Any:
+        return StackLaneVehicle
+
+    def get_action(self, action: np.ndarray) -> dict:
+        a = np.clip(np.asarray(action, dtype=float), -1.0, 1.0)
+        lane = -1 if a[1] < -self.LANE_THRESHOLD else (1 if a[1] > self.LANE_THRESHOLD else 0)
+        lo, hi = self.acceleration_range
+        return {"acceleration": float(a[0] * (hi if a[0] >= 0.0 else -lo)), "lane": lane}
+
+
 class FrictionIDMVehicle(IDMVehicle):
     """highway-env's IDM/MOBIL traffic with its acceleration limited to +- efficiency x peak mu x g
     at its position: a friction limit on a kinematic model (no sliding, no lateral limit)."""
@@ -190,8 +280,22 @@ class FrictionIDMVehicle(IDMVehicle):
         super().act(action)
         if self.crashed:
             return
-        lim = self.efficiency * self.friction.peak_mu(float(self.position[0]), float(self.speed)) * G_MPS2
+        lim = self.efficiency * self.friction.peak_mu(float(self.position[0]), float(self.speed),
+                                                      float(self.position[1])) * G_MPS2
         self.action["acceleration"] = float(np.clip(self.action["acceleration"], -lim, lim))
+
+
+class _FrameRoad(Road):
+    """highway-env's Road, calling the env back after each simulation frame (all vehicles moved,
+    collisions handled): the ego's radars measure there. Set as the class of the road highway-env
+    builds (``_create_road``), so that nothing of highway-env's road is re-implemented."""
+
+    on_frame: Any = None
+
+    def step(self, dt: float) -> None:
+        super().step(dt)
+        if self.on_frame is not None:
+            self.on_frame(dt)
 
 
 class FrictionHighwayEnv(HighwayEnvFast):
@@ -205,9 +309,16 @@ class FrictionHighwayEnv(HighwayEnvFast):
         self.friction_map = FrictionMap(f.road)
         self.stack = VehicleStack(StackConfig(vehicle=f.vehicle, tire=f.tire, road=f.road, v0_mps=25.0,
                                               control_dt_s=f.control_dt_s), 1)
+        self.control_dt_s = float(self.stack.dt)
         self._feat_key: tuple | None = None
-        self._feat = np.zeros(len(EGO_FEATURES))
+        self._F = np.zeros(FC.N_F)
+        self._H = np.zeros(N_HW)
         self._episode = -1
+        self._radar_rng = np.random.default_rng(0)
+        self._kx = np.zeros(2)
+        self._kp = np.zeros((2, 2))
+        self._target: int | None = None
+        self._radar_meas = (0.0, 0.0, False, 0.0, 0.0)  # gap, range rate, valid, true lead accel, side noise
         super().__init__(config=config, render_mode=render_mode)
 
     @classmethod
@@ -217,15 +328,31 @@ class FrictionHighwayEnv(HighwayEnvFast):
         return cfg
 
     def define_spaces(self) -> None:
-        super().define_spaces()
+        act_cfg = dict(self.config["action"])
+        ours = act_cfg.get("type") == "LaneAccelAction"
+        if ours:  # highway-env's factory builds its own types; ours is built beside it
+            self.config["action"] = {"type": "ContinuousAction"}
+        try:
+            super().define_spaces()
+        finally:
+            self.config["action"] = act_cfg
+        if ours:
+            self.action_type = LaneAccelAction(self, **act_cfg)
+            self.action_space = self.action_type.space()
         self._kin = self.observation_type
         n = int(np.prod(self._kin.space().shape))
         # highway-env's kinematics features are normalised and clipped to [-1, 1] by default (its space
         # says +-inf); with normalize or clip off they are unbounded
         bound = 1.0 if getattr(self._kin, "normalize", False) and getattr(self._kin, "clip", False) else np.inf
-        lo = np.concatenate([np.full(n, -bound), np.full(len(EGO_FEATURES), -10.0)]).astype(np.float32)
-        self.observation_space = spaces.Box(lo, -lo, dtype=np.float32)
+        self.obs_layout = highway_layout(n, 1.0 if np.isinf(bound) else bound)
+        lo = np.concatenate([np.full(n, -bound), np.full(self.obs_layout.size - n, self.obs_layout.low)])
+        self.observation_space = spaces.Box(lo.astype(np.float32), -lo.astype(np.float32), dtype=np.float32)
+        self._scales = self.obs_layout.scales()[n:]
         self.observation_type = _FrictionObservation(self)
+
+    @property
+    def observation_structure(self) -> dict[str, int]:
+        return self.obs_layout.structure()
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):  # type: ignore[override]
         if seed is not None:
@@ -240,6 +367,11 @@ class FrictionHighwayEnv(HighwayEnvFast):
                               f"control periods ({self.stack.dt:g} s): e.g. 5, 8, 10, 20 or 40 Hz")
         super()._reset()
 
+    def _create_road(self) -> None:
+        super()._create_road()
+        self.road.__class__ = _FrameRoad  # highway-env's road, with the per-frame callback
+        self.road.on_frame = self._on_frame
+
     def _create_vehicles(self) -> None:
         f = self.friction
         super()._create_vehicles()
@@ -248,7 +380,12 @@ class FrictionHighwayEnv(HighwayEnvFast):
                 v.friction = self.friction_map
                 v.efficiency = f.traffic_efficiency
         old = self.controlled_vehicles[0]
-        cls = StackVehicle if isinstance(self.action_type, ContinuousAction) else StackMDPVehicle
+        if isinstance(self.action_type, LaneAccelAction):
+            cls: Any = StackLaneVehicle
+        elif isinstance(self.action_type, ContinuousAction):
+            cls = StackVehicle
+        else:
+            cls = StackMDPVehicle
         ego = cls(self.road, old.position.copy(), old.heading, old.speed)
         ego.bind_stack(self.stack, f.obs_mode, f.assumed_mu)
         st = self.stack
@@ -257,18 +394,59 @@ class FrictionHighwayEnv(HighwayEnvFast):
         self._episode += 1
         self._feat_key = None
         base = self.np_random_seed if self.np_random_seed is not None else 0
-        st.reset(0, int(np.random.SeedSequence([int(base) % 2**63, self._episode]).generate_state(1)[0] % 2**31))
+        ss = np.random.SeedSequence([int(base) % 2**63, self._episode])
+        st.reset(0, int(ss.generate_state(1)[0] % 2**31))
+        self._radar_rng = np.random.default_rng(ss.spawn(1)[0])
         st.X[0, D.X_X] = float(old.position[0])
         st.X[0, D.X_Y] = -float(old.position[1])
         st.x_start[0] = st.X[0, D.X_X]
         st.active[0] = True
         self.road.vehicles[self.road.vehicles.index(old)] = ego
         self.controlled_vehicles = [ego]
+        self._target = None
+        self._on_frame(0.0)
 
+    # ------------------------------------------------------------------ radar
+    def _front(self, lane_index: Any) -> tuple[Any, Any]:
+        ego = self.vehicle
+        return self.road.neighbour_vehicles(ego, lane_index)
+
+    def _gap(self, a: Any, b: Any) -> float:
+        """Bumper-to-bumper gap from a to b (b ahead of a) along a's lane."""
+        return float(a.lane_distance_to(b)) - 0.5 * (a.LENGTH + b.LENGTH)
+
+    def _on_frame(self, dt: float) -> None:
+        """After each simulation frame: the forward radar measures the vehicle ahead in the ego's
+        lane (range and range rate with Gaussian noise, Following-v0's radar model and its Kalman
+        filter on the range rate, reset when the target changes)."""
+        ego = self.vehicle
+        if ego is None or self.road is None:
+            return
+        r = self.friction.radar
+        front, _ = self._front(ego.lane_index)
+        n = self._radar_rng.standard_normal(2)  # drawn every frame: one stream position per frame
+        gap_t = self._gap(ego, front) if front is not None else np.inf
+        valid = front is not None and 0.0 < gap_t <= r.max_range_m
+        if valid:
+            rr_t = float(front.velocity[0] - ego.velocity[0])
+            gap_m, rr_m = gap_t + r.range_noise_m * n[0], rr_t + r.range_rate_noise_mps * n[1]
+            al_t = float(front.action.get("acceleration", 0.0)) if isinstance(front.action, dict) else 0.0
+        else:
+            gap_m, rr_m, al_t = r.max_range_m, 0.0, 0.0
+        tid = id(front) if valid else None
+        if dt <= 0.0 or tid is None or tid != self._target:
+            self._kx[:] = (rr_m, 0.0)
+            self._kp[:] = ((r.range_rate_noise_mps ** 2, 0.0), (0.0, 4.0))
+        else:
+            FC.radar_kf(rr_m, self._kx, self._kp, dt, r.range_rate_noise_mps ** 2, r.accel_walk_var * dt)
+        self._target = tid
+        self._radar_meas = (gap_m, rr_m, valid, al_t, 0.0)
+
+    # ------------------------------------------------------------------ rendering
     def render(self) -> np.ndarray | None:  # type: ignore[override]
-        """highway-env's frame with the friction stretches tinted on the road (the lower the peak mu,
-        the stronger the blue) and, top left, a gauge of the ego's mu: the observed value (white bar),
-        its 90 % interval (grey band) and the true peak mu (red tick), on a 0-1.2 scale."""
+        """highway-env's frame with the friction stretches tinted on each lane (the lower the peak
+        mu, the stronger the blue) and, top left, a gauge of the ego's mu: the observed value (white
+        bar), its 90 % interval (grey band) and the true peak mu (red tick), on a 0-1.2 scale."""
         frame = super().render()
         if frame is None or self.viewer is None:
             return frame
@@ -276,93 +454,119 @@ class FrictionHighwayEnv(HighwayEnvFast):
         surf = self.viewer.sim_surface
         h, w = frame.shape[:2]
         lanes = int(self.config["lanes_count"])
-        y0 = int(np.clip((-2.0 - surf.origin[1]) * surf.scaling, 0, h))
-        y1 = int(np.clip((4.0 * (lanes - 1) + 2.0 - surf.origin[1]) * surf.scaling, 0, h))
         edges = [-np.inf] + self.friction_map.breaks + [np.inf]
         v = max(float(self.vehicle.speed), 1.0) if self.vehicle is not None else 20.0
-        for k in range(len(edges) - 1):
-            xa = int(np.clip((edges[k] - surf.origin[0]) * surf.scaling, 0, w))
-            xb = int(np.clip((edges[k + 1] - surf.origin[0]) * surf.scaling, 0, w))
-            if xb <= xa or y1 <= y0:
-                continue
-            mid = 0.5 * (max(edges[k], -1e6) + min(edges[k + 1], 1e6))
-            mu = self.friction_map.peak_mu(mid, v)
-            alpha = 0.55 * float(np.clip(1.0 - mu / 1.2, 0.0, 1.0))
-            tint = np.array([90.0, 160.0, 255.0])
-            region = frame[y0:y1, xa:xb].astype(float)
-            frame[y0:y1, xa:xb] = ((1.0 - alpha) * region + alpha * tint).astype(np.uint8)
-        feat = self.ego_features()
+        tint = np.array([90.0, 160.0, 255.0])
+        for lane in range(lanes):
+            yc = LANE_WIDTH_M * lane
+            y0 = int(np.clip((yc - 0.5 * LANE_WIDTH_M - surf.origin[1]) * surf.scaling, 0, h))
+            y1 = int(np.clip((yc + 0.5 * LANE_WIDTH_M - surf.origin[1]) * surf.scaling, 0, h))
+            for k in range(len(edges) - 1):
+                xa = int(np.clip((edges[k] - surf.origin[0]) * surf.scaling, 0, w))
+                xb = int(np.clip((edges[k + 1] - surf.origin[0]) * surf.scaling, 0, w))
+                if xb <= xa or y1 <= y0:
+                    continue
+                mid = 0.5 * (max(edges[k], -1e6) + min(edges[k + 1], 1e6))
+                mu = self.friction_map.peak_mu(mid, v, yc)
+                alpha = 0.55 * float(np.clip(1.0 - mu / 1.2, 0.0, 1.0))
+                region = frame[y0:y1, xa:xb].astype(float)
+                frame[y0:y1, xa:xb] = ((1.0 - alpha) * region + alpha * tint).astype(np.uint8)
+        self.ego_features()
+        F = self._F
         mu_true = self.true_mu()
 
         def col(m: float) -> int:
             return 6 + int(np.clip(m / 1.2, 0.0, 1.0) * 120)
 
         frame[4:16, 6:126] = (40, 40, 40)
-        frame[7:13, col(feat[4]):max(col(feat[5]), col(feat[4]) + 1)] = (150, 150, 150)
-        frame[9:11, 6:col(feat[2])] = (255, 255, 255)
+        frame[7:13, col(F[FC.F_MU_LO]):max(col(F[FC.F_MU_HI]), col(F[FC.F_MU_LO]) + 1)] = (150, 150, 150)
+        frame[9:11, 6:col(F[FC.F_MU])] = (255, 255, 255)
         frame[4:16, col(mu_true):col(mu_true) + 2] = (230, 40, 40)
         return frame
 
+    # ------------------------------------------------------------------ features
     def true_mu(self) -> float:
         """The ego's true mu: the mean peak friction under its four wheels."""
         return float(np.mean(self.stack.DG[0, D.D_MU:D.D_MU + 4]))
 
     def ego_features(self) -> np.ndarray:
-        """The ego features (``EGO_FEATURES``, physical units) of the obs mode: speed, acceleration,
-        mu with its spread and 90 % interval, then the decision parameters of Following-v0 against
-        the vehicle ahead in the ego's lane (highway-env's ``neighbour_vehicles``; the gap bumper to
-        bumper from highway-env's positions and lengths, no radar noise yet): the closing speed, the
-        brake ratio of eq. (8) with its band (A(mu) at the posterior's 5 and 95 % quantiles; a point
-        mu in the oracle and assumed modes collapses it), the stopping distance at the mu."""
+        """The ego's features in physical units (``obs_layout`` without ``traffic``), evaluated once
+        per step: Following-v0's (``following_core.decision_features``: the same compiled code) from
+        the ego's speed and acceleration, the forward radar (range, range rate, the lead's
+        acceleration from its Kalman filter) and the mu of the obs mode (estimated: the posterior
+        with its spread and quantiles; oracle: the truth, with the radar's truth; assumed: EKF with
+        ``assumed_mu``), then the stopping-distance band and the lanes beside the ego."""
         st, f = self.stack, self.friction
-        key = (float(st.t[0]), self._episode)
+        key = (float(st.t[0]), self._episode, id(self.vehicle))
         if self._feat_key == key:  # observe, info and render of one step share one evaluation
-            return self._feat.copy()
-        point = True
-        if f.obs_mode == "oracle":
+            return np.concatenate([self._F, self._H])
+        gap_m, rr_m, valid, al_t, _ = self._radar_meas
+        ego = self.vehicle
+        oracle = f.obs_mode == "oracle"
+        pr = st.PROB[0]
+        if oracle:
             mu = self.true_mu()
-            base = [float(st.X[0, D.X_VX]), float(st.DG[0, D.D_AX]), mu, 0.0, mu, mu]
+            v, a = float(st.X[0, D.X_VX]), float(st.DG[0, D.D_AX])
+            if valid and ego is not None:
+                front, _ = self._front(ego.lane_index)
+                gap, rr = self._gap(ego, front), float(front.velocity[0] - ego.velocity[0])
+            else:
+                gap, rr = f.radar.max_range_m, 0.0
+            al, al_std = (al_t, 0.0) if valid else (0.0, 0.0)
+            m = (mu, 0.0, mu, mu)
+            point = True
         else:
             out = st.OUT[0]
             v, a = float(st.XA[0, E_VX]), float(out[EC.O_AX])
+            gap, rr = gap_m, rr_m
+            al = float(self._kx[1] + a) if valid else 0.0
+            al_std = float(math.sqrt(max(self._kp[1, 1], 0.0))) if valid else 0.0
             if f.obs_mode == "assumed":
-                m = f.assumed_mu
-                base = [v, a, m, 0.0, m, m]
+                m = (f.assumed_mu, 0.0, f.assumed_mu, f.assumed_mu)
+                point = True
             else:
-                base = [v, a, float(out[EC.O_MU_HAT]), float(out[EC.O_MU_STD]), float(out[EC.O_MU_LO90]),
-                        float(out[EC.O_MU_HI90])]
+                m = (float(out[EC.O_MU_HAT]), float(out[EC.O_MU_STD]), float(out[EC.O_MU_LO90]),
+                     float(out[EC.O_MU_HI90]))
                 point = False
-        v, mu = float(base[0]), float(base[2])
         eta_tab, ps_tab, mus, fzs = st.tables
-        if point:
-            q05 = q95 = mu
-        else:
-            q05 = FC.cell_quantile(st.PROB[0], st.hyps, 0.05)
-            q95 = FC.cell_quantile(st.PROB[0], st.hyps, 0.95)
-        d_hat = max(FC.max_decel(eta_tab, ps_tab, mus, fzs, mu, G_MPS2), 1e-3)
-        d_lo = max(FC.max_decel(eta_tab, ps_tab, mus, fzs, q05, G_MPS2), 1e-3)
-        d_hi = max(FC.max_decel(eta_tab, ps_tab, mus, fzs, q95, G_MPS2), 1e-3)
-        gap, closing = FRONT_RANGE_M, 0.0
-        ego = self.vehicle
-        if ego is not None and self.road is not None:
-            front, _rear = self.road.neighbour_vehicles(ego, ego.lane_index)
-            if front is not None:
-                gap = min(float(ego.lane_distance_to(front)) - 0.5 * (ego.LENGTH + front.LENGTH), FRONT_RANGE_M)
-                closing = float(ego.speed - front.speed)
-        vl = max(v - closing, 0.0)
-        d_lit = max(v * v - vl * vl, 0.0) / (2.0 * max(gap, 0.1))  # eq. (8): the deceleration the gap asks for
-        br = min(d_lit / d_hat, FC.BR_MAX)
         tau, cd = float(st.vehicle.brake_time_constant_s), float(st.cdrag)
-
-        def sd(d: float) -> float:
-            return stopping_distance_core(v, d, tau, cd) if v > 0.1 else 0.0
-
-        # the stopping distance with its band: at the posterior's 95 % quantile of mu (shortest) and
-        # its 5 % quantile (longest)
-        self._feat = np.array(base + [gap, closing, br, min(d_lit / d_hi, FC.BR_MAX), min(d_lit / d_lo, FC.BR_MAX),
-                                      sd(d_hat), sd(d_hi), sd(d_lo)])
+        FC.decision_features(self._F, v, a, gap, rr, bool(valid), al, al_std, m[0], m[1], m[2], m[3], point, pr,
+                             st.hyps, eta_tab, ps_tab, mus, fzs, G_MPS2, tau, cd)
+        H = self._H
+        F = self._F
+        H[H_SD_LO] = stopping_distance_core(v, F[FC.F_D_HI], tau, cd) if v > 0.1 else 0.0
+        H[H_SD_HI] = stopping_distance_core(v, F[FC.F_D_LO], tau, cd) if v > 0.1 else 0.0
+        self._side_features(H, oracle)
         self._feat_key = key
-        return self._feat.copy()
+        return np.concatenate([F, H])
+
+    def _side_features(self, H: np.ndarray, oracle: bool) -> None:
+        ego = self.vehicle
+        rmax = self.friction.radar.max_range_m
+        H[H_LANE] = float(ego.lane_index[2]) if ego is not None else 0.0
+        noise = 0.0 if oracle else self.friction.radar.range_noise_m
+        z = self._radar_rng.standard_normal(4) if noise > 0.0 else np.zeros(4)  # drawn once per step
+        for s, side in enumerate((-1, 1)):
+            k = H_SIDE0 + 5 * s
+            H[k:k + 5] = (0.0, rmax, 0.0, rmax, 0.0)
+            if ego is None:
+                continue
+            _from, _to, lid = ego.lane_index
+            nl = len(self.road.network.graph[_from][_to])
+            if not 0 <= lid + side < nl:
+                continue
+            H[k] = 1.0
+            front, rear = self._front((_from, _to, lid + side))
+            if front is not None:
+                g = self._gap(ego, front)
+                if g <= rmax:
+                    H[k + 1] = g + noise * z[2 * s]
+                    H[k + 2] = float(front.velocity[0] - ego.velocity[0])
+            if rear is not None:
+                g = self._gap(rear, ego)
+                if g <= rmax:
+                    H[k + 3] = g + noise * z[2 * s + 1]
+                    H[k + 4] = float(rear.velocity[0] - ego.velocity[0])
 
     def _info(self, obs: np.ndarray, action: Any) -> dict:
         info = super()._info(obs, action)
@@ -370,15 +574,30 @@ class FrictionHighwayEnv(HighwayEnvFast):
         info["mu_true"] = self.true_mu()
         info["mu_hat"] = float(out[EC.O_MU_HAT])  # the estimator's, whatever the obs mode
         info["mu_std"] = float(out[EC.O_MU_STD])
-        feat = self.ego_features()
-        info["mu_obs"] = float(feat[2])
-        info["front_gap_m"], info["closing_speed_mps"] = float(feat[6]), float(feat[7])
-        info["brake_ratio"] = float(feat[8])
-        info["brake_ratio_band"] = (float(feat[9]), float(feat[10]))
-        info["stopping_distance_m"] = float(feat[11])
-        info["stopping_distance_band_m"] = (float(feat[12]), float(feat[13]))
-        info["cost"] = float(self.vehicle.crashed) if self.vehicle is not None else 0.0
+        info["mu_lo90"], info["mu_hi90"] = float(out[EC.O_MU_LO90]), float(out[EC.O_MU_HI90])
+        info["mu_mismatch"] = bool(out[EC.O_MISMATCH] > 0.5)
+        self.ego_features()
+        F, H = self._F, self._H
+        info["mu_obs"] = float(F[FC.F_MU])
+        info["front_gap_m"], info["closing_speed_mps"] = float(F[FC.F_GAP]), float(-F[FC.F_RR])
+        info["brake_ratio"] = float(F[FC.F_BR])
+        info["brake_ratio_band"] = (float(F[FC.F_BR_LO]), float(F[FC.F_BR_HI]))
+        info["stopping_distance_m"] = float(F[FC.F_SD])
+        info["stopping_distance_band_m"] = (float(H[H_SD_LO]), float(H[H_SD_HI]))
+        ego = self.vehicle
+        info["cost"] = float(ego.crashed) if ego is not None else 0.0
         info["ego_x_m"] = float(self.stack.X[0, D.X_X])  # along the road (highway-env's x)
+        info["lane_index"] = int(ego.lane_index[2]) if ego is not None else -1
+        # truth for the benchmarks: the gap and time to collision to the vehicle ahead in the lane
+        ttc, gap_t = np.inf, np.inf
+        if ego is not None:
+            front, _ = self._front(ego.lane_index)
+            if front is not None:
+                gap_t = self._gap(ego, front)
+                closing = float(ego.velocity[0] - front.velocity[0])
+                if closing > 1e-6 and gap_t > 0.0:
+                    ttc = gap_t / closing
+        info["gap_true_m"], info["ttc_s"] = float(gap_t), float(ttc)
         return info
 
 
@@ -392,9 +611,11 @@ class _FrictionObservation:
         return self.env.observation_space
 
     def observe(self) -> np.ndarray:
-        kin = np.asarray(self.env._kin.observe(), dtype=np.float32).ravel()
-        ego = self.env.ego_features() / np.array([s for _n, s in EGO_FEATURES])
-        return np.concatenate([kin, np.clip(ego, -10.0, 10.0).astype(np.float32)])
+        e = self.env
+        kin = np.asarray(e._kin.observe(), dtype=np.float32).ravel()
+        ego = e.ego_features() / e._scales
+        return np.concatenate([kin, np.clip(ego, e.obs_layout.low, e.obs_layout.high).astype(np.float32)])
 
 
-__all__ = ["FrictionHighwayEnv", "FrictionIDMVehicle", "HighwayFrictionConfig", "StackMDPVehicle", "StackVehicle"]
+__all__ = ["FrictionHighwayEnv", "FrictionIDMVehicle", "FrictionMap", "HighwayFrictionConfig", "LaneAccelAction",
+           "StackLaneVehicle", "StackMDPVehicle", "StackVehicle", "highway_layout", "lane_road"]

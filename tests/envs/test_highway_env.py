@@ -167,9 +167,13 @@ def test_decision_parameters_two_routes_and_a_wide_band_when_the_posterior_is_fl
 
     env = gym.make(ID, road=0.5, obs_mode="oracle")
     env.reset(seed=2)
-    _, _, _, _, info = env.step(1)
-    f = env.unwrapped.ego_features()
-    v, gap, closing, mu = f[0], f[6], f[7], f[2]
+    obs, _, _, _, info = env.step(1)
+    lay = env.unwrapped.obs_layout
+
+    def f(name):
+        return float(lay.physical(obs, name)[0])
+
+    v, gap, closing, mu = f("ego_speed"), f("gap"), -f("range_rate"), f("mu_hat")
     assert 0.0 < gap < 200.0 and closing > 1.0  # a vehicle ahead, closing, in this seed
     ref = dec.brake_ratio(v, v - closing, gap, mu)
     assert ref.value > 0.2
