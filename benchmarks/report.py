@@ -1,32 +1,440 @@
-"""``python -m benchmarks report --out DIR``: every reproduction benchmark, JSON and figures
-into DIR (the README's main job)."""
+"""``python -m benchmarks report --out DIR [--full]``: the README's main job — every benchmark part
+(:data:`PARTS`), each writing its JSON and PNG figures into DIR, then ONE page ``DIR/index.html``
+and the same content as ``DIR/report.md``: the run (machine, date, commit, wall time), the
+report's numbers beside ours (:mod:`benchmarks.report_summary`), and one section per part with
+its tables (also as ``DIR/tables/<name>.parquet``), its figures and the command that reproduces it.
+
+By default each part runs its quick grid (the namespace carries ``full=False``; a part without a
+quick grid of its own gets the report's declared ``Part.quick`` options instead), ``--full`` runs
+the full grids; ``--backend/--workers/--ray-address`` are forwarded to the parts whose CLI accepts
+them. A part that fails is shown as failed with its error; the job then exits non-zero.
+``--render-only`` re-renders the page from DIR's JSON and ``DIR/report.json`` (the run's manifest).
+"""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import json
 import pathlib
+import shlex
+import subprocess
+import sys
+import time
+import traceback
+from dataclasses import dataclass, field
+from typing import Any
 
-#: reproduction subcommands run by the report, in order
-PARTS = ["vehicle_core", "mu_tracking", "robustness", "decision_params", "stopping_distance", "mu_calibration",
-         "throughput"]
-#: defaults of a part's own CLI options, for the namespace the report builds
-PART_DEFAULTS = {"mu_calibration": {"runs": 320, "seed": 0}}
+from . import report_render as R
+from . import report_summary as S
+
+#: the report's budget for the default (quick) run on the project's 2-core machine [s]
+QUICK_BUDGET_S = 600.0
+
+#: the quick grid of the following benchmark while its module has no quick grid of its own (no
+#: ``--full`` option): one seed, the Euro NCAP CCRs / CCRb cases, Fig. 17b's 75 m and the
+#: stop-and-go lead, on wet asphalt, snow and the dry -> ice patch (every agent and obs mode)
+FOLLOWING_QUICK = {"seeds": 1, "scenarios": "ccrs,ccrb_d6_g12,fig17b_75,stop_and_go",
+                   "surfaces": "wet_asphalt,snow,dry_to_ice"}
 
 
-def run(args: argparse.Namespace) -> None:
+@dataclass(frozen=True)
+class Part:
+    """One benchmark of the report: ``benchmarks.<name>`` (or ``module``) with ``run(args)`` and
+    ``add_parser(sub)``; ``render`` turns its JSON into the section's blocks (None: the generic
+    renderer); ``quick`` are the report's options for a part that has no quick grid of its own
+    (applied unless ``--full`` or ``--part-defaults``, and only while the part's CLI has no
+    ``--full``)."""
+
+    name: str
+    title: str
+    render: R.Renderer | None = None
+    quick: dict[str, Any] = field(default_factory=dict)
+    module: str | None = None
+
+    @property
+    def module_name(self) -> str:
+        return self.module or f"benchmarks.{self.name}"
+
+
+#: the report's parts, in page order; a new benchmark is one entry (no renderer: the generic one)
+PARTS: list[Part] = [
+    Part("vehicle_core", "Vehicle core: the Fig. 2 maneuver on the truth model", R.render_vehicle_core),
+    Part("mu_tracking", "EKF and friction identification: Figs. 2/3/8, 7, 10", R.render_mu_tracking),
+    Part("robustness", "Robustness: Figs. 11-12", R.render_robustness),
+    Part("decision_params", "Decision parameters: Fig. 17", R.render_decision_params),
+    Part("stopping_distance", "Braking systems: Figs. 13-16, surfaces, learned braking policies",
+         R.render_stopping_distance),
+    Part("following", "Car following: the estimator-in-the-loop safety benchmark (Following-v0)",
+         R.render_following, quick=FOLLOWING_QUICK),
+    Part("mu_calibration", "Friction-estimate calibration", R.render_mu_calibration),
+    Part("throughput", "Throughput", R.render_throughput),
+]
+
+#: report options forwarded to the parts whose CLI has them (when given)
+FORWARDED = ("backend", "workers", "ray_address")
+
+
+# ---------------------------------------------------------------- namespaces and commands
+
+
+def part_parser(mod: Any) -> argparse.ArgumentParser | None:
+    """The part's own CLI parser (what ``python -m benchmarks <name>`` parses), or None."""
+    if not hasattr(mod, "add_parser"):
+        return None
+    top = argparse.ArgumentParser(add_help=False)
+    sub = top.add_subparsers(dest="command")
+    mod.add_parser(sub)
+    return next(iter(sub.choices.values()))
+
+
+def _dests(parser: argparse.ArgumentParser | None) -> set[str]:
+    return {a.dest for a in parser._actions} if parser is not None else set()
+
+
+def part_namespace(part: Part, parser: argparse.ArgumentParser | None, args: argparse.Namespace,
+                   out: pathlib.Path) -> tuple[argparse.Namespace, dict[str, Any]]:
+    """The namespace a part runs with: its own CLI defaults, ``--json``/``--plots`` into ``out``,
+    ``full`` (always), the forwarded options its CLI accepts, and — for a quick run of a part
+    without a quick grid of its own — the report's ``part.quick``. Returns it and the overrides
+    applied."""
+    ns = parser.parse_args([]) if parser is not None else argparse.Namespace()
+    dests = _dests(parser)
+    ns.json = str(out / f"{part.name}.json")
+    ns.plots = str(out / "figures")
+    ns.full = bool(args.full)
+    for k in FORWARDED:
+        v = getattr(args, k, None)
+        if v is not None and k in dests:
+            setattr(ns, k, v)
+    applied: dict[str, Any] = {}
+    if part.quick and not args.full and not getattr(args, "part_defaults", False) and "full" not in dests:
+        unknown = [k for k in part.quick if parser is not None and k not in dests]
+        if unknown:
+            raise ValueError(f"{part.name}: the report's quick options {unknown} are not options of the part")
+        for k, v in part.quick.items():
+            setattr(ns, k, v)
+        applied = dict(part.quick)
+    return ns, applied
+
+
+def part_command(name: str, parser: argparse.ArgumentParser | None, ns: argparse.Namespace) -> str:
+    """The ``python -m benchmarks <name> ...`` command that runs the part with ``ns``."""
+    words = ["python", "-m", "benchmarks", name]
+    if parser is None:
+        return " ".join(words)
+    for a in parser._actions:
+        if not a.option_strings or a.dest == "help" or not hasattr(ns, a.dest):
+            continue
+        v, opt = getattr(ns, a.dest), a.option_strings[-1]
+        if v == a.default:
+            continue
+        if a.nargs == 0:  # store_true / store_false / store_const
+            if v == a.const:
+                words.append(opt)
+        elif isinstance(a, argparse._AppendAction):
+            for item in v or []:
+                words += [opt, str(item)]
+        else:
+            words += [opt, str(v)]
+    return " ".join(shlex.quote(w) for w in words)
+
+
+def report_command(args: argparse.Namespace, only: str | None = None) -> str:
+    words = ["python", "-m", "benchmarks", "report", "--out", str(args.out)]
+    if args.full:
+        words.append("--full")
+    for k in FORWARDED:
+        v = getattr(args, k, None)
+        if v is not None:
+            words += [f"--{k.replace('_', '-')}", str(v)]
+    if getattr(args, "part_defaults", False):
+        words.append("--part-defaults")
+    if only:
+        words += ["--parts", only]
+    elif getattr(args, "parts", None):
+        words += ["--parts", args.parts]
+    return " ".join(shlex.quote(w) for w in words)
+
+
+# ---------------------------------------------------------------- running
+
+
+class _Tee:
+    def __init__(self, *streams: Any):
+        self.streams = streams
+
+    def write(self, s: str) -> int:
+        for st in self.streams:
+            st.write(s)
+        return len(s)
+
+    def flush(self) -> None:
+        for st in self.streams:
+            st.flush()
+
+
+def _git(*cmd: str) -> str | None:
+    try:
+        r = subprocess.run(["git", *cmd], cwd=pathlib.Path(__file__).resolve().parent, capture_output=True,
+                           text=True, timeout=20)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return r.stdout.strip() if r.returncode == 0 else None
+
+
+def run_info() -> dict[str, Any]:
+    from ._common import machine
+
+    commit = _git("rev-parse", "HEAD")
+    dirty = _git("status", "--porcelain", "--untracked-files=no")
+    try:
+        from importlib.metadata import version
+
+        pkg = version("friction_env")
+    except Exception:  # noqa: BLE001 - not installed: run from a source tree
+        pkg = "?"
+    return {"machine": machine(), "commit": commit or "unknown (not a git checkout)",
+            "commit_dirty": bool(dirty), "package_version": pkg}
+
+
+def _strict(obj: Any) -> Any:
+    from ._common import _default, _finite
+
+    return json.loads(json.dumps(_finite(obj), default=_default, allow_nan=False))
+
+
+def run_part(part: Part, args: argparse.Namespace, out: pathlib.Path) -> dict[str, Any]:
+    """Run one part; its manifest entry (status, error, wall time, figures written, command)."""
+    figs = out / "figures"
+    figs.mkdir(parents=True, exist_ok=True)
+    logs = out / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    before = {p.name: p.stat().st_mtime_ns for p in figs.glob("*")}
+    entry: dict[str, Any] = {"name": part.name, "title": part.title, "status": "failed", "error": None,
+                             "quick_options": {}, "command": None, "grid": None}
+    t0 = time.perf_counter()
+    jpath = out / f"{part.name}.json"
+    j_before = jpath.stat().st_mtime_ns if jpath.exists() else None
+    try:
+        mod = importlib.import_module(part.module_name)
+        parser = part_parser(mod)
+        ns, applied = part_namespace(part, parser, args, out)
+        entry["quick_options"] = applied
+        entry["command"] = part_command(part.name, parser, ns)
+        entry["grid"] = ("full" if args.full else "quick: the part's own" if "full" in _dests(parser)
+                         else "quick: the report's options " + json.dumps(applied) if applied
+                         else "the part's defaults (it has no quick grid)")
+        with open(logs / f"{part.name}.log", "w") as log, contextlib.redirect_stdout(_Tee(sys.stdout, log)):
+            res = mod.run(ns)
+        written = jpath.exists() and jpath.stat().st_mtime_ns != j_before
+        if not written:  # a part that returned its result without writing it
+            if not isinstance(res, dict):
+                raise RuntimeError(f"{part.name}.run returned {type(res).__name__} and wrote no {jpath.name}")
+            jpath.write_text(json.dumps(_strict(res), indent=2) + "\n")
+        entry["status"] = "ok"
+    except (Exception, SystemExit):  # noqa: BLE001 - shown on the page; the job exits non-zero
+        entry["error"] = traceback.format_exc()
+        print(entry["error"], file=sys.stderr)
+    entry["wall_s"] = time.perf_counter() - t0
+    entry["figures"] = sorted(p.name for p in figs.glob("*.png")
+                              if before.get(p.name) != p.stat().st_mtime_ns)
+    return entry
+
+
+# ---------------------------------------------------------------- the page
+
+
+def _part_section(part: Part, entry: dict[str, Any], out: pathlib.Path, args: argparse.Namespace) -> R.Section:
+    sec = R.Section(part.name, part.title, status=entry["status"], wall_s=entry.get("wall_s"))
+    sec.commands = [report_command(args, only=part.name)]
+    if entry.get("command"):
+        sec.commands.append(entry["command"])
+    if entry.get("grid"):
+        sec.blocks.append(R.Text(f"grid: {entry['grid']}"))
+    if entry["status"] != "ok":
+        sec.blocks.append(R.Text(f"**{part.name} failed**; its error:"))
+        sec.blocks.append(R.Error(entry.get("error") or "unknown error"))
+    else:
+        data = json.loads((out / f"{part.name}.json").read_text())
+        ctx = R.Ctx(part.name)
+        try:
+            sec.blocks += (part.render or R.render_generic)(data, ctx)
+        except Exception:  # noqa: BLE001 - a renderer that does not fit the JSON: shown, generic fallback
+            sec.status = "failed"
+            entry["render_error"] = traceback.format_exc()
+            sec.blocks += [R.Text("**the section's renderer failed** (shown generically below):"),
+                           R.Error(entry["render_error"])]
+            sec.blocks += R.render_generic(data, R.Ctx(part.name + "__generic"))
+    for f in entry.get("figures", []):
+        sec.blocks.append(R.Figure(f"figures/{f}", f))
+    return sec
+
+
+def _summary_section(parts: dict[str, dict[str, Any]], failed: set[str], args: argparse.Namespace,
+                     run: dict[str, Any], out: pathlib.Path) -> tuple[R.Section, bool]:
+    values = S.extract(parts, failed)
+    table = S.rows(values)
+    meta = {"date_utc": run["machine"]["date_utc"], "commit": run["commit"][:12] + ("+" if run["commit_dirty"]
+                                                                                    else ""),
+            "grid": "full" if args.full else "quick", "command": report_command(args),
+            "machine": f"{run['machine']['cpu_count']} CPUs, {run['machine']['platform']}"}
+    (out / "reproduction_values.json").write_text(json.dumps({"run": meta, "values": values}, indent=1) + "\n")
+    # a row is allowed to be unavailable only because its part is not in this run (--parts)
+    ok = not any(v.get("kind") in ("failed", "key") for v in values.values())
+    sec = R.Section("reproduction", "The report's numbers beside ours", status="ok" if ok else "failed")
+    sec.commands = [report_command(args), f"python -m benchmarks.report_summary --from {shlex.quote(str(out))}"]
+    sec.blocks = [
+        R.Text("One row per headline result of Ray (1995). The report's numbers are literature constants "
+               "(`benchmarks.report_summary.REFERENCE`, with the report's figure and section); ours come from "
+               "this run's JSON (each row's sources below and in `reproduction_values.json`); the status applies "
+               "the row's stated criterion. docs/reproduction-summary.md carries this table."),
+        R.Table("reproduction_summary", _df([{k: r[k] for k in ("figure", "the report", "ours", "status",
+                                                                  "criterion")} for r in table]),
+                "the report's results and ours", max_rows=None),
+        R.Table("reproduction_sources", _df([{"figure": r["figure"], "report section": r["report section"],
+                                               "our numbers from": r["sources"],
+                                               "not available": r["missing"]} for r in table]),
+                "where each row's numbers come from", max_rows=None),
+        R.Table("reproduction_values", _df([{"quantity": k, "value": json.dumps(v["value"]), "source": v["source"],
+                                              "error": v.get("error")} for k, v in values.items()]),
+                "every quantity the table uses", max_rows=0),
+    ]
+    if any(r["missing"] for r in table):
+        sec.blocks.insert(0, R.Text("**Some rows are not available** (a part not in this run, a part that failed, "
+                                    "or a key missing from its JSON): " +
+                                    "; ".join(f"{r['figure']}: {r['missing']}" for r in table if r["missing"])))
+    return sec, ok
+
+
+def _df(rows: list[dict[str, Any]]) -> Any:
+    import pandas as pd
+
+    return pd.DataFrame(rows)
+
+
+def build_page(manifest: dict[str, Any], out: pathlib.Path, args: argparse.Namespace,
+               parts: list[Part]) -> tuple[R.Page, bool]:
+    """The page from the manifest and DIR's JSON; also whether every section is ok."""
+    run = manifest["run"]
+    by_name = {p.name: p for p in parts}
+    entries = manifest["parts"]
+    datas = {}
+    for e in entries:
+        jp = out / f"{e['name']}.json"
+        if e["status"] == "ok" and not jp.exists():
+            e["status"], e["error"] = "failed", f"{jp} is missing (the part ran, its JSON is gone)"
+        if e["status"] == "ok":
+            datas[e["name"]] = json.loads(jp.read_text())
+    failed_parts = {e["name"] for e in entries if e["status"] != "ok"}
+    sections = []
+    for e in entries:
+        part = by_name.get(e["name"]) or Part(e["name"], e.get("title") or e["name"])
+        sections.append(_part_section(part, e, out, args))
+    summary, summary_ok = _summary_section(datas, failed_parts, args, run, out)
+    sections.insert(0, summary)
+    claimed = {f for e in entries for f in e.get("figures", [])}
+    stale = sorted(p.name for p in (out / "figures").glob("*.png") if p.name not in claimed) \
+        if (out / "figures").exists() else []
+    m = run["machine"]
+    wall = manifest.get("wall_s")
+    budget = ""
+    if wall is not None and not args.full:
+        budget = (f" — quick-run budget {QUICK_BUDGET_S / 60:.0f} min: "
+                  f"{'met' if wall <= QUICK_BUDGET_S else 'MISSED'}")
+    failed = [s.title for s in sections if s.status != "ok"]
+    meta = [
+        ("run (UTC)", f"{manifest.get('started_utc', m['date_utc'])} – {manifest.get('finished_utc', '?')}"),
+        ("wall time", (f"{wall:.0f} s ({wall / 60:.1f} min){budget}" if wall is not None else "?")),
+        ("command", f"`{manifest.get('command', report_command(args))}`"),
+        ("grids", "full" if args.full else "quick (the default; `--full` for the full grids)"),
+        ("commit", run["commit"] + (" + uncommitted changes in tracked files" if run["commit_dirty"] else "")),
+        ("package", f"friction_env {run.get('package_version', '?')}"),
+        ("machine", f"{m.get('cpu_count')} CPUs, {m.get('processor') or '?'}, {m.get('platform')}"),
+        ("software", f"Python {m.get('python')}, numpy {m.get('numpy')}, numba {m.get('numba')}"),
+        ("status", "every part ok" if not failed else "FAILED: " + ", ".join(failed)),
+    ]
+    if manifest.get("backend"):
+        meta.append(("backend", str(manifest["backend"])))
+    intro: list[R.Block] = [R.Text("A reimplementation of L. R. Ray, Adaptive Filtering for Advanced Vehicle "
+                                   "Control (TRB ITS-IDEA final report, 1995). Every figure below is a PNG file "
+                                   "in `figures/`, every table a Parquet file in `tables/`, every part's full "
+                                   "output its `<part>.json` and its console output `logs/<part>.log`.")]
+    if stale:
+        intro.append(R.Text("figures in `figures/` not written by this run (left from an earlier one, not shown): "
+                            + ", ".join(stale)))
+    page = R.Page("friction_env — the reproduction report", meta, sections, intro)
+    return page, not failed and summary_ok
+
+
+def write_page(page: R.Page, out: pathlib.Path) -> None:
+    R.write_tables(page, out)
+    (out / "index.html").write_text(R.render_html(page))
+    (out / "report.md").write_text(R.render_markdown(page))
+
+
+def _select(parts: list[Part], only: str | None) -> list[Part]:
+    if not only:
+        return parts
+    names = [n.strip() for n in only.split(",") if n.strip()]
+    known = {p.name: p for p in parts}
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise SystemExit(f"--parts: unknown {unknown}; the report's parts: {list(known)}")
+    return [known[n] for n in names]
+
+
+def run(args: argparse.Namespace, parts: list[Part] | None = None) -> int:
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    for name in PARTS:
-        print(f"\n=== {name} ===")
-        mod = importlib.import_module(f"benchmarks.{name}")
-        ns = argparse.Namespace(json=str(out / f"{name}.json"), plots=str(out / "figures"),
-                                **PART_DEFAULTS.get(name, {}))
-        mod.run(ns)
-    print(f"\nreport written to {out}/ (JSON per part, PNG figures in {out}/figures)")
+    parts = _select(PARTS if parts is None else parts, getattr(args, "parts", None))
+    if getattr(args, "render_only", False):
+        manifest = json.loads((out / "report.json").read_text())
+        args.full = bool(manifest.get("full", args.full))
+        keep = {p.name for p in parts}
+        manifest["parts"] = [e for e in manifest["parts"] if e["name"] in keep or not getattr(args, "parts", None)]
+    else:
+        t0 = time.perf_counter()
+        started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        entries = []
+        for part in parts:
+            print(f"\n=== {part.name} ===", flush=True)
+            e = run_part(part, args, out)
+            print(f"=== {part.name}: {e['status']} in {e['wall_s']:.1f} s", flush=True)
+            entries.append(e)
+        manifest = {"run": run_info(), "started_utc": started,
+                    "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                    "wall_s": time.perf_counter() - t0, "command": report_command(args), "full": bool(args.full),
+                    "backend": {k: getattr(args, k) for k in FORWARDED if getattr(args, k, None) is not None},
+                    "parts": entries}
+    page, ok = build_page(manifest, out, args, parts)
+    (out / "report.json").write_text(json.dumps(manifest, indent=1, default=str) + "\n")
+    write_page(page, out)
+    failed = [s.id for s in page.sections if s.status != "ok"]
+    wall = manifest.get("wall_s")
+    print(f"\nreport written to {out / 'index.html'} and {out / 'report.md'} (tables in {out / 'tables'}, figures "
+          f"in {out / 'figures'}); wall time {wall:.0f} s" if wall is not None else "")
+    if not ok:
+        print(f"report: FAILED sections: {failed}", file=sys.stderr)
+        raise SystemExit(1)
+    return 0
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("report", help="run every reproduction benchmark (JSON + figures)")
+    p = sub.add_parser("report", help="every benchmark, one HTML page + Markdown + Parquet tables",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", default="out/report")
+    p.add_argument("--full", action="store_true", help="the full grids (default: each benchmark's quick grid)")
+    p.add_argument("--backend", choices=("local", "ray"), default=None,
+                   help="sweep backend for the parts that run through the sweep runner (their default: local)")
+    p.add_argument("--workers", type=int, default=None, help="sweep workers, forwarded to the parts that take it")
+    p.add_argument("--ray-address", dest="ray_address", default=None,
+                   help="an existing Ray cluster (default: a local one), forwarded with --backend ray")
+    p.add_argument("--parts", help="comma-separated subset of " + ",".join(p_.name for p_ in PARTS))
+    p.add_argument("--part-defaults", dest="part_defaults", action="store_true",
+                   help="run each part with its own CLI defaults (no report quick options)")
+    p.add_argument("--render-only", dest="render_only", action="store_true",
+                   help="re-render the page from DIR's JSON and DIR/report.json without running anything")
     p.set_defaults(func=run)
+
