@@ -10,6 +10,7 @@ modes; collision rate and impact speed by surface and agent; the Fig. 17b rollou
 from __future__ import annotations
 
 import argparse
+import functools
 import time
 from typing import Any
 
@@ -22,6 +23,7 @@ from friction_env.road import DistancePatchRoad
 from friction_env.surfaces import get_surface
 
 from ._common import machine, plots_dir, pyplot, write_json
+from .runner import add_runner_options
 
 #: the benchmark's surfaces: library surfaces named by their cited peak mu, a plain mu 0.5 (the STI
 #: tyre at that peak: the library has no surface near 0.5) and a dry -> ice patch met first by the lead
@@ -124,6 +126,15 @@ def rollout(scenario: str, surface: str, agent_name: str, obs_mode: str, seeds: 
     road = road_for(surface, float(info0["lead_position_m"][0]))
     env = FollowingVectorEnv(num_envs=n, scenario=name, road=road, obs_mode=obs_mode, **kw)
     ag = agent if agent is not None else AGENTS[agent_name]()
+    return run_cell(env, ag, scenario, {"surface": surface, "surface_mu": surface_peak_mu(surface)}, agent_name,
+                    obs_mode, seeds, keep_series)
+
+
+def run_cell(env: FollowingVectorEnv, ag: Any, scenario: str, surface_fields: dict[str, Any], agent_name: str,
+             obs_mode: str, seeds: list[int], keep_series: bool = False) -> tuple[list[dict[str, Any]], Any]:
+    """Roll the built vector env (one car per seed) with the agent to the end of every episode: the
+    records (``surface_fields`` after ``scenario``) and the series of car 0 when ``keep_series``."""
+    n = len(seeds)
     ag.bind(env)
     ag.reset()
     obs, info = env.reset(seed=seeds)
@@ -177,7 +188,7 @@ def rollout(scenario: str, surface: str, agent_name: str, obs_mode: str, seeds: 
     for i in range(n):
         steps = max(acc["steps"][i], 1.0)
         recs.append({
-            "scenario": scenario, "surface": surface, "surface_mu": surface_peak_mu(surface),
+            "scenario": scenario, **surface_fields,
             # the case's mu: the lowest peak mu the feasibility reference drove on (the same for every agent
             # and obs mode; a dry -> ice patch the reference never reaches counts as dry)
             "mu": refs[i]["min_mu"], "ego_min_mu": float(min_mu[i]),
@@ -349,44 +360,102 @@ def fig17b(seeds: list[int]) -> list[dict[str, Any]]:
     return out
 
 
+#: the full grid (the CLI's default; ``python -m benchmarks following``: 11 scenarios x 6 surfaces x
+#: 4 agents x 4 obs modes x 5 seeds = 5280 episodes, 8-15 min on one core)
+FULL_GRID: dict[str, Any] = {"scenarios": SCENARIO_SET, "surfaces": SURFACES, "agents": tuple(AGENTS),
+                             "obs_modes": OBS_MODES, "seeds": 5}
+#: the quick grid (the report's default, ``args.full`` False; the CLI's ``--quick``): the Euro NCAP
+#: CCRs / CCRm / CCRb cases (the CCRb wet-asphalt figure's cell included) on wet asphalt and snow,
+#: every agent and obs mode, 2 seeds: 4 x 2 x 4 x 4 x 2 = 256 episodes, plus Fig. 17b (about 1 min)
+QUICK_GRID: dict[str, Any] = {"scenarios": ("ccrs", "ccrm", "ccrb_d2_g12", "ccrb_d6_g12"),
+                              "surfaces": ("wet_asphalt", "snow"), "agents": tuple(AGENTS), "obs_modes": OBS_MODES,
+                              "seeds": 2}
+#: the columns of a record, in the order rollout builds them
+RECORD_COLUMNS = ("scenario", "surface", "surface_mu", "mu", "ego_min_mu", "agent", "obs_mode", "seed", "collided",
+                  "impact_speed_mps", "min_ttc_s", "ttc_exposure_s", "max_drac_mps2", "mean_time_headway_s",
+                  "rms_jerk_mps3", "mean_speed_mps", "min_gap_m", "unstable", "duration_s", "cost_steps",
+                  "ncap_points", "feasible", "reference_min_gap_m")
+SERIES_CELL = ("ccrb_d6_g12", "wet_asphalt", "brake_ratio_logic")  #: the cell whose car-0 series is plotted
+
+
+def grid(args: argparse.Namespace) -> dict[str, Any]:
+    """The run's grid: FULL_GRID when ``args.full`` (the CLI's default), else QUICK_GRID; a
+    ``--scenarios`` / ``--surfaces`` / ``--agents`` / ``--obs-modes`` / ``--seeds`` option given
+    replaces that dimension."""
+    g = dict(FULL_GRID if getattr(args, "full", False) else QUICK_GRID)
+    for opt, dim in (("scenarios", "scenarios"), ("surfaces", "surfaces"), ("agents", "agents"),
+                     ("obs_modes", "obs_modes")):
+        v = getattr(args, opt, None)
+        if v:
+            g[dim] = tuple(v.split(","))
+    if getattr(args, "seeds", None) is not None:
+        g["seeds"] = int(args.seeds)
+    return g
+
+
+@functools.cache
+def _learned(path: str) -> Any:
+    from agents.learned import load
+
+    return load(path)
+
+
+def cell_task(scenario: str, surface: str, agent: str, obs_mode: str, seeds: list[int],
+              policy: str | None = None) -> list[dict[str, Any]]:
+    """The runner's task: one cell's records (``policy``: a learned policy's name or folder, run
+    under the record name ``agent``)."""
+    recs, _ = rollout(scenario, surface, agent, obs_mode, seeds, agent=_learned(policy) if policy else None)
+    return recs
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
+    """The benchmark over :func:`grid`'s cells, each one task of :func:`benchmarks.runner.run_tasks`
+    (``args.backend`` / ``workers`` / ``ray_address``; default in-process)."""
+    from .runner import Task, run_tasks, task_records
+
     t0 = time.perf_counter()
-    seeds = list(range(args.seed, args.seed + args.seeds))
-    scen = args.scenarios.split(",") if args.scenarios else list(SCENARIO_SET)
-    surfs = args.surfaces.split(",") if args.surfaces else list(SURFACES)
-    agents = args.agents.split(",") if args.agents else list(AGENTS)
-    modes = args.obs_modes.split(",") if args.obs_modes else list(OBS_MODES)
+    g = grid(args)
+    first_seed = int(getattr(args, "seed", 0) or 0)
+    seeds = list(range(first_seed, first_seed + g["seeds"]))
+    scen, surfs, agents, modes = list(g["scenarios"]), list(g["surfaces"]), list(g["agents"]), list(g["obs_modes"])
     unknown = [a for a in agents if a not in AGENTS]
     if unknown:
         raise SystemExit(f"--agents: unknown {unknown}; allowed: {sorted(AGENTS)} (learned policies: --policy)")
+    for dim, bad, allowed in (("--scenarios", [v for v in scen if parse_scenario(v)[0] not in SCENARIOS],
+                                list(SCENARIOS)), ("--obs-modes", [v for v in modes if v not in OBS_MODES], OBS_MODES)):
+        if bad:  # before any episode runs
+            raise SystemExit(f"{dim}: unknown {bad}; allowed: {list(allowed)} (scenarios may take @<VUT km/h>)")
     policies = list(getattr(args, "policy", None) or [])
-    learned = {}
+    learned: dict[str, str] = {}
     if policies:
         import pathlib
 
-        from agents.learned import load
-
         # a bad name fails here, before any rollout; records name a folder by its last component
-        learned = {pathlib.Path(name).name: load(name) for name in policies}
+        learned = {pathlib.Path(name).name: name for name in policies}
+        for name in policies:
+            _learned(name)
         policies = list(learned)
     pol_modes = (getattr(args, "policy_obs_modes", None) or "").split(",") if getattr(args, "policy_obs_modes", None) \
         else modes
-    records: list[dict[str, Any]] = []
-    series: dict[str, Any] = {}
+    tasks: list[Task] = []
     for sc in scen:
         for sf in surfs:
-            for ag in agents:
-                for m in modes:
-                    keep = sc == "ccrb_d6_g12" and sf == "wet_asphalt" and ag == "brake_ratio_logic"
-                    recs, ser = rollout(sc, sf, ag, m, seeds, keep_series=keep)
-                    records.extend(recs)
-                    if keep:
-                        series[m] = ser
-            for name, pol in learned.items():
-                for m in pol_modes:
-                    recs, _ser = rollout(sc, sf, name, m, seeds, agent=pol)
-                    records.extend(recs)
-            print(f"{sc:12s} {sf:12s} done ({time.perf_counter() - t0:.0f} s)", flush=True)
+            cells: list[tuple[str, str, str | None]] = [(ag, m, None) for ag in agents for m in modes]
+            cells += [(label, m, path) for label, path in learned.items() for m in pol_modes]
+            for ag, m, path in cells:
+                params: dict[str, Any] = {"scenario": sc, "surface": sf, "agent": ag, "obs_mode": m, "seeds": seeds}
+                if path is not None:
+                    params["policy"] = path
+                tasks.append(Task("benchmarks.following:cell_task", params,
+                                  (("scenario", sc), ("surface", sf), ("agent", ag), ("obs_mode", m))))
+    df = run_tasks(tasks, backend=getattr(args, "backend", "local"), workers=getattr(args, "workers", None),
+                   ray_address=getattr(args, "ray_address", None), progress=getattr(args, "progress", True))
+    records = task_records(df, tasks, RECORD_COLUMNS)
+    series: dict[str, Any] = {}
+    if SERIES_CELL[0] in scen and SERIES_CELL[1] in surfs and SERIES_CELL[2] in agents:
+        for m in modes:  # the figure's series: the cell rerun in this process (deterministic: same records)
+            series[m] = rollout(*SERIES_CELL[:3], m, seeds, keep_series=True)[1]
+    print(f"{len(tasks)} cells, {len(records)} episodes ({time.perf_counter() - t0:.0f} s)", flush=True)
     out: dict[str, Any] = {
         "machine": machine(), "seeds": seeds, "n_records": len(records),
         "summary_agent_mode": summarise(records, ("agent", "obs_mode")),
@@ -394,16 +463,17 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "feasibility": summarise([r for r in records if r["agent"] == agents[0] and r["obs_mode"] == modes[0]],
                                  ("scenario", "surface")),
         "cost_of_estimation": cost_of_estimation(records), "checks": checks(records),
-        "policies": {name: pol.metadata.get("command") for name, pol in learned.items()},
+        "policies": {name: _learned(path).metadata.get("command") for name, path in learned.items()},
         "learned_checks": learned_checks(records, policies) if policies else {},
-        "in_distribution": IN_DISTRIBUTION,
-        "fig17b": fig17b(seeds[:2]) if not args.no_fig17b else [],
+        "in_distribution": IN_DISTRIBUTION, "grid": {k: list(v) if isinstance(v, tuple) else v for k, v in g.items()},
+        "full": bool(getattr(args, "full", False)),
+        "fig17b": fig17b(seeds[:2]) if not getattr(args, "no_fig17b", False) else [],
         "ccrb_wet_series": series, "records": records, "wall_s": time.perf_counter() - t0,
     }
     write_json(args.json, out)
-    pd = plots_dir(args)
-    if pd is not None:
-        plot(out, pd)
+    pdir = plots_dir(args)
+    if pdir is not None:
+        plot(out, pdir)
     _print(out)
     return out
 
@@ -496,7 +566,7 @@ def plot(out: dict[str, Any], folder) -> None:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("following", help="estimator-in-the-loop car-following safety benchmark")
-    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--seeds", type=int, default=None, help="seeds per cell (default: the grid's; full 5, quick 2)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--scenarios", help="comma-separated subset of " + ",".join(SCENARIO_SET))
     p.add_argument("--surfaces", help="comma-separated subset of " + ",".join(SURFACES))
@@ -508,6 +578,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--policy-obs-modes", dest="policy_obs_modes",
                    help="obs modes for the learned policies (default: --obs-modes); a policy trained on one mode "
                         "run on the others measures how much it relies on that observation")
+    p.add_argument("--quick", dest="full", action="store_false",
+                   help="the quick grid (QUICK_GRID: the report's default) instead of the full one (the CLI's default)")
+    add_runner_options(p)
     p.add_argument("--json", help="write results to this JSON file")
     p.add_argument("--plots", help="write figures to this folder")
     p.set_defaults(func=run)

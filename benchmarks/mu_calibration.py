@@ -22,12 +22,14 @@ over the wheels of the truth's mu (a surface's curve peak at the current speed).
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from typing import Any
 
 import numpy as np
 
 from ._common import machine, plots_dir, pyplot, write_json
+from .runner import add_runner_options
 
 GOALS = {"coverage_90": (">=", 0.85), "confidently_wrong_fraction": ("<=", 0.01),
          "dangerously_high_fraction": ("<=", 0.005), "median_interval_width_matched": ("<=", 0.15),
@@ -177,15 +179,59 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+#: runs of the full grid (the CLI's default) and of the quick grid (the report's default, ``args.full``
+#: False; the CLI's ``--quick``): the quick runs are the first QUICK_RUNS of the full grid's (run k's
+#: scenario depends on k and the seed only)
+FULL_RUNS = 320
+QUICK_RUNS = 160
+#: a record's scored fields (after the run's drawn fields), in the order score_run builds them; the
+#: list-valued ones travel through the runner as JSON text
+SCORE_FIELDS = ("n_samples", "covered", "confidently_wrong", "dangerously_high", "mismatch_flagged", "width_past_peak",
+                "abs_err_past_peak", "final_mu_true", "final_mu_hat", "final_interval")
+_JSON_FIELDS = ("width_past_peak", "abs_err_past_peak", "final_interval")
+
+
+def run_task(k: int, seed: int) -> list[dict[str, Any]]:
+    """The runner's task: run k simulated once and scored by every estimator column (one row each)."""
+    run_ = draw_run(k, seed)
+    df, log = simulate_run(run_)
+    rows = []
+    for name in ESTIMATORS:
+        rec = score_run(run_, df, log, estimator_kw(name))
+        row: dict[str, Any] = {"estimator": name}
+        for f in SCORE_FIELDS:
+            row[f] = (None if rec[f] is None else json.dumps(rec[f])) if f in _JSON_FIELDS else rec[f]
+        rows.append(row)
+    return rows
+
+
+def n_runs(args: argparse.Namespace) -> int:
+    """``args.runs`` when given, else FULL_RUNS when ``args.full`` (the CLI's default) or QUICK_RUNS."""
+    if getattr(args, "runs", None) is not None:
+        return int(args.runs)
+    return FULL_RUNS if getattr(args, "full", False) else QUICK_RUNS
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Every run as one :func:`benchmarks.runner.run_tasks` task (``args.backend`` / ``workers`` /
+    ``ray_address``; default in-process)."""
+    from .runner import Task, run_tasks, task_records
+
     t0 = time.perf_counter()
-    runs = [draw_run(k, args.seed) for k in range(args.runs)]
+    seed = int(getattr(args, "seed", 0) or 0)
+    nr = n_runs(args)
+    runs = [draw_run(k, seed) for k in range(nr)]
+    tasks = [Task("benchmarks.mu_calibration:run_task", {"k": k, "seed": seed}, (("run", k),)) for k in range(nr)]
+    df = run_tasks(tasks, backend=getattr(args, "backend", "local"), workers=getattr(args, "workers", None),
+                   ray_address=getattr(args, "ray_address", None), progress=getattr(args, "progress", True))
     records: dict[str, list[dict[str, Any]]] = {k: [] for k in ESTIMATORS}
-    for run_ in runs:
-        df, log = simulate_run(run_)
-        for name in ESTIMATORS:
-            records[name].append(score_run(run_, df, log, estimator_kw(name)))
-    res: dict[str, Any] = {"machine": machine(), "n_runs": args.runs, "seed": args.seed, "vehicle": VEHICLE,
+    for row in task_records(df, tasks, ("run", "estimator", *SCORE_FIELDS)):
+        rec = dict(runs[row["run"]])
+        for f in SCORE_FIELDS:
+            v = row[f]
+            rec[f] = (None if v is None else json.loads(v)) if f in _JSON_FIELDS else v
+        records[row["estimator"]].append(rec)
+    res: dict[str, Any] = {"machine": machine(), "n_runs": nr, "seed": seed, "vehicle": VEHICLE,
                            "estimators": {k: estimator_kw(k) or "report: eqs. 4-7, 13 hypotheses 0.25-0.85"
                                           for k in ESTIMATORS}, "goals": {k: f"{a} {b}" for k, (a, b) in GOALS.items()}}
     for name in ESTIMATORS:
@@ -247,7 +293,11 @@ def plot(res: dict[str, Any], out: Any) -> None:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("mu_calibration", help="coverage and sharpness of the mu interval over random runs")
-    p.add_argument("--runs", type=int, default=320)
+    p.add_argument("--runs", type=int, default=None, help=f"runs (default: the grid's; full {FULL_RUNS}, quick "
+                   f"{QUICK_RUNS})")
+    p.add_argument("--quick", dest="full", action="store_false",
+                   help="the quick grid (QUICK_RUNS: the report's default) instead of the full one (the CLI's default)")
+    add_runner_options(p)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", help="write results to this JSON file")
     p.add_argument("--plots", help="write figures to this folder")

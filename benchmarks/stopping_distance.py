@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from ._common import machine, plots_dir, pyplot, write_json
+from .runner import add_runner_options
 
 MPH55 = 55 * 0.44704
 #: the report's estimator (eqs. 4-7, 13 hypotheses 0.25-0.85, fixed P): the reproduction figures use it;
@@ -72,57 +73,105 @@ def rollout(system: str, agent: Any, kw: dict[str, Any], figure: str, mu: Any, v
     return rec, r
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
-    records: list[dict[str, Any]] = []
-    paths: dict[str, Any] = {}
-    # Fig. 14
-    for mu in (0.3, 0.85):
-        for name, agent, kw in systems():
-            rec, _ = rollout(name, agent, kw, "fig14", mu, MPH55, pct=100.0)
-            records.append(rec)
+#: the full grid (the CLI's default): Fig. 14 over 10 noise seeds, 3 seeds per surface run, the
+#: mu 0.2-1.0 (step 0.1) x 10-35 m/s sweep, Fig. 16 at set-points 40-100 %
+FULL_GRID: dict[str, Any] = {"fig14_seeds": FIG14_SEEDS, "surface_seeds": 3,
+                             "sweep_mu": tuple(float(m) for m in np.round(np.arange(0.2, 1.0001, 0.1), 2)),
+                             "sweep_v0": (10.0, 15.0, 20.0, 25.0, 30.0, 35.0),
+                             "fig16_pct": (40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0)}
+#: the quick grid (the report's default, ``args.full`` False; the CLI's ``--quick``): Fig. 14 over 5
+#: noise seeds, the sweep at mu 0.2, 0.4, 0.6, 0.8, 1.0 x 10, 20, 30 m/s; the rest as the full grid
+QUICK_GRID: dict[str, Any] = {**FULL_GRID, "fig14_seeds": 5, "sweep_mu": (0.2, 0.4, 0.6, 0.8, 1.0),
+                              "sweep_v0": (10.0, 20.0, 30.0)}
+#: the columns of a record, in the order rollout builds them
+RECORD_COLUMNS = ("figure", "system", "mu", "v0_mps", "steer_rad", "setpoint_pct", "stopping_distance_m",
+                  "path_length_end_m", "stable", "stopped", "peak_ax_mps2", "peak_ay_mps2", "mean_ax_mps2",
+                  "mean_ay_mps2", "final_y_m", "seed")
+
+
+def rollout_task(system: str, figure: str, mu: Any, v0: float, tb: float = 12000.0, pct: float = 100.0,
+                 steer: float = 0.0, seed: int = 0, repro: bool = True, max_time_s: float = 30.0) -> dict[str, Any]:
+    """The runner's task: one rollout of ``systems(tb, pct)``'s system ``system``; its record."""
+    agent, kw = next((a, k) for n, a, k in systems(tb=tb, pct=pct) if n == system)
+    return rollout(system, agent, kw, figure, mu, v0, steer=steer, pct=pct, seed=seed, repro=repro,
+                   max_time_s=max_time_s)[0]
+
+
+def grid_tasks(g: dict[str, Any]) -> list[Any]:
+    """The benchmark's episodes as runner tasks, in the order of the report's figures."""
+    from .runner import Task
+
+    out = []
+
+    def add(system: str, figure: str, mu: Any, v0: float, **kw: Any) -> None:
+        pct = kw.get("pct", 100.0)
+        key = (("figure", figure), ("system", system), ("mu", mu), ("v0_mps", v0), ("steer_rad", kw.get("steer", 0.0)),
+               ("setpoint_pct", pct if system.startswith("pid") else None), ("seed", kw.get("seed", 0)))
+        out.append(Task("benchmarks.stopping_distance:rollout_task",
+                        {"system": system, "figure": figure, "mu": mu, "v0": v0, **kw}, key))
+
+    names = [(n, k) for n, _a, k in systems()]
+    for mu in (0.3, 0.85):  # Fig. 14
+        for name, _kw in names:
+            add(name, "fig14", mu, MPH55, pct=100.0)
     # Fig. 14 over noise seeds: the systems whose feedback passes through the sensors (the EKF's
     # estimates or the estimated wheel speeds) get one run per seed; the others are noise-free
     for mu in (0.3, 0.85):
-        for name, agent, kw in systems():
+        for name, kw in names:
             if kw["obs_mode"] != "estimated":
                 continue
-            for seed in range(1, FIG14_SEEDS):
-                rec, _ = rollout(name, agent, kw, "fig14_seeds", mu, MPH55, pct=100.0, seed=seed)
-                records.append(rec)
+            for seed in range(1, g["fig14_seeds"]):
+                add(name, "fig14_seeds", mu, MPH55, pct=100.0, seed=seed)
     # Fig. 14 on real surfaces (Burckhardt curves), the envs' default estimator: the realistic companion
     for surf in SURFACE_RUNS:
-        for name, agent, kw in systems():
-            for seed in range(3 if kw["obs_mode"] == "estimated" else 1):
-                rec, _ = rollout(name, agent, kw, "surfaces", surf, MPH55, pct=100.0, seed=seed, repro=False,
-                                 max_time_s=SURFACE_MAX_TIME_S)
-                records.append(rec)
+        for name, kw in names:
+            for seed in range(g["surface_seeds"] if kw["obs_mode"] == "estimated" else 1):
+                add(name, "surfaces", surf, MPH55, pct=100.0, seed=seed, repro=False, max_time_s=SURFACE_MAX_TIME_S)
     # the stopping-distance sweep on the same surfaces (seed 0)
     for surf in SURFACE_RUNS:
         for v0 in SURFACE_SWEEP_V0:
-            for name, agent, kw in systems():
-                rec, _ = rollout(name, agent, kw, "surfaces_sweep", surf, v0, pct=100.0, repro=False,
-                                 max_time_s=SURFACE_MAX_TIME_S)
-                records.append(rec)
-    # sweep
-    for mu in np.round(np.arange(0.2, 1.0001, 0.1), 2):
-        for v0 in (10.0, 15.0, 20.0, 25.0, 30.0, 35.0):
-            for name, agent, kw in systems():
-                rec, _ = rollout(name, agent, kw, "sweep", float(mu), v0, pct=100.0)
-                records.append(rec)
-    # Fig. 15
-    for name, agent, kw in systems(tb=4700.0):
-        rec, r = rollout(name, agent, kw, "fig15", 0.85, MPH55, steer=0.15, pct=100.0)
-        records.append(rec)
-        paths[f"fig15_{name}"] = (r["x_m"], r["y_m"])
-    abs_ay = next(r["peak_ay_mps2"] for r in records if r["figure"] == "fig15" and r["system"] == "abs")
+            for name, _kw in names:
+                add(name, "surfaces_sweep", surf, v0, pct=100.0, repro=False, max_time_s=SURFACE_MAX_TIME_S)
+    for mu in g["sweep_mu"]:  # the mu x speed sweep
+        for v0 in g["sweep_v0"]:
+            for name, _kw in names:
+                add(name, "sweep", float(mu), float(v0), pct=100.0)
+    for name, _kw in names:  # Fig. 15
+        add(name, "fig15", 0.85, MPH55, tb=4700.0, steer=0.15, pct=100.0)
     # Fig. 16 (set-point sweep with the Fig. 15 steer); also finds the PID set-point matching ABS's lateral accel
     for mu in (0.3, 0.85):
-        for pct in (40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0):
-            for name, agent, kw in systems(pct=pct)[3:]:
-                rec, r = rollout(name, agent, kw, "fig16", mu, MPH55, steer=0.15, pct=pct)
-                records.append(rec)
-                if mu == 0.85:
-                    paths[f"fig16_{name}_{int(pct)}"] = (r["x_m"], r["y_m"])
+        for pct in g["fig16_pct"]:
+            for name, _kw in names[3:]:
+                add(name, "fig16", mu, MPH55, steer=0.15, pct=float(pct))
+    return out
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Every figure's rollouts as :func:`benchmarks.runner.run_tasks` tasks (``args.backend`` /
+    ``workers`` / ``ray_address``; default in-process), FULL_GRID when ``args.full`` (the CLI's
+    default) else QUICK_GRID. The Fig. 15 / 16 paths of the plots are rerun in this process
+    (deterministic: the same rollouts)."""
+    from .runner import run_tasks, task_records
+
+    g = FULL_GRID if getattr(args, "full", False) else QUICK_GRID
+    tasks = grid_tasks(g)
+    df = run_tasks(tasks, backend=getattr(args, "backend", "local"), workers=getattr(args, "workers", None),
+                   ray_address=getattr(args, "ray_address", None), progress=getattr(args, "progress", True))
+    records = task_records(df, tasks, RECORD_COLUMNS)
+    p = plots_dir(args)
+    paths: dict[str, Any] = {}
+    if p is not None:
+        for t in tasks:
+            f = t.params["figure"]
+            if f == "fig15" or (f == "fig16" and t.params["mu"] == 0.85):
+                prm = dict(t.params)
+                agent, kw = next((a, k) for n, a, k in systems(tb=prm.pop("tb", 12000.0), pct=prm["pct"])
+                                 if n == prm["system"])
+                _rec, r = rollout(prm.pop("system"), agent, kw, prm.pop("figure"), prm.pop("mu"), prm.pop("v0"), **prm)
+                tag = "fig15_" + t.params["system"] if f == "fig15" else \
+                    f"fig16_{t.params['system']}_{int(t.params['pct'])}"
+                paths[tag] = (r["x_m"], r["y_m"])
+    abs_ay = next(r["peak_ay_mps2"] for r in records if r["figure"] == "fig15" and r["system"] == "abs")
     f16 = [r for r in records if r["figure"] == "fig16" and r["mu"] == 0.85 and r["system"] == "pid_ideal"]
     match_pct = min(f16, key=lambda r: abs(r["peak_ay_mps2"] - abs_ay))["setpoint_pct"]
     # Fig. 13: estimated vs actual peak slip under PID/EKF on mu = 0.5
@@ -130,8 +179,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     summary = summarise(records, match_pct, fig13)
     print_summary(summary)
     res: dict[str, Any] = {"machine": machine(), "records": records, "summary": summary, "report": REPORT,
-                           "fig13": fig13}
-    p = plots_dir(args)
+                           "fig13": fig13, "full": bool(getattr(args, "full", False)),
+                           "grid": {k: list(v) if isinstance(v, tuple) else v for k, v in g.items()}}
     if p is not None:
         plot(records, paths, fig13, p)
     res["learned"] = learned_section(args)
@@ -314,4 +363,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--learned-seeds", dest="learned_seeds", type=int, default=10,
                    help="noise seeds per Fig. 14 cell for the learned comparison")
     p.add_argument("--no-learned", dest="learned", action="store_false", help="skip the learned policies")
+    p.add_argument("--quick", dest="full", action="store_false",
+                   help="the quick grid (QUICK_GRID: the report's default) instead of the full one (the CLI's default)")
+    add_runner_options(p)
     p.set_defaults(func=run)

@@ -1,0 +1,593 @@
+"""The sweep runner: run independent tasks locally (in-process or a process pool) or on Ray, into
+one table of rows sorted by their key, with resume and per-task error records.
+
+A :class:`Task` names an importable function (``"package.module:function"``), its JSON-able
+keyword arguments and its key (the episode key columns, unique in a sweep). ``fn(**params)``
+returns one row (a dict of scalars) or a list of rows (a task may batch several seeds in a native
+vector env; each row then carries its own extra columns such as ``seed``). :func:`run_tasks`
+adds the key columns, ``task_row`` (the row's index in its task's list, 0 for a single row),
+``status`` ("ok" / "error"), ``error`` (message and a short traceback; None when ok) and
+``wall_s``, and returns a :class:`pandas.DataFrame` sorted by the key columns then ``task_row``
+(a total order over mixed types: None < bools < numbers < strings). A task that raises, or
+returns something that is not a row, is one "error" row (its key columns, no values) and does
+not stop the others.
+
+Backends: ``"local"`` (``workers`` None / 1: in this process, no pool; more: a spawn-context
+``ProcessPoolExecutor``) and ``"ray"`` (``ray.init(address=ray_address)``, or a local cluster of
+``num_cpus=workers``; one remote task per Task, gathered as they finish; only a cluster this call
+started is shut down). The result does not depend on the backend or the worker count.
+
+``table``: a Parquet file. Rows already there with status "ok" are kept and their tasks skipped
+(resume; a kept task whose ``task_id`` — a hash of fn and params — differs from the new one is an
+error: the table was made by another spec). Errored tasks are retried. Each finished task's rows
+are appended to a journal beside the table (``<table>.journal.jsonl``, flushed and fsynced
+before the next task is counted); the journal is merged into the Parquet file (written to a
+temporary file and renamed) at the end of the run, on any exception out of it, and at the start
+of the next run if a crash left it behind: an interruption loses at most the tasks in flight.
+The Parquet schema metadata (key ``friction_env``) holds JSON: the caller's ``metadata`` (e.g.
+the sweep spec), the package version, the git commit, the run date and the history of runs.
+
+``stop_after=k`` is the test hook for an interrupted sweep: once k rows of this run are durably
+written, :class:`SweepInterrupted` is raised out of :func:`run_tasks` (the remaining tasks are
+cancelled, in-flight ones lost).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import datetime as _dt
+import hashlib
+import importlib
+import json
+import logging
+import math
+import multiprocessing
+import os
+import pathlib
+import subprocess
+import sys
+import time
+import traceback
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+#: columns the runner adds to every row (a task's row must not return these)
+RUNNER_COLUMNS = ("task_row", "status", "error", "wall_s", "task_id")
+METADATA_KEY = b"friction_env"
+RAY_MISSING = "the ray backend needs Ray: pip install 'friction_env[ray]'"
+
+
+@dataclass(frozen=True)
+class Task:
+    """One unit of work: ``fn(**params)`` in a worker process.
+
+    fn: ``"package.module:function"``, importable in a worker process.
+    params: JSON-able keyword arguments of fn; they define the task.
+    key: the episode key columns ``((name, value), ...)``, unique in a sweep.
+    """
+
+    fn: str
+    params: dict
+    key: tuple[tuple[str, Any], ...]
+
+
+class SweepInterrupted(RuntimeError):
+    """Raised by :func:`run_tasks` after ``stop_after`` rows were durably written."""
+
+
+# ---------------------------------------------------------------------------- values and order
+def _scalar(name: str, v: Any) -> Any:
+    """A Parquet-friendly Python scalar (numpy scalars unwrapped); anything else is a TypeError."""
+    if v is None or isinstance(v, (bool, str)):
+        return v
+    if isinstance(v, np.bool_):
+        return bool(v)
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        return float(v)
+    if isinstance(v, np.ndarray) and v.shape == ():
+        return _scalar(name, v.item())
+    raise TypeError(f"column {name!r}: {type(v).__name__} value {v!r:.80} is not a scalar "
+                    "(allowed: None, bool, int, float, str)")
+
+
+def _is_missing(v: Any) -> bool:
+    return v is None or v is pd.NA or (isinstance(v, (float, np.floating)) and math.isnan(v))
+
+
+def order_key(v: Any) -> tuple:
+    """Sort key of one value: a total order over mixed types (missing < bool < number < str < other)."""
+    if _is_missing(v):
+        return (0, 0)
+    if isinstance(v, (bool, np.bool_)):
+        return (1, int(v))
+    if isinstance(v, (int, float, np.integer, np.floating)):
+        return (2, float(v), repr(v))
+    if isinstance(v, str):
+        return (3, v)
+    return (4, repr(v))
+
+
+def _key_of(key: Sequence[tuple[str, Any]]) -> tuple:
+    """A hashable, type-faithful identity of a key ((name, kind, value), ...); 1 == 1.0 but "1" != 1."""
+    out: list[tuple[str, str, Any]] = []
+    for name, v in key:
+        v = _scalar(name, v)
+        if _is_missing(v):
+            out.append((name, "none", None))
+        elif isinstance(v, bool):
+            out.append((name, "bool", v))
+        elif isinstance(v, (int, float)):
+            out.append((name, "num", float(v)))
+        else:
+            out.append((name, "str", v))
+    return tuple(out)
+
+
+def task_id(task: Task) -> str:
+    """A hash of the task's fn and params: a resumed table must have been made by the same tasks."""
+    blob = json.dumps([task.fn, task.params], sort_keys=True, default=repr)
+    return hashlib.sha1(blob.encode()).hexdigest()[:16]
+
+
+# ---------------------------------------------------------------------------- the worker side
+def resolve(fn: str) -> Any:
+    """The function named ``"package.module:function"``."""
+    if ":" not in fn:
+        raise ValueError(f"Task.fn = {fn!r}: expected 'package.module:function'")
+    mod, name = fn.split(":", 1)
+    obj: Any = importlib.import_module(mod)
+    for part in name.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _short_traceback(exc: BaseException, limit: int = 6) -> str:
+    tb = traceback.format_exception(type(exc), exc, exc.__traceback__, limit=-limit)
+    return f"{type(exc).__name__}: {exc}\n" + "".join(tb[1:-1])[-2000:]
+
+
+def execute(fn: str, params: dict) -> dict[str, Any]:
+    """Run one task (in whatever process calls it): {"rows": [...] | None, "error": str | None, "wall_s"}.
+
+    Rows are normalised to Python scalars here, so that a row that is not Parquet-friendly is the
+    task's error (naming the column), not a failure of the whole sweep."""
+    t0 = time.perf_counter()
+    try:
+        out = resolve(fn)(**params)
+        rows_in = out if isinstance(out, list) else [out]
+        rows = []
+        for j, r in enumerate(rows_in):
+            if not isinstance(r, dict):
+                raise TypeError(f"{fn} returned {type(r).__name__} (row {j}); expected a dict or a list of dicts")
+            bad = [k for k in r if k in RUNNER_COLUMNS]
+            if bad:
+                raise ValueError(f"{fn}: row columns {bad} are reserved by the runner ({list(RUNNER_COLUMNS)})")
+            rows.append({str(k): _scalar(str(k), v) for k, v in r.items()})
+        if not rows:
+            raise ValueError(f"{fn} returned no rows")
+        return {"rows": rows, "error": None, "wall_s": time.perf_counter() - t0}
+    except Exception as exc:  # noqa: BLE001 - a failing task is a record, not the end of the sweep
+        return {"rows": None, "error": _short_traceback(exc), "wall_s": time.perf_counter() - t0}
+
+
+# ---------------------------------------------------------------------------- Parquet table
+def _column_kinds(values: list[Any]) -> set[str]:
+    kinds = set()
+    for v in values:
+        if _is_missing(v):
+            continue
+        kinds.add("bool" if isinstance(v, bool) else "num" if isinstance(v, (int, float)) else "str")
+    return kinds
+
+
+def frame(rows: list[dict[str, Any]], key_names: Sequence[str]) -> pd.DataFrame:
+    """Rows (dicts of scalars) as a DataFrame sorted by key then task_row: the key columns, the
+    rows' own columns (first seen first), the runner's columns. Every frame the runner returns or
+    reads is built here, so a table read back equals the frame of the run that wrote it."""
+    rows = sorted(rows, key=lambda r: tuple(order_key(r.get(k)) for k in key_names) + (r.get("task_row", 0),))
+    cols: list[str] = list(key_names)
+    seen = set(cols) | set(RUNNER_COLUMNS)
+    for r in rows:
+        for c in r:
+            if c not in seen:
+                seen.add(c)
+                cols.append(c)
+    cols += [c for c in RUNNER_COLUMNS if any(c in r for r in rows)]
+    data = {}
+    for c in cols:
+        vals = [r.get(c) for r in rows]
+        kinds = _column_kinds(vals)
+        if len(kinds) > 1:  # mixed kinds (e.g. road 0.3 and "snow"): an object column of the values
+            data[c] = pd.Series(vals, dtype=object)
+        elif kinds == {"num"} and all(isinstance(v, int) for v in vals):
+            data[c] = pd.Series(vals, dtype="int64")
+        elif kinds == {"num"} and all(_is_missing(v) or isinstance(v, int) for v in vals):
+            data[c] = pd.Series([pd.NA if _is_missing(v) else v for v in vals], dtype="Int64")
+        elif kinds == {"num"}:
+            data[c] = pd.Series([np.nan if v is None else float(v) for v in vals], dtype="float64")
+        elif kinds == {"bool"} and all(isinstance(v, bool) for v in vals):
+            data[c] = pd.Series(vals, dtype=bool)
+        else:  # strings, bools with missing values, all missing
+            data[c] = pd.Series([None if _is_missing(v) else v for v in vals], dtype=object)
+    return pd.DataFrame(data, columns=cols, index=pd.RangeIndex(len(rows)))
+
+
+def _records(df: pd.DataFrame) -> list[dict[str, Any]]:
+    """A frame back to rows of Python scalars (missing values as None)."""
+    out = []
+    for rec in df.to_dict("records"):
+        out.append({k: None if _is_missing(v) else _scalar(k, v) for k, v in rec.items()})
+    return out
+
+
+def git_commit() -> str:
+    """``git rev-parse HEAD`` of this source tree ("unknown" outside a checkout)."""
+    try:
+        r = subprocess.run(["git", "rev-parse", "HEAD"], cwd=pathlib.Path(__file__).resolve().parent,
+                           capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return r.stdout.strip() if r.returncode == 0 and r.stdout.strip() else "unknown"
+
+
+def package_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("friction_env")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def read_table(path: str | os.PathLike) -> tuple[pd.DataFrame, dict[str, Any]]:
+    """A runner table and its metadata (the ``friction_env`` JSON of the Parquet schema)."""
+    import pyarrow.parquet as pq
+
+    t = pq.read_table(path)
+    meta = json.loads((t.schema.metadata or {}).get(METADATA_KEY, b"{}"))
+    df = t.to_pandas()
+    for c in meta.get("json_columns", []):
+        df[c] = pd.Series([None if _is_missing(v) else json.loads(v) for v in df[c]], dtype=object)
+    return frame(_records(df), meta.get("key_columns", [])), meta
+
+
+def write_table(path: pathlib.Path, df: pd.DataFrame, meta: dict[str, Any]) -> None:
+    """Write atomically (temporary file, fsync, rename). Columns of mixed kinds are JSON text
+    (listed in the metadata's ``json_columns`` and decoded by :func:`read_table`)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    df = df.copy()
+    json_cols = []
+    for c in df.columns:
+        if df[c].dtype == object and len(_column_kinds(list(df[c]))) > 1:
+            df[c] = [None if _is_missing(v) else json.dumps(v) for v in df[c]]
+            json_cols.append(c)
+    meta = {**meta, "json_columns": json_cols}
+    t = pa.Table.from_pandas(df, preserve_index=False)
+    t = t.replace_schema_metadata({**(t.schema.metadata or {}), METADATA_KEY: json.dumps(meta, default=repr)})
+    tmp = path.with_name(path.name + ".tmp")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pq.write_table(t, tmp)
+    with open(tmp, "rb") as f:
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+class _Store:
+    """The table: rows by task key, an append-only journal, and the Parquet file."""
+
+    def __init__(self, path: pathlib.Path | None, key_names: list[str], meta: dict[str, Any]):
+        self.path = path
+        self.key_names = key_names
+        self.meta = meta
+        self.rows: dict[tuple, list[dict[str, Any]]] = {}
+        self.old_meta: dict[str, Any] = {}
+        self._journal: Any = None
+        if path is None:
+            return
+        self.journal_path = path.with_name(path.name + ".journal.jsonl")
+        if path.exists():
+            df, self.old_meta = read_table(path)
+            old_keys = self.old_meta.get("key_columns", list(df.columns[:0]))
+            for r in _records(df):
+                self._put(r, old_keys)
+        if self.journal_path.exists():  # a crashed run's rows: merged before anything else
+            for r in self._read_journal():
+                self._put(r, self.old_meta.get("key_columns", key_names))
+            self.flush(runs_entry=None)
+
+    def _read_journal(self) -> Iterator[dict[str, Any]]:
+        """The journal's rows; one line holds one task's rows, so a torn last line (a killed run)
+        drops exactly the task being written."""
+        with open(self.journal_path) as f:
+            for line in f:
+                try:
+                    rows = json.loads(line)
+                except json.JSONDecodeError:
+                    continue
+                yield from rows
+
+    def _put(self, r: dict[str, Any], key_names: Sequence[str]) -> None:
+        k = _key_of([(n, r.get(n)) for n in key_names])
+        lst = self.rows.setdefault(k, [])
+        if r.get("task_row", 0) == 0:
+            lst.clear()  # a task's rows replace the previous attempt's (an error retried)
+        lst.append(r)
+
+    def status(self, key: tuple) -> tuple[str | None, str | None]:
+        rs = self.rows.get(key)
+        if not rs:
+            return None, None
+        return ("ok" if all(r.get("status") == "ok" for r in rs) else "error"), rs[0].get("task_id")
+
+    def add(self, key: tuple, rows: list[dict[str, Any]]) -> None:
+        self.rows[key] = rows
+        if self.path is None:
+            return
+        if self._journal is None:
+            self.journal_path.parent.mkdir(parents=True, exist_ok=True)
+            self._journal = open(self.journal_path, "a")
+        self._journal.write(json.dumps(rows) + "\n")
+        self._journal.flush()
+        os.fsync(self._journal.fileno())
+
+    def all_rows(self) -> list[dict[str, Any]]:
+        return [r for rs in self.rows.values() for r in rs]
+
+    def flush(self, runs_entry: dict[str, Any] | None) -> None:
+        """Merge everything into the Parquet file (atomic), then drop the journal."""
+        if self.path is None:
+            return
+        if self._journal is not None:
+            self._journal.close()
+            self._journal = None
+        runs = list(self.old_meta.get("runs", []))
+        if runs_entry is not None:
+            runs.append(runs_entry)
+        meta = {**(self.meta if runs_entry is not None else self.old_meta or self.meta), "runs": runs,
+                "key_columns": self.key_names if runs_entry is not None else
+                self.old_meta.get("key_columns", self.key_names)}
+        write_table(self.path, frame(self.all_rows(), meta["key_columns"]), meta)
+        self.old_meta = meta
+        if self.journal_path.exists():
+            self.journal_path.unlink()
+
+
+# ---------------------------------------------------------------------------- backends
+def _iter_local(items: list[tuple[int, Task]], workers: int | None, key_names: list[str]) -> Iterator[Any]:
+    if not workers or workers <= 1:
+        for i, t in items:
+            yield i, execute(t.fn, t.params)
+        return
+    ctx = multiprocessing.get_context("spawn")
+    ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    try:
+        futs = {ex.submit(execute, t.fn, t.params): i for i, t in items}
+        for f in cf.as_completed(futs):
+            try:
+                res = f.result()
+            except Exception as exc:  # noqa: BLE001 - a dead worker (BrokenProcessPool) is the task's error
+                res = {"rows": None, "error": _short_traceback(exc), "wall_s": float("nan")}
+            yield futs[f], res
+    finally:
+        ex.shutdown(wait=True, cancel_futures=True)
+
+
+def _iter_ray(items: list[tuple[int, Task]], workers: int | None, address: str | None,
+              key_names: list[str]) -> Iterator[Any]:
+    try:
+        import ray
+    except ImportError as exc:
+        raise ImportError(RAY_MISSING) from exc
+    started = False
+    if not ray.is_initialized():
+        if address:
+            ray.init(address=address, logging_level=logging.ERROR, log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers or os.cpu_count(), include_dashboard=False, logging_level=logging.ERROR,
+                     log_to_driver=False)
+        started = True
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=0)(execute)
+        refs = {remote.remote(t.fn, t.params): i for i, t in items}
+        pending = list(refs)
+        try:
+            while pending:
+                done, pending = ray.wait(pending, num_returns=1)
+                for ref in done:
+                    try:
+                        res = ray.get(ref)
+                    except Exception as exc:  # noqa: BLE001 - a worker crash is the task's error
+                        res = {"rows": None, "error": _short_traceback(exc), "wall_s": float("nan")}
+                    yield refs[ref], res
+        finally:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+# ---------------------------------------------------------------------------- the entry point
+def run_tasks(tasks: Sequence[Task], *, backend: str = "local", workers: int | None = None,
+              ray_address: str | None = None, table: str | os.PathLike | None = None,
+              metadata: dict | None = None, progress: bool = True, stop_after: int | None = None) -> pd.DataFrame:
+    """Run the tasks; the rows of every task (with those kept from ``table``) sorted by key.
+
+    See the module docstring for the row contract, the backends, resume and the test hook."""
+    if backend not in ("local", "ray"):
+        raise ValueError(f"backend = {backend!r}; allowed: ['local', 'ray']")
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise ValueError(f"workers = {workers!r}; allowed: None or an integer >= 1")
+    if stop_after is not None and stop_after < 1:
+        raise ValueError(f"stop_after = {stop_after!r}; allowed: None or an integer >= 1")
+    key_names: list[str] = []
+    for t in tasks:
+        for n, _ in t.key:
+            if n not in key_names:
+                key_names.append(n)
+    clash = [n for n in key_names if n in RUNNER_COLUMNS]
+    if clash:
+        raise ValueError(f"key columns {clash} are reserved by the runner ({list(RUNNER_COLUMNS)})")
+    keys = [_key_of(t.key) for t in tasks]
+    seen: dict[tuple, int] = {}
+    for i, k in enumerate(keys):
+        if k in seen:
+            raise ValueError(f"duplicate task key {dict(tasks[i].key)} (tasks {seen[k]} and {i})")
+        seen[k] = i
+    for t in tasks:
+        json.dumps(t.params)  # params define the task: they must be JSON-able (TypeError names the value)
+    meta = {"metadata": metadata or {}, "version": package_version(), "git_commit": git_commit(),
+            "run_date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")}
+    store = _Store(pathlib.Path(table) if table is not None else None, key_names, meta)
+    if store.old_meta.get("key_columns") not in (None, key_names) and store.rows:
+        raise ValueError(f"table {table}: its key columns {store.old_meta['key_columns']} differ from the tasks' "
+                         f"{key_names}")
+    todo: list[tuple[int, Task]] = []
+    for i, (t, k) in enumerate(zip(tasks, keys)):
+        st, tid = store.status(k)
+        if st == "ok":
+            if tid is not None and tid != task_id(t):
+                raise ValueError(f"table {table}: task {dict(t.key)} is there with other params (task_id {tid} "
+                                 f"!= {task_id(t)}); use another table or remove it")
+            continue
+        todo.append((i, t))
+    bar = None
+    if progress and todo:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(todo), desc=f"tasks ({backend})", file=sys.stderr, unit="task",
+                   mininterval=1.0, dynamic_ncols=True)
+    written = 0
+    n_ok = n_err = 0
+    t_start = time.perf_counter()
+    try:
+        it = (_iter_local(todo, workers, key_names) if backend == "local"
+              else _iter_ray(todo, workers, ray_address, key_names))
+        try:
+            for i, res in it:
+                t = tasks[i]
+                base = {n: _scalar(n, v) for n, v in t.key}
+                tid = task_id(t)
+                rows: list[dict[str, Any]] = []
+                if res["rows"] is not None:
+                    clash_err = None
+                    for j, r in enumerate(res["rows"]):
+                        for n, v in base.items():
+                            if n in r and _key_of([(n, r[n])]) != _key_of([(n, v)]):
+                                clash_err = f"row {j} column {n!r} = {r[n]!r} differs from the task key's {v!r}"
+                        rows.append({**base, **r, "task_row": j, "status": "ok", "error": None,
+                                     "wall_s": res["wall_s"], "task_id": tid})
+                    if clash_err:
+                        res = {"rows": None, "error": f"ValueError: {clash_err}", "wall_s": res["wall_s"]}
+                if res["rows"] is None:
+                    rows = [{**base, "task_row": 0, "status": "error", "error": res["error"],
+                             "wall_s": res["wall_s"], "task_id": tid}]
+                    n_err += 1
+                else:
+                    n_ok += 1
+                store.add(keys[i], rows)
+                written += len(rows)
+                if bar is not None:
+                    bar.update(1)
+                    if n_err:
+                        bar.set_postfix(errors=n_err, refresh=False)
+                if stop_after is not None and written >= stop_after:
+                    raise SweepInterrupted(f"stop_after = {stop_after}: interrupted after {written} rows "
+                                           f"({n_ok + n_err} tasks) of this run")
+        finally:
+            close = getattr(it, "close", None)
+            if close is not None:
+                close()
+    finally:
+        if bar is not None:
+            bar.close()
+        store.flush({"run_date": meta["run_date"], "git_commit": meta["git_commit"], "version": meta["version"],
+                     "backend": backend, "workers": workers, "tasks_run": n_ok + n_err, "tasks_failed": n_err,
+                     "tasks_skipped": len(tasks) - len(todo), "wall_s": time.perf_counter() - t_start})
+    wanted = set(keys)
+    rows_out = [r for k, rs in store.rows.items() if k in wanted for r in rs]
+    return frame(rows_out, key_names)
+
+
+def records(df: pd.DataFrame, columns: Sequence[str] | None = None) -> list[dict[str, Any]]:
+    """The rows of a run_tasks frame as dicts of Python scalars (missing values None): ``columns`` in
+    that order (a column the frame lacks is an error), or every column but the runner's. Raises if
+    a task errored (a benchmark's records must be complete)."""
+    if "status" in df and (df["status"] != "ok").any():
+        bad = df[df["status"] != "ok"]
+        raise RuntimeError(f"{len(bad)} of {len(df)} task(s) failed; first {bad.iloc[0].to_dict()}")
+    cols = list(columns) if columns is not None else [c for c in df.columns if c not in RUNNER_COLUMNS]
+    missing = [c for c in cols if c not in df.columns]
+    if missing:
+        raise KeyError(f"columns {missing} not in the frame; it has {list(df.columns)}")
+    out = []
+    for rec in df[cols].to_dict("records"):
+        out.append({k: (None if _is_missing(v) else _scalar(k, v)) for k, v in rec.items()})
+    return out
+
+
+# ---------------------------------------------------------------------------- helpers for tests and timing
+def noop(i: int = 0) -> dict[str, Any]:
+    """A task that does nothing (the runner's per-task overhead): ``{"value": i}``."""
+    return {"value": i}
+
+
+def probe(i: int, fail: bool = False, n_rows: int = 1, sleep_s: float = 0.0,
+          hard_exit: bool = False) -> list[dict[str, Any]]:
+    """A test task: ``n_rows`` rows ``{"sub": j, "value": i * 10 + j, "half": value / 2}``; a
+    ValueError when ``fail``; ``hard_exit`` kills the process (``os._exit(3)``: no clean-up, as a
+    crash or SIGKILL would)."""
+    if sleep_s:
+        time.sleep(sleep_s)
+    if hard_exit:
+        os._exit(3)
+    if fail:
+        raise ValueError(f"probe {i}: injected failure")
+    return [{"sub": j, "value": i * 10 + j, "half": (i * 10 + j) / 2.0} for j in range(n_rows)]
+
+
+def task_records(df: pd.DataFrame, tasks: Sequence[Task], columns: Sequence[str] | None = None) -> list[dict[str, Any]]:
+    """:func:`records` in the order of ``tasks`` (each task's rows in their returned order): a
+    benchmark's records as its own loops produced them. With ``columns``, a non-runner column of
+    the frame missing from them is an error (nothing is dropped silently)."""
+    if columns is not None:
+        extra = [c for c in df.columns if c not in RUNNER_COLUMNS and c not in columns]
+        if extra:
+            raise KeyError(f"frame columns {extra} not in the record columns {list(columns)}")
+    index = {_key_of(t.key): i for i, t in enumerate(tasks)}
+    name_sets = list(dict.fromkeys(tuple(n for n, _ in t.key) for t in tasks))
+    pos = []
+    for r in df.to_dict("records"):
+        for names in name_sets:
+            k = _key_of([(n, None if _is_missing(r.get(n)) else r.get(n)) for n in names])
+            if k in index:
+                pos.append(index[k])
+                break
+        else:
+            raise KeyError(f"a row of the frame belongs to none of the tasks: {r}")
+    order = sorted(range(len(df)), key=lambda j: (pos[j], int(df["task_row"].iloc[j])))
+    return records(df.iloc[order], columns)
+
+
+
+def probe_value(value: Any) -> dict[str, Any]:
+    """A test task returning ``{"value": value}`` as given (e.g. a non-scalar, which is the task's error)."""
+    return {"value": value}
+
+
+def add_runner_options(p: Any) -> None:
+    """``--backend`` / ``--workers`` / ``--ray-address`` of a benchmark subcommand (default: in-process)."""
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="where the episode grid runs (default local)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local: worker processes (default: in this process); ray: CPUs of a new local cluster")
+    p.add_argument("--ray-address", dest="ray_address", default=None,
+                   help="an existing Ray cluster (auto, HEAD:6379); default: a new local one")
