@@ -390,6 +390,8 @@ def run(args: argparse.Namespace, parts: list[Part] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     parts = _select(PARTS if parts is None else parts, getattr(args, "parts", None))
     if getattr(args, "render_only", False):
+        if not (out / "report.json").exists():
+            raise SystemExit(f"{out / 'report.json'}: no manifest to re-render; run the report first")
         manifest = json.loads((out / "report.json").read_text())
         args.full = bool(manifest.get("full", args.full))
         keep = {p.name for p in parts}
