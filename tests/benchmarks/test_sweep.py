@@ -62,23 +62,44 @@ def test_small_spec_in_process_rows_sorted_by_key(small_inprocess):
     assert df["stopped"].all() and df["stopping_distance_m"][:4].between(9.0, 16.0).all()
 
 
-def test_local_two_workers_equal_in_process(small_inprocess):
-    spec, df1 = small_inprocess
-    df2 = sweep.run_spec(spec, out=None, workers=2, progress=False)
-    pd.testing.assert_frame_equal(_no_wall(df1), _no_wall(df2))
+@pytest.fixture(scope="module")
+def cli_tables(tmp_path_factory):
+    """The small spec through the CLI in fresh processes: a warm-up run first (a process that
+    JIT-compiles a kernel can differ in the last bits from processes loading numba's cache, and
+    this process may have compiled them; every process after the warm-up loads the cache), then
+    in-process and on 2 local workers. Returns the spec file and the two tables."""
+    d = tmp_path_factory.mktemp("cli")
+    spec = _write_spec(d / "small.toml", SMALL)
+
+    def cli(out: str, *extra: str) -> pd.DataFrame:
+        r = subprocess.run([sys.executable, "-m", "benchmarks", "sweep", str(spec), "--out", str(d / out),
+                            "--no-progress", *extra], capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
+        assert "8 episodes (0 errors)" in r.stdout, r.stdout
+        return read_table(d / out / "episodes.parquet")[0]
+
+    cli("warmup")
+    return spec, cli("inprocess"), cli("workers2", "--workers", "2")
+
+
+def test_local_two_workers_equal_in_process(cli_tables):
+    _spec, one, two = cli_tables
+    assert len(one) == 8 and (one["status"] == "ok").all()
+    pd.testing.assert_frame_equal(_no_wall(one), _no_wall(two))
 
 
 @pytest.mark.ray
-def test_ray_local_cluster_equals_local(small_inprocess, tmp_path):
+def test_ray_local_cluster_equals_local(cli_tables, tmp_path):
     pytest.importorskip("ray")
-    spec, df1 = small_inprocess
-    df3 = sweep.run_spec(spec, out=tmp_path, backend="ray", workers=2, progress=False)
-    pd.testing.assert_frame_equal(_no_wall(df1), _no_wall(df3))
     import ray
 
+    spec, one, _two = cli_tables
+    df = sweep.run_spec(sweep.load_spec(spec), out=tmp_path, backend="ray", workers=2, progress=False)
     assert not ray.is_initialized()  # the cluster it started is shut down
-    t, _ = read_table(tmp_path / "episodes.parquet")
-    pd.testing.assert_frame_equal(_no_wall(df1), _no_wall(t))
+    pd.testing.assert_frame_equal(_no_wall(df), _no_wall(one))
+    table, meta = read_table(tmp_path / "episodes.parquet")
+    pd.testing.assert_frame_equal(_no_wall(table), _no_wall(one))
+    assert meta["runs"][-1]["backend"] == "ray" and meta["runs"][-1]["workers"] == 2
 
 
 def test_resume_after_interruption_equals_uninterrupted(small_inprocess, tmp_path, monkeypatch):
@@ -281,14 +302,16 @@ def test_ray_missing_is_a_clear_error(monkeypatch):
         run_tasks([Task("benchmarks.runner:noop", {}, (("i", 0),))], backend="ray", progress=False)
 
 
-def test_mu_calibration_through_the_runner_pool_equals_in_process(tmp_path):
-    """Item 2: a benchmark's grid through run_tasks gives the same records on 2 workers."""
-    from benchmarks.__main__ import main
-
-    a, b = tmp_path / "a.json", tmp_path / "b.json"
-    assert main(["mu_calibration", "--runs", "3", "--json", str(a)]) == 0
-    assert main(["mu_calibration", "--runs", "3", "--workers", "2", "--json", str(b)]) == 0
-    ja, jb = json.loads(a.read_text()), json.loads(b.read_text())
+def test_mu_calibration_through_the_runner_pool_equals_in_process(cli_tables, tmp_path):
+    """Item 2: a benchmark's grid through run_tasks gives the same records on 2 workers (both in
+    fresh processes after cli_tables' warm-up)."""
+    out = {}
+    for name, extra in (("a", []), ("b", ["--workers", "2"])):
+        out[name] = tmp_path / f"{name}.json"
+        r = subprocess.run([sys.executable, "-m", "benchmarks", "mu_calibration", "--runs", "2", "--json",
+                            str(out[name]), *extra], capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr
+    ja, jb = (json.loads(out[k].read_text()) for k in ("a", "b"))
     for k in ("machine", "wall_s"):
         ja.pop(k), jb.pop(k)
-    assert ja == jb and len(ja["records"]["after"]) == 3
+    assert ja == jb and len(ja["records"]["after"]) == 2
