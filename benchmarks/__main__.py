@@ -7,7 +7,7 @@ import importlib
 import sys
 
 SUBCOMMANDS = ["throughput", "vehicle_core", "mu_tracking", "robustness", "decision_params", "stopping_distance",
-               "soak", "mu_calibration", "following", "learned_braking", "report", "sweep"]
+               "soak", "mu_calibration", "following", "learned_braking", "report", "sweep", "highway"]
 
 
 def main(argv: list[str] | None = None) -> int:

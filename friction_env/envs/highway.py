@@ -161,6 +161,9 @@ class HighwayFrictionConfig:
     control_dt_s: float = 0.025
     traffic_efficiency: float = 0.9
     radar: Any = field(default_factory=RadarConfig)
+    #: loss of stability (as Following-v0): |sideslip| or |yaw rate| beyond these ends the episode as a crash
+    max_sideslip_rad: float = 0.35
+    max_yaw_rate_radps: float = 1.5
 
     def __post_init__(self) -> None:
         r = as_road(self.road)
@@ -173,6 +176,8 @@ class HighwayFrictionConfig:
             raise ConfigError(f"obs_mode = {self.obs_mode!r}; allowed: {list(OBS_MODES)}")
         check_range("assumed_mu", self.assumed_mu, 0.0, 1.5, lo_open=True)
         check_range("traffic_efficiency", self.traffic_efficiency, 0.0, 1.0, lo_open=True)
+        check_range("max_sideslip_rad", self.max_sideslip_rad, 0.0, 1.5, lo_open=True, unit="rad")
+        check_range("max_yaw_rate_radps", self.max_yaw_rate_radps, 0.0, 10.0, lo_open=True, unit="rad/s")
 
 
 class _StackDriven:
@@ -183,14 +188,40 @@ class _StackDriven:
     impact: Any
     action: dict
 
-    def bind_stack(self, stack: VehicleStack, obs_mode: str, assumed_mu: float) -> None:
+    unstable: bool = False
+
+    def bind_stack(self, stack: VehicleStack, obs_mode: str, assumed_mu: float,
+                   limits: tuple[float, float] = (0.35, 1.5)) -> None:
         """The stack (car 0) this vehicle's motion comes from; the obs mode sets the accel
-        controller's feedback (oracle: the truth) and the mu its slip cap trusts."""
+        controller's feedback (oracle: the truth) and the mu its slip cap trusts; ``limits``
+        (sideslip [rad], yaw rate [rad/s]) the loss of stability."""
         self.stack = stack
+        self.limits = limits
+        self.unstable = False
         self.feedback = "true" if obs_mode == "oracle" else "estimated"
         self.cap_mode = {"estimated": L.CAP_ESTIMATED, "oracle": L.CAP_TRUE, "assumed": L.CAP_FIXED}[obs_mode]
         self.cap_value = float(assumed_mu)
         self._bufs = (np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1))
+
+    #: lateral controller of the lane-following egos (StackMDPVehicle, StackLaneVehicle)
+    LANE_KP_PER_S2 = 0.4  # lateral-offset gain (omega_n = 0.63 rad/s: a lane change in ~4 s)
+    LANE_KD_PER_S = 1.0  # lateral-speed gain (damping ratio 0.8)
+    LANE_MAX_LAT_ACCEL_MPS2 = 3.0  # the lane change's lateral acceleration limit
+
+    def steering_control(self, target_lane_index: Any) -> float:
+        """Steering towards the target lane for a car with tyres (replaces highway-env's, whose
+        heading-rate controller is tuned for its kinematic bicycle: on the 8-DOF car at 25 m/s it
+        asks for 15 degrees of road-wheel angle and spins the car on dry asphalt, measured). A
+        PD on the lateral offset from the lane centre and the lateral speed gives a lateral
+        acceleration, limited to ``LANE_MAX_LAT_ACCEL_MPS2``, turned into the kinematic steering
+        angle atan(L a_y / v^2); evaluated each simulation frame like highway-env's."""
+        lane = self.road.network.get_lane(target_lane_index)  # type: ignore[attr-defined]
+        s, lat = lane.local_coordinates(self.position)  # type: ignore[attr-defined]
+        err = (float(self.heading) - float(lane.heading_at(s)) + math.pi) % (2.0 * math.pi) - math.pi  # type: ignore
+        v = max(float(self.speed), 1.0)  # type: ignore[attr-defined]
+        a_y = -self.LANE_KP_PER_S2 * float(lat) - self.LANE_KD_PER_S * v * math.sin(err)
+        a_y = min(max(a_y, -self.LANE_MAX_LAT_ACCEL_MPS2), self.LANE_MAX_LAT_ACCEL_MPS2)
+        return math.atan(float(self.stack.vehicle.wheelbase_m) * a_y / (v * v))
 
     def step(self, dt: float) -> None:  # overrides highway-env's kinematic bicycle
         st = self.stack
@@ -214,6 +245,11 @@ class _StackDriven:
         if self.impact is not None:  # highway-env's collision response
             self.crashed = True
             self.impact = None
+        beta = math.atan2(x[D.X_VY], max(abs(x[D.X_VX]), 1.0))
+        if abs(beta) > self.limits[0] or abs(x[D.X_R]) > self.limits[1]:
+            # a spin (e.g. hard braking in a lane change on a wet road): ends the episode as a crash
+            self.unstable = True
+            self.crashed = True
         self.on_state_update()  # type: ignore[attr-defined]
 
 
@@ -387,7 +423,7 @@ class FrictionHighwayEnv(HighwayEnvFast):
         else:
             cls = StackMDPVehicle
         ego = cls(self.road, old.position.copy(), old.heading, old.speed)
-        ego.bind_stack(self.stack, f.obs_mode, f.assumed_mu)
+        ego.bind_stack(self.stack, f.obs_mode, f.assumed_mu, (f.max_sideslip_rad, f.max_yaw_rate_radps))
         st = self.stack
         # the ego's noise streams from the reset seed and an episode counter, not from np_random: the
         # traffic is then highway-env's own draw (the same as highway-fast-v0's for the same seed)
@@ -586,6 +622,7 @@ class FrictionHighwayEnv(HighwayEnvFast):
         info["stopping_distance_band_m"] = (float(H[H_SD_LO]), float(H[H_SD_HI]))
         ego = self.vehicle
         info["cost"] = float(ego.crashed) if ego is not None else 0.0
+        info["unstable"] = bool(getattr(ego, "unstable", False))
         info["ego_x_m"] = float(self.stack.X[0, D.X_X])  # along the road (highway-env's x)
         info["lane_index"] = int(ego.lane_index[2]) if ego is not None else -1
         # truth for the benchmarks: the gap and time to collision to the vehicle ahead in the lane

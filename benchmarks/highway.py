@@ -1,0 +1,311 @@
+"""``python -m benchmarks highway``: highway-env traffic on slippery roads around the 8-DOF ego.
+
+Every surface x agent x obs mode x seed is one episode of ``friction_env/Highway-v0``
+(highway-env's ``highway-fast`` traffic: 3 lanes, 20 vehicles, 5 Hz simulation; here the policy
+runs at 5 Hz with ``LaneAccelAction`` and an episode lasts 40 s), run through the sweep runner
+(``benchmarks.runner``: ``--backend local|ray``). Per episode: crashed (highway-env's collision or
+our loss of stability, split into ``collided`` / ``unstable``), distance, mean speed, the
+minimum time to collision to the vehicle ahead in the ego's lane and the time spent below 1.5 s
+(TTC exposure), lane changes, and the mu error the observation carried. Summaries per agent x obs
+mode (collisions per 100 km over the summed distance, mean speed, ...), and the cost of
+estimation: estimated - oracle and assumed - oracle per agent.
+
+Grids: ``--full`` (the CLI default) every surface, agent and obs mode with ``--seeds`` (5) seeds;
+the quick grid (``full=False``, used by the report) wet asphalt, snow and the wet -> ice stretch,
+every agent and obs mode, 2 seeds (72 episodes, ~3 min in one process on this 2-core machine).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+import numpy as np
+
+from ._common import machine, plots_dir, pyplot, write_json
+from .runner import Task, add_runner_options, run_tasks
+
+ENV_ID = "friction_env/Highway-v0"
+#: surfaces: a library surface across all lanes, a stretch across all lanes, a stretch in one lane
+SURFACES = ("dry_asphalt", "wet_asphalt", "snow", "ice", "wet_to_ice", "icy_middle_lane")
+QUICK_SURFACES = ("wet_asphalt", "snow", "wet_to_ice")
+OBS_MODES = ("estimated", "oracle", "assumed")
+AGENTS = ("highway_brake_ratio_logic", "friction_idm", "idm_mobil", "following-ppo-estimated")
+ICE_FROM_M, ICE_TO_M = 400.0, 800.0  # the ego starts near x = 200 m (highway-env's placement)
+TTC_EXPOSURE_S = 1.5
+METRICS = ("crashed", "collided", "unstable", "distance_m", "time_s", "mean_speed_mps", "min_ttc_s",
+           "ttc_exposure_s", "lane_changes", "mean_abs_mu_error", "mean_mu_true", "steps", "episode_wall_s")
+
+
+def road_for(surface: str) -> Any:
+    from friction_env.envs.highway import lane_road
+    from friction_env.road import DistancePatchRoad
+
+    if surface == "wet_to_ice":
+        return DistancePatchRoad((ICE_FROM_M, ICE_TO_M), ("wet_asphalt", "ice", "wet_asphalt"))
+    if surface == "icy_middle_lane":
+        ice = DistancePatchRoad((ICE_FROM_M, ICE_TO_M), ("wet_asphalt", "ice", "wet_asphalt"))
+        return lane_road(["wet_asphalt", ice, "wet_asphalt"])
+    if surface not in SURFACES:
+        raise ValueError(f"surface = {surface!r}; allowed: {list(SURFACES)}")
+    return surface
+
+
+def make_agent(name: str) -> Any:
+    from agents.highway import FollowingPolicyOnHighway, FrictionIDM, HighwayBrakeRatioLogic
+
+    if name == "highway_brake_ratio_logic":
+        return HighwayBrakeRatioLogic()
+    if name == "friction_idm":
+        return FrictionIDM()
+    if name == "idm_mobil":
+        return FrictionIDM(friction_aware=False)
+    if name.startswith("following-"):
+        return FollowingPolicyOnHighway(name)
+    raise ValueError(f"agent = {name!r}; allowed: {list(AGENTS)} or another shipped following-* policy")
+
+
+def make_env(surface: str, obs_mode: str, duration_s: float = 40.0, policy_hz: int = 5) -> Any:
+    import gymnasium as gym
+
+    import friction_env  # noqa: F401  (registers the ids)
+
+    return gym.make(ENV_ID, road=road_for(surface), obs_mode=obs_mode,
+                    config={"action": {"type": "LaneAccelAction"}, "policy_frequency": int(policy_hz),
+                            "duration": int(round(duration_s * policy_hz))})
+
+
+def rollout(env: Any, agent: Any, seed: int) -> dict[str, Any]:
+    """One episode; the metrics of ``METRICS``."""
+    t0 = time.perf_counter()
+    agent.bind(env)
+    obs, info = env.reset(seed=seed)
+    agent.reset()
+    dt = 1.0 / float(env.unwrapped.config["policy_frequency"])
+    x0, lane = float(info["ego_x_m"]), int(info["lane_index"])
+    speeds, errs, mus = [], [], []
+    min_ttc, exposure, changes, steps = np.inf, 0.0, 0, 0
+    term = trunc = False
+    while not (term or trunc):
+        obs, _r, term, trunc, info = env.step(agent.act(obs, info))
+        steps += 1
+        speeds.append(float(info["speed"]))
+        errs.append(abs(float(info["mu_obs"]) - float(info["mu_true"])))
+        mus.append(float(info["mu_true"]))
+        ttc = float(info["ttc_s"])
+        min_ttc = min(min_ttc, ttc)
+        exposure += dt if ttc < TTC_EXPOSURE_S else 0.0
+        changes += int(info["lane_index"]) != lane
+        lane = int(info["lane_index"])
+    crashed = bool(info["crashed"])
+    unstable = bool(info["unstable"])
+    return {"crashed": crashed, "collided": crashed and not unstable, "unstable": unstable,
+            "distance_m": float(info["ego_x_m"]) - x0, "time_s": steps * dt,
+            "mean_speed_mps": float(np.mean(speeds)) if speeds else 0.0,
+            "min_ttc_s": float(min_ttc) if np.isfinite(min_ttc) else None, "ttc_exposure_s": exposure,
+            "lane_changes": changes, "mean_abs_mu_error": float(np.mean(errs)) if errs else None,
+            "mean_mu_true": float(np.mean(mus)) if mus else None, "steps": steps,
+            "episode_wall_s": time.perf_counter() - t0}
+
+
+def episode(surface: str, agent: str, obs_mode: str, seed: int, duration_s: float = 40.0,
+            policy_hz: int = 5) -> dict[str, Any]:
+    """The runner's task: one episode of the grid."""
+    env = make_env(surface, obs_mode, duration_s, policy_hz)
+    try:
+        return rollout(env, make_agent(agent), seed)
+    finally:
+        env.close()
+
+
+# ---------------------------------------------------------------------------- the sweep adapter
+SWEEP_CONFIG_KEYS = ("surface", "obs_mode", "duration_s", "policy_hz")
+
+
+def check_sweep_config(config: dict[str, Any]) -> None:
+    bad = sorted(set(config) - set(SWEEP_CONFIG_KEYS))
+    if bad:
+        raise ValueError(f"unknown config key(s) {bad} of {ENV_ID}; allowed: {list(SWEEP_CONFIG_KEYS)}")
+    if "surface" in config:
+        road_for(config["surface"])
+    if config.get("obs_mode", "estimated") not in OBS_MODES:
+        raise ValueError(f"obs_mode = {config['obs_mode']!r}; allowed: {list(OBS_MODES)}")
+    if not 5.0 <= float(config.get("duration_s", 40.0)) <= 600.0:
+        raise ValueError(f"duration_s = {config['duration_s']!r}; allowed: 5 to 600 s")
+    if int(config.get("policy_hz", 5)) not in (1, 5):
+        raise ValueError(f"policy_hz = {config['policy_hz']!r}; allowed: 1 or 5 (simulation at 5 Hz)")
+
+
+def sweep_episode(config: dict[str, Any], agent: Any, seed: int) -> dict[str, Any]:
+    """The sweep adapter's episode: ``config`` keys of ``SWEEP_CONFIG_KEYS``."""
+    env = make_env(config.get("surface", "wet_asphalt"), config.get("obs_mode", "estimated"),
+                   float(config.get("duration_s", 40.0)), int(config.get("policy_hz", 5)))
+    try:
+        return rollout(env, agent, seed)
+    finally:
+        env.close()
+
+
+def _register() -> None:
+    from .sweep import register_adapter
+
+    register_adapter(ENV_ID, {a: (lambda a=a: make_agent(a)) for a in AGENTS}, "benchmarks.highway:sweep_episode",
+                     METRICS, check_sweep_config, config_keys=SWEEP_CONFIG_KEYS,
+                     description="highway-env traffic around the 8-DOF ego (LaneAccelAction, 5 Hz policy)")
+
+
+try:
+    _register()
+except ImportError:  # pragma: no cover - the sweep module is optional here
+    pass
+
+
+# ---------------------------------------------------------------------------- summaries
+def summarise(records: list[dict[str, Any]], key: tuple[str, ...]) -> list[dict[str, Any]]:
+    groups: dict[tuple, list[dict[str, Any]]] = {}
+    for r in records:
+        if r.get("status", "ok") != "ok":
+            continue
+        groups.setdefault(tuple(r[k] for k in key), []).append(r)
+    out = []
+    for k, rs in sorted(groups.items(), key=lambda kv: tuple(str(v) for v in kv[0])):
+        km = sum(r["distance_m"] for r in rs) / 1000.0
+        ttcs = [r["min_ttc_s"] for r in rs if r["min_ttc_s"] is not None]
+        row = dict(zip(key, k))
+        row.update({
+            "episodes": len(rs), "crashes": sum(r["crashed"] for r in rs),
+            "collisions": sum(r["collided"] for r in rs), "losses_of_control": sum(r["unstable"] for r in rs),
+            "km": km, "crashes_per_100km": 100.0 * sum(r["crashed"] for r in rs) / km if km > 0 else None,
+            "collisions_per_100km": 100.0 * sum(r["collided"] for r in rs) / km if km > 0 else None,
+            "mean_speed_mps": float(np.mean([r["mean_speed_mps"] for r in rs])),
+            "median_min_ttc_s": float(np.median(ttcs)) if ttcs else None,
+            "ttc_exposure_s_per_km": sum(r["ttc_exposure_s"] for r in rs) / km if km > 0 else None,
+            "lane_changes_per_km": sum(r["lane_changes"] for r in rs) / km if km > 0 else None,
+            "mean_abs_mu_error": float(np.mean([r["mean_abs_mu_error"] for r in rs])),
+        })
+        out.append(row)
+    return out
+
+
+def cost_of_estimation(summary: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per agent: estimated - oracle and assumed - oracle of crashes per 100 km and mean speed."""
+    by = {(r["agent"], r["obs_mode"]): r for r in summary}
+    out = []
+    for agent in sorted({r["agent"] for r in summary}):
+        o = by.get((agent, "oracle"))
+        if o is None:
+            continue
+        for mode in ("estimated", "assumed"):
+            r = by.get((agent, mode))
+            if r is None:
+                continue
+            out.append({"agent": agent, "vs_oracle": mode,
+                        "d_crashes_per_100km": (r["crashes_per_100km"] or 0.0) - (o["crashes_per_100km"] or 0.0),
+                        "d_mean_speed_mps": r["mean_speed_mps"] - o["mean_speed_mps"],
+                        "d_lane_changes_per_km": (r["lane_changes_per_km"] or 0.0) - (o["lane_changes_per_km"] or 0.0)})
+    return out
+
+
+def grid(args: argparse.Namespace) -> tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...], list[int]]:
+    full = bool(getattr(args, "full", True))
+    surfaces = tuple(args.surfaces.split(",")) if getattr(args, "surfaces", None) else (
+        SURFACES if full else QUICK_SURFACES)
+    agents = tuple(args.agents.split(",")) if getattr(args, "agents", None) else AGENTS
+    modes = tuple(args.obs_modes.split(",")) if getattr(args, "obs_modes", None) else OBS_MODES
+    n_seeds = int(getattr(args, "seeds", None) or (5 if full else 2))
+    seeds = list(range(int(getattr(args, "seed", 0) or 0), int(getattr(args, "seed", 0) or 0) + n_seeds))
+    for s in surfaces:
+        road_for(s)
+    for m in modes:
+        if m not in OBS_MODES:
+            raise ValueError(f"--obs-modes: {m!r}; allowed: {list(OBS_MODES)}")
+    for a in agents:
+        if a not in AGENTS and not a.startswith("following-"):
+            raise ValueError(f"--agents: {a!r}; allowed: {list(AGENTS)}")
+    return surfaces, agents, modes, seeds
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    surfaces, agents, modes, seeds = grid(args)
+    duration = float(getattr(args, "duration_s", 40.0) or 40.0)
+    tasks = [Task("benchmarks.highway:episode",
+                  {"surface": s, "agent": a, "obs_mode": m, "seed": k, "duration_s": duration},
+                  (("surface", s), ("agent", a), ("obs_mode", m), ("seed", k)))
+             for s in surfaces for a in agents for m in modes for k in seeds]
+    t0 = time.perf_counter()
+    df = run_tasks(tasks, backend=getattr(args, "backend", "local") or "local", workers=getattr(args, "workers", None),
+                   ray_address=getattr(args, "ray_address", None), progress=True,
+                   metadata={"benchmark": "highway", "surfaces": surfaces, "agents": agents, "obs_modes": modes,
+                             "seeds": seeds, "duration_s": duration})
+    wall = time.perf_counter() - t0
+    records = [{k: (None if (isinstance(v, float) and np.isnan(v)) else v) for k, v in row.items()}
+               for row in df.to_dict("records")]
+    failed = [r for r in records if r["status"] != "ok"]
+    by_agent = summarise(records, ("agent", "obs_mode"))
+    out = {"machine": machine(), "wall_s": wall, "n_episodes": len(records), "failed": failed,
+           "grid": {"surfaces": surfaces, "agents": agents, "obs_modes": modes, "seeds": seeds, "duration_s": duration,
+                    "full": bool(getattr(args, "full", True))},
+           "summary": by_agent, "by_surface": summarise(records, ("surface", "agent", "obs_mode")),
+           "cost_of_estimation": cost_of_estimation(by_agent), "records": records}
+    _print(out)
+    write_json(getattr(args, "json", None), out)
+    folder = plots_dir(args)
+    if folder is not None:
+        plot(out, folder)
+    return out
+
+
+def _print(out: dict[str, Any]) -> None:
+    print(f"{out['n_episodes']} episodes in {out['wall_s']:.0f} s ({len(out['failed'])} failed)")
+    print(f"{'agent':<28} {'obs':<10} {'eps':>4} {'crash':>5} {'coll':>4} {'spin':>4} {'/100km':>7} {'v m/s':>6} "
+          f"{'minTTC':>6} {'lc/km':>6} {'|dmu|':>6}")
+    for r in out["summary"]:
+        ttc = r["median_min_ttc_s"]
+        print(f"{r['agent']:<28} {r['obs_mode']:<10} {r['episodes']:>4} {r['crashes']:>5} {r['collisions']:>4} "
+              f"{r['losses_of_control']:>4} {r['crashes_per_100km'] or 0:>7.1f} {r['mean_speed_mps']:>6.2f} "
+              f"{(ttc if ttc is not None else float('nan')):>6.2f} {r['lane_changes_per_km'] or 0:>6.2f} "
+              f"{r['mean_abs_mu_error']:>6.3f}")
+    for c in out["cost_of_estimation"]:
+        print(f"cost of estimation {c['agent']:<28} {c['vs_oracle']:<10} crashes/100km {c['d_crashes_per_100km']:+.1f}"
+              f"  speed {c['d_mean_speed_mps']:+.2f} m/s")
+
+
+def plot(out: dict[str, Any], folder: Any) -> None:
+    plt = pyplot()
+    rows = out["by_surface"]
+    surfaces = list(dict.fromkeys(r["surface"] for r in rows))
+    agents = list(dict.fromkeys(r["agent"] for r in rows))
+    modes = list(dict.fromkeys(r["obs_mode"] for r in rows))
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
+    width = 0.8 / max(len(agents) * len(modes), 1)
+    for i, (a, m) in enumerate((a, m) for a in agents for m in modes):
+        by = {r["surface"]: r for r in rows if r["agent"] == a and r["obs_mode"] == m}
+        xs = np.arange(len(surfaces)) + (i - 0.5 * len(agents) * len(modes)) * width
+        axes[0].bar(xs, [by[s]["crashes_per_100km"] or 0 if s in by else 0 for s in surfaces], width,
+                    label=f"{a} / {m}")
+        axes[1].bar(xs, [by[s]["mean_speed_mps"] if s in by else 0 for s in surfaces], width)
+    for ax, title in zip(axes, ("crashes per 100 km (collision or loss of control)", "mean speed [m/s]")):
+        ax.set_xticks(np.arange(len(surfaces)))
+        ax.set_xticklabels(surfaces, rotation=20)
+        ax.set_title(title)
+    axes[0].legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    fig.savefig(folder / "highway_by_surface.png", dpi=110)
+    plt.close(fig)
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("highway", help="Highway-v0: surfaces x agents x obs modes x seeds (crashes/100 km, TTC, ...)")
+    p.add_argument("--seeds", type=int, default=None, help="seeds per cell (default 5; quick grid 2)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--surfaces", help="comma-separated subset of " + ",".join(SURFACES))
+    p.add_argument("--agents", help="comma-separated subset of " + ",".join(AGENTS) + " (or another following-* "
+                                    "policy)")
+    p.add_argument("--obs-modes", dest="obs_modes", help="comma-separated subset of " + ",".join(OBS_MODES))
+    p.add_argument("--duration-s", dest="duration_s", type=float, default=40.0)
+    p.add_argument("--quick", dest="full", action="store_false", help="the report's quick grid")
+    p.add_argument("--json", help="write results to this JSON file")
+    p.add_argument("--plots", help="write figures to this folder")
+    add_runner_options(p)
+    p.set_defaults(func=run, full=True)
