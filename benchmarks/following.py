@@ -5,6 +5,13 @@ together in the native vector env). One record per episode; summaries per agent 
 the cost of estimation (estimated - oracle, assumed - oracle, prior - oracle) and the
 physical-feasibility reference of each case. Figures: CCRb on wet asphalt in the three obs
 modes; collision rate and impact speed by surface and agent; the Fig. 17b rollouts.
+
+Grids (docs/sweeps.md): the CLI runs FULL_GRID by default (11 scenarios x 6 surfaces x 4 agents x
+4 obs modes x 5 seeds = 5280 episodes, 8-15 min on one core); ``--quick``, or a namespace whose
+``full`` is False or absent (the report), runs QUICK_GRID: ccrs, ccrm, ccrb_d2_g12, ccrb_d6_g12 x
+wet_asphalt, snow x every agent x every obs mode x 2 seeds = 256 episodes (128 cells), plus
+Fig. 17b (2 seeds). Each cell is one task of :func:`benchmarks.runner.run_tasks`
+(``--backend/--workers/--ray-address``; default in-process).
 """
 
 from __future__ import annotations

@@ -17,6 +17,11 @@ Scored on every sample from 1 s after brake onset until the estimated speed fall
 on matched runs past the peak slip (any wheel's true slip at or above the true peak slip): the
 median interval width and the mean absolute error of mu_hat. The true mu of a sample is the mean
 over the wheels of the truth's mu (a surface's curve peak at the current speed).
+
+Grids (docs/sweeps.md): the CLI runs FULL_RUNS = 320 runs by default; ``--quick``, or a namespace
+whose ``full`` is False or absent (the report), runs QUICK_RUNS = 160 (the first 160 of the full
+grid's); ``--runs`` overrides both. Each run is one task of :func:`benchmarks.runner.run_tasks`
+(``--backend/--workers/--ray-address``; default in-process).
 """
 
 from __future__ import annotations

@@ -1,6 +1,12 @@
 """``python -m benchmarks stopping_distance``: the report's braking systems as env rollouts —
 Fig. 14 (55 mph, mu 0.3 and 0.85), a mu x speed sweep, Fig. 13 (estimated vs actual peak slip),
-Fig. 15 (Tb 4700 N m with 0.15 rad steer on mu 0.85) and Fig. 16 (set-point 40-100 % of peak)."""
+Fig. 15 (Tb 4700 N m with 0.15 rad steer on mu 0.85) and Fig. 16 (set-point 40-100 % of peak).
+
+Grids (docs/sweeps.md): the CLI runs FULL_GRID by default (Fig. 14 over 10 noise seeds, 3 seeds per
+surface run, the mu 0.2-1.0 step 0.1 x 10-35 m/s sweep, Fig. 16 at 40-100 %); ``--quick``, or a
+namespace whose ``full`` is False or absent (the report), runs QUICK_GRID (Fig. 14 over 5 seeds,
+the sweep at mu 0.2-1.0 step 0.2 x 10, 20, 30 m/s, the rest as full). Every rollout is one task
+of :func:`benchmarks.runner.run_tasks` (``--backend/--workers/--ray-address``; default in-process)."""
 
 from __future__ import annotations
 
