@@ -12,7 +12,7 @@ estimation: estimated - oracle and assumed - oracle per agent.
 
 Grids: ``--full`` (the CLI default) every surface, agent and obs mode with ``--seeds`` (5) seeds;
 the quick grid (``full=False``, used by the report) wet asphalt, snow and the wet -> ice stretch,
-every agent and obs mode, 2 seeds (72 episodes, ~3 min in one process on this 2-core machine).
+every agent and obs mode, 1 seed (36 episodes, ~2 min in one process on this 2-core machine).
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ def make_env(surface: str, obs_mode: str, duration_s: float = 40.0, policy_hz: i
 
     return gym.make(ENV_ID, road=road_for(surface), obs_mode=obs_mode,
                     config={"action": {"type": "LaneAccelAction"}, "policy_frequency": int(policy_hz),
-                            "duration": int(round(duration_s * policy_hz))})
+                            "duration": float(duration_s)})  # highway-env: seconds
 
 
 def rollout(env: Any, agent: Any, seed: int) -> dict[str, Any]:
@@ -213,7 +213,7 @@ def grid(args: argparse.Namespace) -> tuple[tuple[str, ...], tuple[str, ...], tu
         SURFACES if full else QUICK_SURFACES)
     agents = tuple(args.agents.split(",")) if getattr(args, "agents", None) else AGENTS
     modes = tuple(args.obs_modes.split(",")) if getattr(args, "obs_modes", None) else OBS_MODES
-    n_seeds = int(getattr(args, "seeds", None) or (5 if full else 2))
+    n_seeds = int(getattr(args, "seeds", None) or (5 if full else 1))
     seeds = list(range(int(getattr(args, "seed", 0) or 0), int(getattr(args, "seed", 0) or 0) + n_seeds))
     for s in surfaces:
         road_for(s)
@@ -297,7 +297,7 @@ def plot(out: dict[str, Any], folder: Any) -> None:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("highway", help="Highway-v0: surfaces x agents x obs modes x seeds (crashes/100 km, TTC, ...)")
-    p.add_argument("--seeds", type=int, default=None, help="seeds per cell (default 5; quick grid 2)")
+    p.add_argument("--seeds", type=int, default=None, help="seeds per cell (default 5; quick grid 1)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--surfaces", help="comma-separated subset of " + ",".join(SURFACES))
     p.add_argument("--agents", help="comma-separated subset of " + ",".join(AGENTS) + " (or another following-* "

@@ -187,3 +187,178 @@ def test_decision_parameters_two_routes_and_a_wide_band_when_the_posterior_is_fl
     assert hi > 3.0 * max(lo, 1e-6)
     s_lo, s_hi = info["stopping_distance_band_m"]
     assert s_lo < info["stopping_distance_m"] < s_hi and s_hi > 1.5 * s_lo
+
+
+# ---------------------------------------------------------------------------- per-lane friction
+def test_lane_road_packs_each_lane_and_the_truth_reads_it():
+    """Two routes: the packed grid evaluated by the compiled mu_at == each lane's own road at the
+    lane's centre; the band edges sit half way between highway-env's lane centres."""
+    from friction_env.envs.highway import lane_road
+    from friction_env.road import LaneRoad, mu_profile
+    from friction_env.surfaces import surface_code
+
+    lanes = ["dry_asphalt", DistancePatchRoad((300.0, 500.0), ("wet_asphalt", "ice", "wet_asphalt")),
+             DistancePatchRoad((400.0,), (0.5, 0.3))]
+    r = lane_road(lanes)
+    assert isinstance(r, LaneRoad) and r.y_edges_m == (-6.0, -2.0)
+    xs = np.array([0.0, 299.9, 300.0, 450.0, 500.0, 650.0])
+    for k, lane in enumerate(lanes):
+        ref = mu_profile(lane if not isinstance(lane, str) else lane, 0.0, xs)
+        for y in (-4.0 * k - 1.9, -4.0 * k, -4.0 * k + 1.9):  # stack Y = -highway y
+            np.testing.assert_array_equal(mu_profile(r, 0.0, xs, y), ref)
+    assert mu_profile(r, 0.0, 450.0, -4.0) == surface_code("ice")
+    with pytest.raises(ConfigError, match="road.bands"):
+        LaneRoad((0.0,), (0.5,))
+    with pytest.raises(ConfigError, match="cells"):
+        LaneRoad((0.0,), (DistancePatchRoad(tuple(float(i) for i in range(1, 20)), (0.5,) * 20), 0.5))
+
+
+def test_an_icy_lane_slows_only_the_traffic_in_it_and_the_ego_feels_it():
+    from friction_env.envs.highway import lane_road
+
+    road = lane_road(["dry_asphalt", "ice", "dry_asphalt"])
+    env = gym.make(ID, road=road, obs_mode="oracle", config={"action": {"type": "LaneAccelAction"}})
+    _, info = env.reset(seed=0)
+    u = env.unwrapped
+    peaks = {}
+    for v in u.road.vehicles:
+        if isinstance(v, FrictionIDMVehicle):
+            mu = v.friction.peak_mu(v.position[0], 25.0, v.position[1])
+            peaks.setdefault(v.lane_index[2], set()).add(round(mu, 2))
+    assert max(peaks[1]) < 0.15 and min(min(peaks.get(0, {1.2})), min(peaks.get(2, {1.2}))) > 1.0
+    _, _, _, _, info = env.step(np.array([0.0, 0.0], dtype=np.float32))
+    lane = info["lane_index"]
+    assert (info["mu_true"] < 0.15) == (lane == 1)
+
+
+# ---------------------------------------------------------------------------- LaneAccelAction
+def test_lane_accel_action_changes_lane_without_losing_the_car():
+    """A lane change at 25 m/s through our lateral controller on wet asphalt and on snow: the ego
+    reaches the next lane, stays stable (sideslip < 0.05 rad) and 0 action coasts (no braking)."""
+    for road in ("wet_asphalt", "snow"):
+        env = gym.make(ID, road=road, obs_mode="oracle",
+                       config={"action": {"type": "LaneAccelAction"}, "policy_frequency": 5, "vehicles_count": 1})
+        _, info = env.reset(seed=0)
+        lane0 = info["lane_index"]
+        side = -1.0 if lane0 > 0 else 1.0
+        st = env.unwrapped.stack
+        beta = 0.0
+        for k in range(25):
+            _, _, te, tr, info = env.step(np.array([0.0, side if k == 0 else 0.0], dtype=np.float32))
+            x = st.X[0]
+            beta = max(beta, abs(np.arctan2(x[D.X_VY], x[D.X_VX])))
+            if te or tr:
+                break
+        assert info["lane_index"] == lane0 + int(side) and not info["unstable"]
+        assert beta < 0.05 and info["speed"] > 23.0
+
+
+def test_loss_of_stability_ends_the_episode_as_a_crash():
+    """A slalom of 0.3 x the steering range at 25 m/s on wet asphalt spins the car (measured:
+    sideslip past 0.35 rad after 2 s): terminated, crashed, unstable, cost 1."""
+    env = gym.make(ID, road="wet_asphalt", obs_mode="oracle",
+                   config={"action": {"type": "ContinuousAction"}, "policy_frequency": 5})
+    env.reset(seed=0)
+    for k in range(20):
+        _, _, te, tr, info = env.step(np.array([0.0, 0.3 if (k // 3) % 2 == 0 else -0.3], dtype=np.float32))
+        if te or tr:
+            break
+    assert te and info["unstable"] and info["crashed"] and info["cost"] == 1.0
+
+
+def test_lane_accel_action_bad_range_names_the_key():
+    with pytest.raises(ConfigError, match="acceleration_range"):
+        gym.make(ID, config={"action": {"type": "LaneAccelAction", "acceleration_range": [1.0, 4.0]}})
+
+
+# ---------------------------------------------------------------------------- radar and layout
+def test_radar_noise_on_the_gap_and_truth_in_the_oracle():
+    """The estimated mode's gap is the truth + the radar's noise (std about range_noise_m); the
+    oracle's is the truth."""
+    diffs = {}
+    for mode in ("estimated", "oracle"):
+        env = gym.make(ID, road="wet_asphalt", obs_mode=mode, radar={"range_noise_m": 0.5},
+                       config={"action": {"type": "LaneAccelAction"}, "policy_frequency": 5})
+        obs, info = env.reset(seed=3)
+        lay = env.unwrapped.obs_layout
+        d = []
+        for _ in range(40):
+            obs, _, te, tr, info = env.step(np.array([0.0, 0.0], dtype=np.float32))
+            if lay.physical(obs, "target_valid")[0] > 0.5 and np.isfinite(info["gap_true_m"]):
+                d.append(lay.physical(obs, "gap")[0] - info["gap_true_m"])
+            if te or tr:
+                break
+        diffs[mode] = np.array(d)
+    assert len(diffs["estimated"]) > 20
+    assert np.max(np.abs(diffs["oracle"])) < 1e-3  # float32 observation
+    assert 0.3 < np.std(diffs["estimated"]) < 0.8
+
+
+def test_observation_is_named_and_carries_following_features():
+    from friction_env.envs.following import following_layout
+
+    env = gym.make(ID, config={"action": {"type": "LaneAccelAction"}})
+    u = env.unwrapped
+    struct = u.observation_structure
+    assert sum(struct.values()) == env.observation_space.shape[0]
+    names = list(struct)
+    fl = list(following_layout().names)
+    i = names.index(fl[0])
+    assert names[i:i + len(fl)] == fl  # Following-v0's features, in its order, after the traffic
+    for n in ("lane_index", "left_front_gap", "right_rear_rr", "stopping_distance_lo"):
+        assert n in struct
+
+
+# ---------------------------------------------------------------------------- agents
+def test_highway_agents_drive_and_refuse_other_action_types():
+    from agents.highway import FollowingPolicyOnHighway, FrictionIDM, HighwayBrakeRatioLogic
+
+    env = gym.make(ID, road="snow", config={"action": {"type": "LaneAccelAction"}, "policy_frequency": 5,
+                                            "duration": 10})
+    for agent in (HighwayBrakeRatioLogic(), FrictionIDM(), FrictionIDM(friction_aware=False),
+                  FollowingPolicyOnHighway("following-ppo-estimated")):
+        agent.bind(env)
+        obs, info = env.reset(seed=0)
+        agent.reset()
+        for _ in range(10):
+            a = agent.act(obs, info)
+            assert env.action_space.contains(a)
+            obs, _, te, tr, info = env.step(a)
+            if te or tr:
+                break
+    with pytest.raises(ConfigError, match="LaneAccelAction"):
+        HighwayBrakeRatioLogic().bind(gym.make(ID))
+
+
+def test_brake_ratio_logic_changes_lane_when_its_lane_asks_to_brake_and_the_next_is_open():
+    """A decision-level check on a hand-built observation: a slow vehicle 20 m ahead at 25 m/s
+    (brake ratio high), the left lane empty -> change left; the left lane blocked -> brake."""
+    from agents.highway import HighwayBrakeRatioLogic
+
+    env = gym.make(ID, road="dry_asphalt", obs_mode="oracle", config={"action": {"type": "LaneAccelAction"}})
+    obs, info = env.reset(seed=0)
+    lay = env.unwrapped.obs_layout
+    ag = HighwayBrakeRatioLogic()
+    ag.bind(env)
+
+    def put(o, name, value):
+        f = lay.feature(name)
+        o[lay.slice(name)] = value / f.scale
+
+    base = obs.copy()
+    for name, v in (("gap", 20.0), ("range_rate", -15.0), ("target_valid", 1.0), ("ego_speed", 25.0),
+                    ("lead_accel", 0.0), ("lead_accel_std", 0.0), ("mu_hat", 1.0), ("mu_lo90", 1.0), ("mu_hi90", 1.0),
+                    ("max_decel", 9.0), ("max_decel_lo", 9.0), ("max_decel_hi", 9.0),
+                    ("p_brake_ratio_rel_gt1", 1.0), ("left_lane_valid", 1.0), ("left_front_gap", 250.0),
+                    ("left_front_rr", 0.0), ("left_rear_gap", 250.0), ("left_rear_rr", 0.0),
+                    ("right_lane_valid", 0.0)):
+        put(base, name, v)
+    ag.reset()
+    a = ag.act(base, info)
+    assert a[1] < -0.5 and ag.state == "change_left"
+    blocked = base.copy()
+    put(blocked, "left_front_gap", 8.0)
+    put(blocked, "left_front_rr", -15.0)
+    ag.reset()
+    a = ag.act(blocked, info)
+    assert abs(a[1]) < 0.5 and a[0] < -0.5 and ag.state in ("brake", "emergency")
