@@ -92,6 +92,71 @@ def _highway(steps: int, env_id: str = "highway-fast-v0", **kw: Any) -> dict[str
     return {"steps_per_s": steps / (time.perf_counter() - t0)}
 
 
+def highway_breakdown(steps: int = 200, env_id: str = "friction_env/Highway-v0", **kw: Any) -> dict[str, Any]:
+    """Where a policy step's time goes (ms per policy step, random actions, highway-fast config):
+    highway-env's traffic decisions (``Road.act``: IDM/MOBIL, with our friction clip inside), its
+    vehicle stepping and collision checks (``Road.step`` without our ego), its kinematics
+    observation, our ego's stack (the compiled control periods: truth, sensors, estimator), our
+    ego's radar and decision features, and the rest (highway-env's step loop, reward, info). Timers
+    wrap the methods for this measurement only (their cost, ~1 us a call, is in the figures)."""
+    try:
+        import gymnasium as gym
+        import highway_env  # noqa: F401
+        from highway_env.envs.common.observation import KinematicObservation
+        from highway_env.road.road import Road
+
+        import friction_env  # noqa: F401
+        from friction_env.envs import highway as H
+    except ImportError as e:  # pragma: no cover
+        return {"error": str(e)}
+    acc = {"traffic_act": 0.0, "road_step": 0.0, "kinematics_obs": 0.0, "ego_stack": 0.0, "ego_features": 0.0}
+    wrapped = [(Road, "act", "traffic_act"), (Road, "step", "road_step"),
+               (KinematicObservation, "observe", "kinematics_obs"), (H._StackDriven, "step", "ego_stack"),
+               (H.FrictionHighwayEnv, "ego_features", "ego_features"),
+               (H.FrictionHighwayEnv, "_on_frame", "ego_features")]
+    saved = [(cls, name, cls.__dict__[name]) for cls, name, _ in wrapped]
+
+    def timer(fn: Any, key: str) -> Any:
+        def inner(*a: Any, **k: Any) -> Any:
+            t = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                acc[key] += time.perf_counter() - t
+        return inner
+
+    env = gym.make(env_id, **kw)
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    for _ in range(5):
+        _, _, te, tr, _ = env.step(env.action_space.sample())
+        if te or tr:
+            env.reset()
+    env.reset(seed=1)
+    try:
+        for cls, name, key in wrapped:
+            setattr(cls, name, timer(cls.__dict__[name], key))
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            _, _, te, tr, _ = env.step(env.action_space.sample())
+            if te or tr:
+                env.reset()
+        total = time.perf_counter() - t0
+    finally:
+        for cls, name, fn in saved:
+            setattr(cls, name, fn)
+    ms = {k: 1e3 * v / steps for k, v in acc.items()}
+    # Road.step includes our ego's step and the radar callback: the rest is highway-env's own
+    ms["road_step"] -= ms["ego_stack"]  # (the radar callback runs after Road.step, not inside it)
+    out = {"env": env_id, "steps": steps, "ms_per_step": 1e3 * total / steps,
+           "highway_env_traffic_act_ms": ms["traffic_act"],
+           "highway_env_vehicles_and_collisions_ms": ms["road_step"],
+           "highway_env_kinematics_obs_ms": ms["kinematics_obs"],
+           "ego_stack_ms": ms["ego_stack"], "ego_radar_and_features_ms": ms["ego_features"]}
+    out["other_ms"] = out["ms_per_step"] - sum(v for k, v in out.items() if k.endswith("_ms"))
+    return out
+
+
 def measure(single_steps: int = 20000, vector_steps: int = 40000, highway_steps: int = 300,
             repeats: int = 5) -> dict[str, Any]:
     singles = [_single(single_steps) for _ in range(repeats)]
@@ -107,6 +172,8 @@ def measure(single_steps: int = 20000, vector_steps: int = 40000, highway_steps:
     f256 = {key: statistics.median(r[key] for r in f_runs) for key in f_runs[0]}
     hw = _highway(highway_steps)
     fhw = _highway(highway_steps, "friction_env/Highway-v0", road="wet_asphalt")
+    breakdown = [highway_breakdown(highway_steps, "highway-fast-v0"),
+                 highway_breakdown(highway_steps, "friction_env/Highway-v0", road="wet_asphalt")]
     single = statistics.median(singles)
     return {
         "braking_env_steps_per_s": single,
@@ -121,6 +188,7 @@ def measure(single_steps: int = 20000, vector_steps: int = 40000, highway_steps:
         "highway_fast_steps_per_s": hw.get("steps_per_s"),
         "braking_over_highway_fast": (single / hw["steps_per_s"]) if hw.get("steps_per_s") else None,
         "highway_friction_steps_per_s": fhw.get("steps_per_s"),
+        "highway_breakdown": breakdown,
         "highway_friction_over_highway_fast": (fhw["steps_per_s"] / hw["steps_per_s"])
         if hw.get("steps_per_s") and fhw.get("steps_per_s") else None,
         "floor_braking_env_steps_per_s": 10000.0,
