@@ -148,13 +148,13 @@ def highway_breakdown(steps: int = 200, env_id: str = "friction_env/Highway-v0",
     ms = {k: 1e3 * v / steps for k, v in acc.items()}
     # Road.step includes our ego's step and the radar callback: the rest is highway-env's own
     ms["road_step"] -= ms["ego_stack"]  # (the radar callback runs after Road.step, not inside it)
-    out = {"env": env_id, "steps": steps, "ms_per_step": 1e3 * total / steps,
-           "highway_env_traffic_act_ms": ms["traffic_act"],
-           "highway_env_vehicles_and_collisions_ms": ms["road_step"],
-           "highway_env_kinematics_obs_ms": ms["kinematics_obs"],
-           "ego_stack_ms": ms["ego_stack"], "ego_radar_and_features_ms": ms["ego_features"]}
-    out["other_ms"] = out["ms_per_step"] - sum(v for k, v in out.items() if k.endswith("_ms"))
-    return out
+    parts = {"highway_env_traffic_act_ms": ms["traffic_act"],
+             "highway_env_vehicles_and_collisions_ms": ms["road_step"],
+             "highway_env_kinematics_obs_ms": ms["kinematics_obs"],
+             "ego_stack_ms": ms["ego_stack"], "ego_radar_and_features_ms": ms["ego_features"]}
+    per_step = 1e3 * total / steps
+    return {"env": env_id, "steps": steps, "ms_per_step": per_step, **parts,
+            "other_ms": per_step - sum(parts.values())}
 
 
 def measure(single_steps: int = 20000, vector_steps: int = 40000, highway_steps: int = 300,

@@ -18,6 +18,7 @@ every agent and obs mode, 1 seed (36 episodes, ~2 min in one process on this 2-c
 from __future__ import annotations
 
 import argparse
+import functools
 import time
 from typing import Any
 
@@ -150,7 +151,8 @@ def sweep_episode(config: dict[str, Any], agent: Any, seed: int) -> dict[str, An
 def _register() -> None:
     from .sweep import register_adapter
 
-    register_adapter(ENV_ID, {a: (lambda a=a: make_agent(a)) for a in AGENTS}, "benchmarks.highway:sweep_episode",
+    factories: dict[str, Any] = {a: functools.partial(make_agent, a) for a in AGENTS}
+    register_adapter(ENV_ID, factories, "benchmarks.highway:sweep_episode",
                      METRICS, check_sweep_config, config_keys=SWEEP_CONFIG_KEYS,
                      description="highway-env traffic around the 8-DOF ego (LaneAccelAction, 5 Hz policy)")
 
