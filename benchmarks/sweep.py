@@ -454,44 +454,58 @@ _register_builtin()
 
 # ---------------------------------------------------------------------------- scaling
 def scaling(spec: Spec, *, noop_tasks: int = 200, ray_workers: int = 2, with_ray: bool = True) -> list[dict[str, Any]]:
-    """Episodes/s of the spec for 1 and 2 local workers and Ray with ``ray_workers`` (each end to
-    end: pool or cluster start, worker imports, the episodes), Ray's cluster start alone, and the
-    per-task overhead of :func:`benchmarks.runner.noop` tasks (in-process, a 2-process pool, Ray on a
-    running cluster with warm workers)."""
+    """Episodes/s of the spec for 1 and 2 local workers and Ray with ``ray_workers``, each end to end
+    (one run_tasks call: pool or cluster start, worker imports, the episodes; Ray also on a running
+    cluster with warm workers), and the runner's per-task overhead: :func:`benchmarks.runner.noop`
+    tasks at ``noop_tasks`` and 5x as many, the slope (marginal ms per task) and the intercept
+    (start-up) of the wall time."""
     ts = tasks(spec)
     out: list[dict[str, Any]] = []
+    print(f"load average before: {os.getloadavg()[0]:.2f} (1 min) on {os.cpu_count()} CPUs", flush=True)
 
-    def timed(label: str, n: int, what: str, **kw: Any) -> None:
+    def timed(label: str, what: str, n: int, **kw: Any) -> float:
         t0 = time.perf_counter()
         df = run_tasks(**kw, progress=False)
         wall = time.perf_counter() - t0
         errors = int((df["status"] != "ok").sum())
         out.append({"what": what, "backend": label, "tasks": n, "wall_s": wall, "per_s": n / wall,
-                    "per_task_ms": 1000 * wall / n, "errors": errors})
-        print(f"{what:28s} {label:22s} {n:5d} tasks {wall:8.2f} s  {n / wall:8.2f} /s  "
-              f"{1000 * wall / n:8.2f} ms/task  errors {errors}", flush=True)
+                    "per_task_ms": 1000 * wall / n, "errors": errors, "load_avg_1min": os.getloadavg()[0]})
+        print(f"{what:12s} {label:28s} {n:5d} tasks {wall:8.2f} s {n / wall:9.2f} /s {1000 * wall / n:9.3f} ms/task "
+              f"errors {errors}  (load {os.getloadavg()[0]:.2f})", flush=True)
+        return wall
 
-    timed("local, 1 (in-process)", len(ts), "episodes", tasks=ts)
-    timed("local, 2 workers", len(ts), "episodes", tasks=ts, workers=2)
+    def overhead(label: str, **kw: Any) -> None:
+        n1, n2 = noop_tasks, 5 * noop_tasks
+        w1 = timed(label, "no-op", n1, tasks=[Task("benchmarks.runner:noop", {"i": i}, (("i", i),)) for i in range(n1)],
+                   **kw)
+        w2 = timed(label, "no-op", n2, tasks=[Task("benchmarks.runner:noop", {"i": i}, (("i", i),)) for i in range(n2)],
+                   **kw)
+        slope = (w2 - w1) / (n2 - n1)
+        out.append({"what": "overhead", "backend": label, "marginal_ms_per_task": 1000 * slope,
+                    "startup_s": w1 - slope * n1})
+        print(f"overhead     {label:28s} marginal {1000 * slope:.3f} ms/task, start-up {w1 - slope * n1:.2f} s",
+              flush=True)
+
+    timed("local, in-process", "episodes", len(ts), tasks=ts)
+    timed("local, 2 workers", "episodes", len(ts), tasks=ts, workers=2)
     if with_ray:
-        timed(f"ray, {ray_workers} CPUs (new cluster)", len(ts), "episodes", tasks=ts, backend="ray",
+        timed(f"ray, {ray_workers} CPUs (new cluster)", "episodes", len(ts), tasks=ts, backend="ray",
               workers=ray_workers)
-    noops = [Task("benchmarks.runner:noop", {"i": i}, (("i", i),)) for i in range(noop_tasks)]
-    timed("local, 1 (in-process)", noop_tasks, "no-op tasks", tasks=noops)
-    timed("local, 2 workers", noop_tasks, "no-op tasks", tasks=noops, workers=2)
+    overhead("local, in-process")
+    overhead("local, 2 workers", workers=2)
     if with_ray:
         import ray
 
         t0 = time.perf_counter()
         ray.init(num_cpus=ray_workers, include_dashboard=False, log_to_driver=False)
         start = time.perf_counter() - t0
-        out.append({"what": "ray.init (local cluster)", "backend": f"ray, {ray_workers} CPUs", "tasks": 0,
-                    "wall_s": start, "per_s": None, "per_task_ms": None, "errors": 0})
+        out.append({"what": "ray.init", "backend": f"ray, {ray_workers} CPUs", "wall_s": start})
         print(f"ray.init of a local cluster: {start:.2f} s", flush=True)
         try:
-            run_tasks(noops[:20], backend="ray", progress=False)  # warm the workers
-            timed(f"ray, {ray_workers} CPUs (warm)", noop_tasks, "no-op tasks", tasks=noops, backend="ray")
-            timed(f"ray, {ray_workers} CPUs (warm)", len(ts), "episodes", tasks=ts, backend="ray")
+            run_tasks([Task("benchmarks.runner:noop", {"i": i}, (("i", i),)) for i in range(20)], backend="ray",
+                      progress=False)  # start the workers
+            overhead(f"ray, {ray_workers} CPUs (running)", backend="ray")
+            timed(f"ray, {ray_workers} CPUs (running, warm)", "episodes", len(ts), tasks=ts, backend="ray")
         finally:
             ray.shutdown()
     return out
