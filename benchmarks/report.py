@@ -32,13 +32,6 @@ from . import report_summary as S
 #: the report's budget for the default (quick) run on the project's 2-core machine [s]
 QUICK_BUDGET_S = 600.0
 
-#: the quick grid of the following benchmark while its module has no quick grid of its own (no
-#: ``--full`` option): one seed, the Euro NCAP CCRs / CCRb cases, Fig. 17b's 75 m and the
-#: stop-and-go lead, on wet asphalt, snow and the dry -> ice patch (every agent and obs mode)
-FOLLOWING_QUICK = {"seeds": 1, "scenarios": "ccrs,ccrb_d6_g12,fig17b_75,stop_and_go",
-                   "surfaces": "wet_asphalt,snow,dry_to_ice"}
-
-
 @dataclass(frozen=True)
 class Part:
     """One benchmark of the report: ``benchmarks.<name>`` (or ``module``) with ``run(args)`` and
@@ -67,7 +60,7 @@ PARTS: list[Part] = [
     Part("stopping_distance", "Braking systems: Figs. 13-16, surfaces, learned braking policies",
          R.render_stopping_distance),
     Part("following", "Car following: the estimator-in-the-loop safety benchmark (Following-v0)",
-         R.render_following, quick=FOLLOWING_QUICK),
+         R.render_following),
     Part("mu_calibration", "Friction-estimate calibration", R.render_mu_calibration),
     Part("throughput", "Throughput", R.render_throughput),
 ]
@@ -96,14 +89,15 @@ def _dests(parser: argparse.ArgumentParser | None) -> set[str]:
 def part_namespace(part: Part, parser: argparse.ArgumentParser | None, args: argparse.Namespace,
                    out: pathlib.Path) -> tuple[argparse.Namespace, dict[str, Any]]:
     """The namespace a part runs with: its own CLI defaults, ``--json``/``--plots`` into ``out``,
-    ``full`` (always), the forwarded options its CLI accepts, and — for a quick run of a part
-    without a quick grid of its own — the report's ``part.quick``. Returns it and the overrides
-    applied."""
+    ``full`` (``args.full``; with ``--part-defaults`` the part's own default where its CLI has one),
+    the forwarded options its CLI accepts, and — for a quick run of a part without a quick grid of
+    its own — the report's ``part.quick``. Returns it and the overrides applied."""
     ns = parser.parse_args([]) if parser is not None else argparse.Namespace()
     dests = _dests(parser)
     ns.json = str(out / f"{part.name}.json")
     ns.plots = str(out / "figures")
-    ns.full = bool(args.full)
+    if not (getattr(args, "part_defaults", False) and "full" in dests):
+        ns.full = bool(args.full)
     for k in FORWARDED:
         v = getattr(args, k, None)
         if v is not None and k in dests:
@@ -435,7 +429,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="an existing Ray cluster (default: a local one), forwarded with --backend ray")
     p.add_argument("--parts", help="comma-separated subset of " + ",".join(p_.name for p_ in PARTS))
     p.add_argument("--part-defaults", dest="part_defaults", action="store_true",
-                   help="run each part with its own CLI defaults (no report quick options)")
+                   help="run each part with its own CLI defaults (its own full/quick default, no report quick "
+                        "options)")
     p.add_argument("--render-only", dest="render_only", action="store_true",
                    help="re-render the page from DIR's JSON and DIR/report.json without running anything")
     p.set_defaults(func=run)

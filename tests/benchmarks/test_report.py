@@ -380,6 +380,9 @@ def test_quick_and_full_namespaces(tmp_path, monkeypatch):
                                                                            ray_address="x:1"), out)
     assert ns.full is False and ns.seeds == 5 and not applied
     assert ns.backend == "ray" and ns.workers == 2 and not hasattr(ns, "ray_address")
+    # --part-defaults: the part's own default (its CLI runs full unless --quick)
+    ns_d, _ = rep.part_namespace(part_own, rep.part_parser(own), _args(out, part_defaults=True), out)
+    assert ns_d.full is True
     # the command reproduces the namespace through the part's own parser
     cmd = rep.part_command("own", rep.part_parser(own), ns)
     assert cmd == (f"python -m benchmarks own --json {out}/own.json --plots {out}/figures --quick "
