@@ -92,8 +92,10 @@ class HighwayBrakeRatioLogic(HighwayAgent):
     when that ratio is below ``br_brake`` and the follower there would not have to brake harder
     than ``follower_br`` x A(mu 5 %) (the follower brakes on the same road); the ego then changes
     to the open lane with the lower ratio (left first on a tie), its braking limited to
-    ``lane_change_brake_frac`` x A(mu 5 %) during the change (the rest of the friction circle is
-    the lateral grip the change needs); with no open lane it brakes. A change is not repeated within ``cooldown_s``.
+    ``lane_change_brake_frac`` x A(mu_hat) during the change (the rest of the friction circle is
+    the lateral grip the change needs; A at the 5 % quantile would forbid braking, and with it the
+    excitation the identification needs, whenever the posterior is flat); with no open lane it
+    brakes. A change is not repeated within ``cooldown_s``.
     ``set_speed_mps`` defaults to the top of highway-env's ``reward_speed_range``."""
 
     set_speed_mps: float | None = None
@@ -145,8 +147,9 @@ class HighwayBrakeRatioLogic(HighwayAgent):
         a = float(b.accel(obs[None, :], np.array([v_set]))[0])
         st = int(b.state[0])
         self._since += self._dt_policy
+        a_lc = -self.lane_change_brake_frac * max(self.f(obs, "max_decel"), 0.05)
         if self._since < self.cooldown_s:  # changing lanes: keep lateral grip
-            a = max(a, -self.lane_change_brake_frac * max(self.f(obs, "max_decel_lo"), 0.05))
+            a = max(a, a_lc)
         lane = 0
         self.state = {BRAKE: "brake", EMERGENCY: "emergency"}.get(st, "lane")
         if st in (BRAKE, EMERGENCY) and self._since >= self.cooldown_s:
@@ -156,7 +159,7 @@ class HighwayBrakeRatioLogic(HighwayAgent):
                 lane = min(options)[1]
                 self.state = "change_left" if lane < 0 else "change_right"
                 self._since = 0.0
-                a = max(a, -self.lane_change_brake_frac * max(self.f(obs, "max_decel_lo"), 0.05))
+                a = max(a, a_lc)
         return self.action(a, lane)
 
 
