@@ -11,8 +11,9 @@ mode (collisions per 100 km over the summed distance, mean speed, ...), and the 
 estimation: estimated - oracle and assumed - oracle per agent.
 
 Grids: ``--full`` (the CLI default) every surface, agent and obs mode with ``--seeds`` (5) seeds;
-the quick grid (``full=False``, used by the report) wet asphalt, snow and the wet -> ice stretch,
-every agent and obs mode, 1 seed (36 episodes, ~2 min in one process on this 2-core machine).
+the quick grid (``full=False``, used by the report) the wet -> ice stretch across all lanes and the
+icy middle lane, every agent and obs mode, 1 seed (24 episodes, ~1 min in one process on this
+2-core machine when nothing else runs).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from .runner import Task, add_runner_options, run_tasks
 ENV_ID = "friction_env/Highway-v0"
 #: surfaces: a library surface across all lanes, a stretch across all lanes, a stretch in one lane
 SURFACES = ("dry_asphalt", "wet_asphalt", "snow", "ice", "wet_to_ice", "icy_middle_lane")
-QUICK_SURFACES = ("wet_asphalt", "snow", "wet_to_ice")
+QUICK_SURFACES = ("wet_to_ice", "icy_middle_lane")
 OBS_MODES = ("estimated", "oracle", "assumed")
 AGENTS = ("highway_brake_ratio_logic", "friction_idm", "idm_mobil", "following-ppo-estimated")
 ICE_FROM_M, ICE_TO_M = 400.0, 800.0  # the ego starts near x = 200 m (highway-env's placement)

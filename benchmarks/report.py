@@ -61,6 +61,7 @@ PARTS: list[Part] = [
          R.render_stopping_distance),
     Part("following", "Car following: the estimator-in-the-loop safety benchmark (Following-v0)",
          R.render_following),
+    Part("highway", "Highway traffic: Highway-v0 (friction-limited traffic, the estimator-in-the-loop ego)"),
     Part("mu_calibration", "Friction-estimate calibration", R.render_mu_calibration),
     Part("throughput", "Throughput", R.render_throughput),
 ]

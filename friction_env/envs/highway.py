@@ -206,21 +206,35 @@ class _StackDriven:
     #: lateral controller of the lane-following egos (StackMDPVehicle, StackLaneVehicle)
     LANE_KP_PER_S2 = 0.4  # lateral-offset gain (omega_n = 0.63 rad/s: a lane change in ~4 s)
     LANE_KD_PER_S = 1.0  # lateral-speed gain (damping ratio 0.8)
-    LANE_MAX_LAT_ACCEL_MPS2 = 3.0  # the lane change's lateral acceleration limit
+    LANE_MAX_LAT_ACCEL_MPS2 = 3.0  # the lane change's lateral acceleration limit ...
+    LANE_GRIP_SHARE = 0.5  # ... and at most this share of mu g, the mu the obs mode trusts (lateral_mu)
+
+    def lateral_mu(self) -> float:
+        """The friction the lateral controller trusts: the truth under the wheels (oracle), the
+        assumed value (assumed) or the lower end of the posterior's 90 % interval (estimated:
+        with a flat posterior lane changes are gentle, the "I cannot tell" answer)."""
+        st = self.stack
+        if self.cap_mode == L.CAP_TRUE:
+            return float(np.mean(st.DG[0, D.D_MU:D.D_MU + 4]))
+        if self.cap_mode == L.CAP_FIXED:
+            return self.cap_value
+        return max(float(st.OUT[0, EC.O_MU_LO90]), 0.02)
 
     def steering_control(self, target_lane_index: Any) -> float:
         """Steering towards the target lane for a car with tyres (replaces highway-env's, whose
         heading-rate controller is tuned for its kinematic bicycle: on the 8-DOF car at 25 m/s it
         asks for 15 degrees of road-wheel angle and spins the car on dry asphalt, measured). A
         PD on the lateral offset from the lane centre and the lateral speed gives a lateral
-        acceleration, limited to ``LANE_MAX_LAT_ACCEL_MPS2``, turned into the kinematic steering
+        acceleration, limited to ``LANE_MAX_LAT_ACCEL_MPS2`` and to ``LANE_GRIP_SHARE`` x
+        :meth:`lateral_mu` x g (without it lane changes on ice spun the car), turned into the kinematic steering
         angle atan(L a_y / v^2); evaluated each simulation frame like highway-env's."""
         lane = self.road.network.get_lane(target_lane_index)  # type: ignore[attr-defined]
         s, lat = lane.local_coordinates(self.position)  # type: ignore[attr-defined]
         err = (float(self.heading) - float(lane.heading_at(s)) + math.pi) % (2.0 * math.pi) - math.pi  # type: ignore
         v = max(float(self.speed), 1.0)  # type: ignore[attr-defined]
         a_y = -self.LANE_KP_PER_S2 * float(lat) - self.LANE_KD_PER_S * v * math.sin(err)
-        a_y = min(max(a_y, -self.LANE_MAX_LAT_ACCEL_MPS2), self.LANE_MAX_LAT_ACCEL_MPS2)
+        lim = min(self.LANE_MAX_LAT_ACCEL_MPS2, self.LANE_GRIP_SHARE * self.lateral_mu() * G_MPS2)
+        a_y = min(max(a_y, -lim), lim)
         return math.atan(float(self.stack.vehicle.wheelbase_m) * a_y / (v * v))
 
     def step(self, dt: float) -> None:  # overrides highway-env's kinematic bicycle
