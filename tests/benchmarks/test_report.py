@@ -222,6 +222,10 @@ def _args(out, **kw) -> argparse.Namespace:
 def fake_parts(monkeypatch):
     """The report's parts (real renderers) over synthetic modules, a failing one and an unknown one."""
     data = synthetic_parts()
+    # a part without a renderer of its own (highway): the generic renderer
+    hw = {"machine": MACHINE, "n_episodes": 3, "summary": [{"agent": "idm", "collision_rate": 0.0}],
+          "by_lane": {"0": {"mu": 0.3, "n": 2}, "1": {"mu": 0.8, "n": 1}}, "config": {"lanes": 3, "mu": [0.3, 0.8]}}
+    data.setdefault("highway", hw)
     parts, mods = [], {}
     for p in rep.PARTS:
         name = f"_fake_report.{p.name}"
@@ -231,11 +235,10 @@ def fake_parts(monkeypatch):
     mods["broken"] = _module("_fake_report.broken", None, error="boom: the part failed", figures=("broken_a.png",))
     monkeypatch.setitem(sys.modules, "_fake_report.broken", mods["broken"])
     parts.append(rep.Part("broken", "A part that fails", module="_fake_report.broken"))
-    hw = {"machine": MACHINE, "n_episodes": 3, "summary": [{"agent": "idm", "collision_rate": 0.0}],
-          "by_lane": {"0": {"mu": 0.3, "n": 2}, "1": {"mu": 0.8, "n": 1}}, "config": {"lanes": 3, "mu": [0.3, 0.8]}}
-    mods["highway"] = _module("_fake_report.highway", hw, figures=("highway_a.png",))
-    monkeypatch.setitem(sys.modules, "_fake_report.highway", mods["highway"])
-    parts.append(rep.Part("highway", "Highway traffic (generic renderer)", module="_fake_report.highway"))
+    if "highway" not in {p.name for p in rep.PARTS}:
+        mods["highway"] = _module("_fake_report.highway", hw, figures=("highway_a.png",))
+        monkeypatch.setitem(sys.modules, "_fake_report.highway", mods["highway"])
+        parts.append(rep.Part("highway", "Highway traffic (generic renderer)", module="_fake_report.highway"))
     return parts, mods
 
 
