@@ -18,7 +18,7 @@ from friction_env.road import DistancePatchRoad  # noqa: E402
 ID = "friction_env/Highway-v0"
 
 
-@pytest.mark.parametrize("action", ["DiscreteMetaAction", "ContinuousAction"])
+@pytest.mark.parametrize("action", ["DiscreteMetaAction", "ContinuousAction", "LaneAccelAction"])
 def test_checkers_pass(action):
     from checkers import assert_checkers_clean
 
