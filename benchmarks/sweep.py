@@ -534,8 +534,13 @@ def run(args: argparse.Namespace) -> Any:
     if not args.out:
         raise SystemExit("--out DIR is required (the episode table is DIR/episodes.parquet)")
     t0 = time.perf_counter()
-    df = run_spec(spec, out=args.out, backend=args.backend, workers=args.workers, ray_address=args.ray_address,
-                  progress=not args.no_progress, spec_path=str(args.spec))
+    try:
+        df = run_spec(spec, out=args.out, backend=args.backend, workers=args.workers, ray_address=args.ray_address,
+                      progress=not args.no_progress, spec_path=str(args.spec))
+    except ImportError as exc:
+        if "friction_env[ray]" in str(exc):
+            raise SystemExit(str(exc)) from None
+        raise
     wall = time.perf_counter() - t0
     import pandas as pd
 
