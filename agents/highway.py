@@ -172,15 +172,14 @@ class FrictionIDM(HighwayAgent):
     is allowed up to A(mu 5 %), and no lane change starts while braking harder than half of it
     (the change needs lateral grip); otherwise k = 1 (highway-env's IDM/MOBIL on a dry road).
     Defaults are highway-env's IDMVehicle / MOBIL constants (a 3 m/s^2, b 5 m/s^2, T 1.5 s,
-    s0 10 m incl. its length convention here 2 m bumper to bumper, politeness 0, threshold
-    0.2 m/s^2, b_safe 2 m/s^2)."""
+    delta 4, s0 5 m bumper to bumper, politeness 0, threshold 0.2 m/s^2, b_safe 2 m/s^2)."""
 
     friction_aware: bool = True
     set_speed_mps: float | None = None
     a_max_mps2: float = 3.0
     b_comf_mps2: float = 5.0
     time_gap_s: float = 1.5
-    s0_m: float = 2.0
+    s0_m: float = 5.0
     delta: float = 4.0
     mu_ref: float = 0.85
     politeness: float = 0.0
