@@ -1,11 +1,9 @@
 """``friction_env/Highway-v0``: highway-env's multi-lane highway (``HighwayEnvFast``) around our ego.
 
-**State: first slice of tracker issue 11** (docs/highway.md): the ego is the shared stack (8-DOF
-truth at 1 kHz, sensors, EKF + mu identification, actuators) stepped inside highway-env's
-simulation; traffic is highway-env's IDM/MOBIL with its acceleration limited by the friction under
-each vehicle; friction stretches run along the road across all lanes. Not yet: per-lane stretches,
-rendering of the stretches, the decision parameters in the observation, the lane-change agents,
-``benchmarks highway``.
+The ego is the shared stack (8-DOF truth at 1 kHz, sensors, EKF + mu identification, actuators)
+stepped inside highway-env's simulation; traffic is highway-env's IDM/MOBIL with its acceleration
+limited by the friction under each vehicle; friction stretches run along the road across all
+lanes or per lane (:func:`lane_road`). docs/highway.md has the design and the measurements.
 
 Coordinates: highway-env's x along the road and y to the right (lane k at y = 4 k m), heading
 clockwise; the stack's X is highway-env's x, its Y = -y and its yaw = -heading (left-handed
@@ -13,32 +11,47 @@ conversion), so a distance patch of the stack's road *is* a stretch at highway-e
 
 ## Action
 
-highway-env's action types, realised through our actuators: ``DiscreteMetaAction`` (highway-env's
-own lane and speed controllers compute a steering angle and an acceleration, as for its
-``MDPVehicle``) or ``ContinuousAction`` ([acceleration, steering] mapped by highway-env's ranges).
+| ``config["action"]["type"]`` | shape | meaning |
+|---|---|---|
+| ``DiscreteMetaAction`` | Discrete(5) | highway-env's meta-actions (``StackMDPVehicle``) |
+| ``ContinuousAction`` | (2,) | [acceleration, steering] over highway-env's ranges (``StackVehicle``) |
+| ``LaneAccelAction`` | (2,) | [acceleration, lane]: a > 0 x 4, a < 0 x 10 m/s^2; lane < -1/3 left, > 1/3 right |
+
 The acceleration goes to the stack's slip-capped acceleration controller, the steering angle to the
-front wheels (sign converted).
+front wheels (sign converted). The lane-following egos steer with a PD on the lateral offset whose
+lateral acceleration is capped at min(3 m/s^2, 0.5 mu g) of the mu the obs mode trusts
+(highway-env's own heading controller, tuned for its kinematic bicycle, spins the 8-DOF car).
 
-## Observation
+## Observation (``obs_layout``, ``observation_structure``)
 
-highway-env's ``Kinematics`` observation of the traffic (its config), flattened, followed by the
-ego features of the observation mode, each scaled as listed in ``EGO_FEATURES``: ``estimated`` (EKF
-speed and acceleration, the mu posterior's mean, spread and 90 % interval), ``oracle`` (the truth:
-speed, acceleration, the mean peak mu under the wheels, spread 0), ``assumed`` (EKF, mu fixed at
-``assumed_mu``).
+``traffic``: highway-env's ``Kinematics`` observation (its config), flattened; then Following-v0's
+features (the same names, scales and compiled code, ``following_core.decision_features``) against
+the vehicle ahead in the ego's lane, measured by the forward radar (noise and Kalman filter as in
+Following-v0, once per simulation frame): gap, range rate, the lead's acceleration, the ego's
+speed and acceleration, the mu of the obs mode with its spread and 90 % interval, A(mu) with its
+band, the brake ratios with their bands and probabilities, the stopping distance; then the
+stopping distance's band, the lane index and, for the lanes to the left and right, whether they
+exist and the gaps and relative speeds of the vehicles ahead and behind there. Obs modes:
+``estimated`` (EKF + posterior), ``oracle`` (the truth, radar without noise), ``assumed`` (EKF,
+mu fixed at ``assumed_mu``).
 
 ## Rewards, episode end, info
 
-highway-env's (``HighwayEnv._reward``, crash = termination, ``duration`` truncation); ``info`` keeps
-highway-env's keys and adds ``mu_true``, ``mu_hat``, ``mu_std``, ``mu_obs``, ``cost`` (1 on a
-crash), ``ego_x_m`` and the decision parameters as observed (``front_gap_m``,
+highway-env's (``HighwayEnv._reward``, crash = termination, ``duration`` truncation in seconds); a
+loss of stability (|sideslip| > ``max_sideslip_rad`` or |yaw rate| > ``max_yaw_rate_radps``) is a
+crash too (``info["unstable"]``). ``info`` keeps highway-env's keys and adds ``mu_true``,
+``mu_hat``, ``mu_std``, ``mu_lo90``, ``mu_hi90``, ``mu_mismatch``, ``mu_obs``, ``cost`` (1 on a
+crash), ``unstable``, ``ego_x_m``, ``lane_index``, the truth's ``gap_true_m`` and ``ttc_s`` to the
+vehicle ahead in the lane, and the decision parameters as observed (``front_gap_m``,
 ``closing_speed_mps``, ``brake_ratio``, ``brake_ratio_band``, ``stopping_distance_m``,
 ``stopping_distance_band_m``).
 
 ## Arguments
 
 ``gym.make("friction_env/Highway-v0", config={...highway-env keys...}, road=..., obs_mode=...,
-assumed_mu=..., vehicle=..., tire=..., control_dt_s=..., traffic_efficiency=...)``. highway-env's
+assumed_mu=..., vehicle=..., tire=..., control_dt_s=..., traffic_efficiency=..., radar=...,
+max_sideslip_rad=..., max_yaw_rate_radps=...)``; ``road``: a friction value, a surface name, a
+``DistancePatchRoad`` along x or a ``LaneRoad`` (:func:`lane_road`). highway-env's
 ``simulation_frequency`` must make 1 / frequency a whole number of control periods (default 5 Hz:
 8 periods of 25 ms).
 """
