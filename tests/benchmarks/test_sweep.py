@@ -302,11 +302,11 @@ def test_ray_missing_is_a_clear_error(monkeypatch):
         run_tasks([Task("benchmarks.runner:noop", {}, (("i", 0),))], backend="ray", progress=False)
 
 
-def test_mu_calibration_through_the_runner_pool_equals_in_process(cli_tables, tmp_path):
+def test_mu_calibration_through_the_runner_pool_equals_in_process(tmp_path):
     """Item 2: a benchmark's grid through run_tasks gives the same records on 2 workers (both in
-    fresh processes after cli_tables' warm-up)."""
+    fresh processes after a warm-up run: its kernels are not the sweep's)."""
     out = {}
-    for name, extra in (("a", []), ("b", ["--workers", "2"])):
+    for name, extra in (("warmup", []), ("a", []), ("b", ["--workers", "2"])):
         out[name] = tmp_path / f"{name}.json"
         r = subprocess.run([sys.executable, "-m", "benchmarks", "mu_calibration", "--runs", "2", "--json",
                             str(out[name]), *extra], capture_output=True, text=True, timeout=300)
