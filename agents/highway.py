@@ -82,6 +82,18 @@ def _side(agent: HighwayAgent, obs: np.ndarray, side: str) -> dict[str, float]:
             "v_r": max(v + f(obs, f"{side}_rear_rr"), 0.0)}
 
 
+def _merging(agent: Any, obs: np.ndarray) -> str | None:
+    """The side ("left" / "right") of a lane change in progress while the ego is still in its old
+    lane (its features then describe the old lane; the target lane's vehicles are its side's)."""
+    side = getattr(agent, "_change", None)
+    if side is None:
+        return None
+    if int(round(agent.f(obs, "lane_index"))) != agent._from_lane or agent._since >= agent.cooldown_s:
+        agent._change = None  # crossed into the target lane (its lead is now the lane's), or done
+        return None
+    return side
+
+
 @dataclass
 class HighwayBrakeRatioLogic(HighwayAgent):
     """:class:`~agents.following.BrakeRatioLogic` in the ego's lane plus the lane-change branch of
@@ -91,7 +103,12 @@ class HighwayBrakeRatioLogic(HighwayAgent):
     relative-motion required deceleration over A at the posterior's 5 % mu quantile) and is open
     when that ratio is below ``br_brake`` and the follower there would not have to brake harder
     than ``follower_br`` x A(mu 5 %) (the follower brakes on the same road); the ego then changes
-    to the open lane with the lower ratio (left first on a tie), its braking limited to
+    to the open lane with the lower ratio (left first on a tie) and, until it has crossed into it,
+    also follows the target lane's vehicle ahead (the in-lane logic run on it: the lower of the two
+    accelerations; when that lane asks for more braking than the change leaves, the change is
+    aborted: back to the old lane, braking as its logic says). A lane needs a front gap of
+    ``min_side_gap_m`` + ``min_side_headway_s`` x v and a rear gap of ``min_side_gap_m`` + half
+    that headway x the follower's speed. During a change braking is limited to
     ``lane_change_brake_frac`` x A(mu_hat) during the change (the rest of the friction circle is
     the lateral grip the change needs; A at the 5 % quantile would forbid braking, and with it the
     excitation the identification needs, whenever the posterior is flat); with no open lane it
@@ -101,6 +118,7 @@ class HighwayBrakeRatioLogic(HighwayAgent):
     set_speed_mps: float | None = None
     follower_br: float = 0.3
     min_side_gap_m: float = 5.0
+    min_side_headway_s: float = 1.0
     cooldown_s: float = 3.0
     lane_change_brake_frac: float = 0.5
     system: str = "highway_brake_ratio_logic"
@@ -109,22 +127,40 @@ class HighwayBrakeRatioLogic(HighwayAgent):
         check_range("follower_br", self.follower_br, 0.0, 1.0, lo_open=True)
         check_range("cooldown_s", self.cooldown_s, 0.0, 60.0)
         self.brl = BrakeRatioLogic()
+        self.brl_target = BrakeRatioLogic()  # the same logic on the target lane's lead while merging
         self.state = "cruise"
         self._since = math.inf
+        self._change: str | None = None
+        self._from_lane = -1
 
     def bind(self, env: Any) -> None:
         super().bind(env)
-        b = self.brl  # the in-lane logic reads the same feature names
-        b.layout, b.control_dt_s = self.layout, self.control_dt_s
-        b.a_up, b.a_down = self.a_hi, -self.a_lo
+        for b in (self.brl, self.brl_target):  # the in-lane logic reads the same feature names
+            b.layout, b.control_dt_s = self.layout, self.control_dt_s
+            b.a_up, b.a_down = self.a_hi, -self.a_lo
         u = env.unwrapped
         self._dt_policy = 1.0 / float(u.config["policy_frequency"])
 
     def reset(self) -> None:
         super().reset()
         self.brl.reset()
+        self.brl_target.reset()
         self.state = "cruise"
         self._since = math.inf
+        self._change = None
+
+    def _side_as_lead(self, obs: np.ndarray, side: str) -> np.ndarray:
+        """The observation with the side lane's vehicle ahead as the lead (its acceleration unknown:
+        0 with no spread; the posterior's probabilities of the own lane dropped)."""
+        o = obs.copy()
+        lay = self.layout
+        gap = self.f(obs, f"{side}_front_gap")
+        vals = {"gap": gap, "range_rate": self.f(obs, f"{side}_front_rr") if gap < self.r_max - 1e-6 else 0.0,
+                "target_valid": 1.0 if gap < self.r_max - 1e-6 else 0.0, "lead_accel": 0.0, "lead_accel_std": 0.0,
+                "p_brake_ratio_rel_gt1": 0.0}
+        for name, v in vals.items():
+            o[lay.slice(name)] = v / lay.feature(name).scale
+        return o
 
     def lane_ratio(self, obs: np.ndarray, side: str) -> tuple[bool, float]:
         """(open, brake ratio) of the adjacent lane ``side``."""
@@ -134,7 +170,8 @@ class HighwayBrakeRatioLogic(HighwayAgent):
         v = max(self.f(obs, "ego_speed"), 0.0)
         d_lo = max(self.f(obs, "max_decel_lo"), 0.05)
         b = self.brl
-        if s["gap_f"] < self.min_side_gap_m or s["gap_r"] < self.min_side_gap_m:
+        if (s["gap_f"] < self.min_side_gap_m + self.min_side_headway_s * v
+                or s["gap_r"] < self.min_side_gap_m + 0.5 * self.min_side_headway_s * s["v_r"]):
             return False, math.inf
         br = required_decel(max(s["gap_f"] - b.s0_m, 0.01), v, s["v_f"], 0.0) / d_lo
         br_follower = required_decel(max(s["gap_r"] - b.s0_m, 0.01), s["v_r"], v, 0.0) / d_lo
@@ -147,10 +184,21 @@ class HighwayBrakeRatioLogic(HighwayAgent):
         a = float(b.accel(obs[None, :], np.array([v_set]))[0])
         st = int(b.state[0])
         self._since += self._dt_policy
+        merging = _merging(self, obs)
         a_lc = -self.lane_change_brake_frac * max(self.f(obs, "max_decel"), 0.05)
+        lane = 0
+        if merging is not None:
+            bt = self.brl_target
+            bt.new_episode = np.array([False])
+            a_t = float(bt.accel(self._side_as_lead(obs, merging)[None, :], np.array([v_set]))[0])
+            if a_t < a_lc:  # the target lane asks for more braking than the change leaves: back, brake
+                self.state = "abort"
+                self._change = None
+                self._since = 0.0
+                return self.action(a, 1 if merging == "left" else -1)
+            a = min(a, a_t)
         if self._since < self.cooldown_s:  # changing lanes: keep lateral grip
             a = max(a, a_lc)
-        lane = 0
         self.state = {BRAKE: "brake", EMERGENCY: "emergency"}.get(st, "lane")
         if st in (BRAKE, EMERGENCY) and self._since >= self.cooldown_s:
             options = [(br, -1 if side == "left" else 1) for side in ("left", "right")
@@ -159,6 +207,11 @@ class HighwayBrakeRatioLogic(HighwayAgent):
                 lane = min(options)[1]
                 self.state = "change_left" if lane < 0 else "change_right"
                 self._since = 0.0
+                self._change, self._from_lane = ("left" if lane < 0 else "right"), int(round(self.f(obs, "lane_index")))
+                self.brl_target.reset()
+                self.brl_target.new_episode = np.array([True])
+                a = min(a, float(self.brl_target.accel(self._side_as_lead(obs, self._change)[None, :],
+                                                       np.array([v_set]))[0]))
                 a = max(a, a_lc)
         return self.action(a, lane)
 
@@ -172,7 +225,9 @@ class FrictionIDM(HighwayAgent):
     is allowed up to A(mu 5 %), and no lane change starts while braking harder than half of it
     (the change needs lateral grip); otherwise k = 1 (highway-env's IDM/MOBIL on a dry road).
     Defaults are highway-env's IDMVehicle / MOBIL constants (a 3 m/s^2, b 5 m/s^2, T 1.5 s,
-    delta 4, s0 5 m bumper to bumper, politeness 0, threshold 0.2 m/s^2, b_safe 2 m/s^2)."""
+    delta 4, s0 5 m bumper to bumper, politeness 0, threshold 0.2 m/s^2, b_safe 2 m/s^2). Until
+    the ego has crossed into the target lane it also follows that lane's vehicle ahead (the lower
+    IDM acceleration)."""
 
     friction_aware: bool = True
     set_speed_mps: float | None = None
@@ -194,6 +249,8 @@ class FrictionIDM(HighwayAgent):
         if not self.friction_aware:
             self.system = "idm_mobil"
         self._since = math.inf
+        self._change: str | None = None
+        self._from_lane = -1
 
     def bind(self, env: Any) -> None:
         super().bind(env)
@@ -202,6 +259,7 @@ class FrictionIDM(HighwayAgent):
     def reset(self) -> None:
         super().reset()
         self._since = math.inf
+        self._change = None
 
     def _k(self, obs: np.ndarray) -> float:
         if not self.friction_aware:
@@ -225,8 +283,13 @@ class FrictionIDM(HighwayAgent):
         v_lead = max(v + f(obs, "range_rate"), 0.0) if valid else None
         a = self.idm(v, f(obs, "gap"), v_lead, k, v_set)
         a_floor = -max(f(obs, "max_decel_lo"), 0.5) if self.friction_aware else self.a_lo
-        a = max(a, a_floor)
         self._since += self._dt_policy
+        merging = _merging(self, obs)
+        if merging is not None:  # until crossed: the target lane's vehicle ahead too
+            s_m = _side(self, obs, merging)
+            lead_m = s_m["v_f"] if s_m["gap_f"] < self.r_max - 1e-6 else None
+            a = min(a, self.idm(v, s_m["gap_f"], lead_m, k, v_set))
+        a = max(a, a_floor)
         lane = 0
         grip_ok = (not self.friction_aware) or a >= -0.5 * max(f(obs, "max_decel_lo"), 0.05)
         if self._since >= self.cooldown_s and grip_ok:
@@ -247,6 +310,7 @@ class FrictionIDM(HighwayAgent):
             if best != 0:
                 lane = best
                 self._since = 0.0
+                self._change, self._from_lane = ("left" if lane < 0 else "right"), int(round(f(obs, "lane_index")))
         return self.action(a, lane)
 
 
