@@ -1,0 +1,67 @@
+"""``python -m benchmarks highway`` and the Highway-v0 sweep adapter: a tiny grid through the
+runner (every metric present, crashes consistent with their split), the summaries' arithmetic on
+hand-made records, and spec errors naming the key before any episode runs."""
+
+import pytest
+
+pytest.importorskip("highway_env")
+
+from benchmarks import highway as H  # noqa: E402
+from benchmarks import sweep  # noqa: E402
+
+
+def test_tiny_sweep_through_the_runner_has_every_metric():
+    spec = sweep.load_spec({"sweep": {"env": H.ENV_ID, "agents": ["highway_brake_ratio_logic", "idm_mobil"],
+                                      "seeds": [0]},
+                            "config": {"duration_s": 5.0}, "grid": {"surface": ["icy_middle_lane"],
+                                                                      "obs_mode": ["estimated"]}})
+    df = sweep.run_spec(spec, out=None, progress=False)
+    assert len(df) == 2 and (df["status"] == "ok").all()
+    for m in H.METRICS:
+        assert m in df.columns
+    assert (df["time_s"] <= 5.0 + 1e-9).all() and (df["distance_m"] > 50.0).all()
+    assert ((df["collided"] | df["unstable"]) == df["crashed"]).all()
+    assert list(df["agent"]) == sorted(df["agent"])  # rows sorted by key
+
+
+def test_summaries_per_100_km_and_cost_of_estimation():
+    base = {"surface": "snow", "collided": False, "unstable": False, "time_s": 40.0, "mean_speed_mps": 20.0,
+            "min_ttc_s": 3.0, "ttc_exposure_s": 0.0, "lane_changes": 1, "mean_abs_mu_error": 0.1, "status": "ok"}
+    recs = [dict(base, agent="a", obs_mode="oracle", crashed=False, distance_m=800.0),
+            dict(base, agent="a", obs_mode="oracle", crashed=False, distance_m=1200.0),
+            dict(base, agent="a", obs_mode="estimated", crashed=True, collided=True, distance_m=500.0,
+                 mean_speed_mps=18.0),
+            dict(base, agent="a", obs_mode="estimated", crashed=False, distance_m=500.0, mean_speed_mps=18.0),
+            dict(base, agent="a", obs_mode="estimated", crashed=False, distance_m=0.0, status="error")]
+    s = {r["obs_mode"]: r for r in H.summarise(recs, ("agent", "obs_mode"))}
+    assert s["oracle"]["km"] == pytest.approx(2.0) and s["oracle"]["crashes_per_100km"] == 0.0
+    assert s["estimated"]["episodes"] == 2  # the errored episode is not counted
+    assert s["estimated"]["crashes_per_100km"] == pytest.approx(100.0)  # 1 crash in 1 km
+    assert s["estimated"]["lane_changes_per_km"] == pytest.approx(2.0)
+    c = H.cost_of_estimation(list(s.values()))
+    assert c == [{"agent": "a", "vs_oracle": "estimated", "d_crashes_per_100km": pytest.approx(100.0),
+                  "d_mean_speed_mps": pytest.approx(-2.0), "d_lane_changes_per_km": pytest.approx(1.0)}]
+
+
+@pytest.mark.parametrize("grid, agents, expected", [
+    ({"surfac": ["snow"]}, ["idm_mobil"], "grid.surfac"),
+    ({"surface": ["mud"]}, ["idm_mobil"], "surface = 'mud'"),
+    ({"surface": ["snow"]}, ["nope"], "sweep.agents"),
+    ({"surface": []}, ["idm_mobil"], "grid.surface"),
+])
+def test_bad_highway_spec_names_the_key(grid, agents, expected, monkeypatch):
+    ran = []
+    monkeypatch.setattr(H, "sweep_episode", lambda **kw: ran.append(kw))
+    with pytest.raises(sweep.SpecError, match=expected.replace("(", r"\(")):
+        spec = sweep.load_spec({"sweep": {"env": H.ENV_ID, "agents": agents, "seeds": [0]}, "grid": grid})
+        sweep.run_spec(spec, out=None, progress=False)
+    assert ran == []
+
+
+def test_benchmark_grid_errors_name_the_option():
+    import argparse
+
+    with pytest.raises(ValueError, match="obs-modes"):
+        H.grid(argparse.Namespace(full=False, surfaces=None, agents=None, obs_modes="prior", seeds=None, seed=0))
+    with pytest.raises(ValueError, match="surface"):
+        H.grid(argparse.Namespace(full=False, surfaces="mud", agents=None, obs_modes=None, seeds=None, seed=0))
