@@ -211,7 +211,7 @@ def cost_of_estimation(summary: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def grid(args: argparse.Namespace) -> tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...], list[int]]:
-    full = bool(getattr(args, "full", True))
+    full = bool(getattr(args, "full", False))  # a namespace without ``full`` runs the quick grid (the CLI: full)
     surfaces = tuple(args.surfaces.split(",")) if getattr(args, "surfaces", None) else (
         SURFACES if full else QUICK_SURFACES)
     agents = tuple(args.agents.split(",")) if getattr(args, "agents", None) else AGENTS
@@ -248,7 +248,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     by_agent = summarise(records, ("agent", "obs_mode"))
     out = {"machine": machine(), "wall_s": wall, "n_episodes": len(records), "failed": failed,
            "grid": {"surfaces": surfaces, "agents": agents, "obs_modes": modes, "seeds": seeds, "duration_s": duration,
-                    "full": bool(getattr(args, "full", True))},
+                    "full": bool(getattr(args, "full", False))},
            "summary": by_agent, "by_surface": summarise(records, ("surface", "agent", "obs_mode")),
            "cost_of_estimation": cost_of_estimation(by_agent), "records": records}
     _print(out)
@@ -256,6 +256,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     folder = plots_dir(args)
     if folder is not None:
         plot(out, folder)
+    if failed:  # recorded in the JSON; the summaries would be over fewer episodes: not a silent success
+        first = failed[0]
+        raise RuntimeError(f"{len(failed)} of {len(records)} highway episodes failed (summaries exclude them); "
+                           f"first: {first.get('surface')}/{first.get('agent')}/{first.get('obs_mode')}/seed "
+                           f"{first.get('seed')}: {first.get('error')}")
     return out
 
 

@@ -65,3 +65,23 @@ def test_benchmark_grid_errors_name_the_option():
         H.grid(argparse.Namespace(full=False, surfaces=None, agents=None, obs_modes="prior", seeds=None, seed=0))
     with pytest.raises(ValueError, match="surface"):
         H.grid(argparse.Namespace(full=False, surfaces="mud", agents=None, obs_modes=None, seeds=None, seed=0))
+
+
+def test_a_failed_episode_is_recorded_and_the_run_fails_loudly(tmp_path, monkeypatch):
+    import argparse
+    import json
+
+    real = H.episode
+
+    def flaky(surface, agent, obs_mode, seed, duration_s=40.0, policy_hz=5):
+        if seed == 1:
+            raise RuntimeError("injected")
+        return real(surface, agent, obs_mode, seed, duration_s=5.0, policy_hz=policy_hz)
+
+    monkeypatch.setattr(H, "episode", flaky)
+    ns = argparse.Namespace(full=False, surfaces="snow", agents="idm_mobil", obs_modes="oracle", seeds=2, seed=0,
+                            duration_s=5.0, json=str(tmp_path / "hw.json"), plots=None)
+    with pytest.raises(RuntimeError, match="1 of 2 highway episodes failed"):
+        H.run(ns)
+    out = json.loads((tmp_path / "hw.json").read_text())
+    assert len(out["failed"]) == 1 and "injected" in out["failed"][0]["error"] and out["summary"][0]["episodes"] == 1
