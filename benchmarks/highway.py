@@ -287,12 +287,14 @@ def plot(out: dict[str, Any], folder: Any) -> None:
     modes = list(dict.fromkeys(r["obs_mode"] for r in rows))
     fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
     width = 0.8 / max(len(agents) * len(modes), 1)
+    hatch = {"oracle": "", "estimated": "///", "assumed": "..."}
     for i, (a, m) in enumerate((a, m) for a in agents for m in modes):
         by = {r["surface"]: r for r in rows if r["agent"] == a and r["obs_mode"] == m}
         xs = np.arange(len(surfaces)) + (i - 0.5 * len(agents) * len(modes)) * width
-        axes[0].bar(xs, [by[s]["crashes_per_100km"] or 0 if s in by else 0 for s in surfaces], width,
-                    label=f"{a} / {m}")
-        axes[1].bar(xs, [by[s]["mean_speed_mps"] if s in by else 0 for s in surfaces], width)
+        style = {"color": f"C{agents.index(a)}", "hatch": hatch.get(m, "xx"), "edgecolor": "k", "linewidth": 0.3}
+        axes[0].bar(xs, [(by[s]["crashes_per_100km"] or 0) if s in by else 0 for s in surfaces], width,
+                    label=f"{a} / {m}", **style)
+        axes[1].bar(xs, [by[s]["mean_speed_mps"] if s in by else 0 for s in surfaces], width, **style)
     for ax, title in zip(axes, ("crashes per 100 km (collision or loss of control)", "mean speed [m/s]")):
         ax.set_xticks(np.arange(len(surfaces)))
         ax.set_xticklabels(surfaces, rotation=20)
