@@ -65,6 +65,19 @@ def _vector(n: int, steps: int, following: bool = False) -> dict[str, float]:
             "compiled_us_per_car_step": st.compiled_s / max(st.compiled_car_steps, 1) * 1e6}
 
 
+def _warmed(env: Any) -> Any:
+    """5 warm-up steps of random actions (seed 0), then reset to seed 1 with the action seed 0."""
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    for _ in range(5):
+        _, _, te, tr, _ = env.step(env.action_space.sample())
+        if te or tr:
+            env.reset()
+    env.reset(seed=1)
+    env.action_space.seed(0)
+    return env
+
+
 def _highway(steps: int, env_id: str = "highway-fast-v0", **kw: Any) -> dict[str, Any]:
     """Policy steps/s with random actions (highway-fast-v0, or friction_env/Highway-v0 with the same
     highway-env config: 5 Hz simulation, 1 Hz policy, 20 vehicles, 3 lanes); 5 warm-up steps."""
@@ -75,15 +88,7 @@ def _highway(steps: int, env_id: str = "highway-fast-v0", **kw: Any) -> dict[str
         import friction_env  # noqa: F401
     except ImportError as e:  # pragma: no cover
         return {"error": str(e)}
-    env = gym.make(env_id, **kw)
-    env.reset(seed=0)
-    env.action_space.seed(0)
-    for _ in range(5):
-        _, _, te, tr, _ = env.step(env.action_space.sample())
-        if te or tr:
-            env.reset()
-    env.reset(seed=1)
-    env.action_space.seed(0)
+    env = _warmed(gym.make(env_id, **kw))
     t0 = time.perf_counter()
     for _ in range(steps):
         _, _, te, tr, _ = env.step(env.action_space.sample())
@@ -125,14 +130,7 @@ def highway_breakdown(steps: int = 200, env_id: str = "friction_env/Highway-v0",
                 acc[key] += time.perf_counter() - t
         return inner
 
-    env = gym.make(env_id, **kw)
-    env.reset(seed=0)
-    env.action_space.seed(0)
-    for _ in range(5):
-        _, _, te, tr, _ = env.step(env.action_space.sample())
-        if te or tr:
-            env.reset()
-    env.reset(seed=1)
+    env = _warmed(gym.make(env_id, **kw))
     try:
         for cls, name, key in wrapped:
             setattr(cls, name, timer(cls.__dict__[name], key))
