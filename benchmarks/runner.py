@@ -48,6 +48,7 @@ import subprocess
 import sys
 import time
 import traceback
+import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -79,6 +80,41 @@ class SweepInterrupted(RuntimeError):
     """Raised by :func:`run_tasks` after ``stop_after`` rows were durably written."""
 
 
+class StaleTableError(ValueError):
+    """The table holds tasks the new task list does not cover (another spec's table)."""
+
+
+class RunnerOptionWarning(UserWarning):
+    """A runner option that the chosen backend ignores (see :func:`option_conflicts`)."""
+
+
+def option_conflicts(backend: str, workers: int | None, ray_address: str | None) -> list[str]:
+    """What the backend ignores of the options given: ``workers`` with an existing Ray cluster
+    (``ray_address``: its CPUs are the parallelism) and ``ray_address`` with the local backend."""
+    out = []
+    if backend == "ray" and ray_address and workers is not None:
+        out.append(f"--workers {workers} is ignored with --ray-address {ray_address}: an existing Ray cluster runs "
+                   "as many tasks at once as it has CPUs (--workers sizes only a new local cluster)")
+    if backend == "local" and ray_address:
+        out.append(f"--ray-address {ray_address} is ignored with --backend local (it names a Ray cluster; "
+                   "add --backend ray to use it)")
+    return out
+
+
+def workers_arg(text: str) -> int:
+    """argparse type of ``--workers``: an integer >= 1."""
+    import argparse
+
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--workers: {text!r} is not an integer; allowed: an integer >= 1") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"--workers: {n}; allowed: an integer >= 1 (omit it to run in this "
+                                         "process)")
+    return n
+
+
 # ---------------------------------------------------------------------------- values and order
 def _scalar(name: str, v: Any) -> Any:
     """A Parquet-friendly Python scalar (numpy scalars unwrapped); anything else is a TypeError."""
@@ -89,7 +125,7 @@ def _scalar(name: str, v: Any) -> Any:
     if isinstance(v, (int, np.integer)):
         return int(v)
     if isinstance(v, (float, np.floating)):
-        return float(v)
+        return None if math.isnan(v) else float(v)  # a NaN is a missing value: None (Parquet null)
     if isinstance(v, np.ndarray) and v.shape == ():
         return _scalar(name, v.item())
     raise TypeError(f"column {name!r}: {type(v).__name__} value {v!r:.80} is not a scalar "
@@ -186,11 +222,16 @@ def _column_kinds(values: list[Any]) -> set[str]:
     return kinds
 
 
+def _sorted_rows(rows: list[dict[str, Any]], key_names: Sequence[str]) -> list[dict[str, Any]]:
+    """Rows sorted by key then task_row (stable: rows equal in both keep their order)."""
+    return sorted(rows, key=lambda r: tuple(order_key(r.get(k)) for k in key_names) + (r.get("task_row", 0),))
+
+
 def frame(rows: list[dict[str, Any]], key_names: Sequence[str]) -> pd.DataFrame:
     """Rows (dicts of scalars) as a DataFrame sorted by key then task_row: the key columns, the
     rows' own columns (first seen first), the runner's columns. Every frame the runner returns or
     reads is built here, so a table read back equals the frame of the run that wrote it."""
-    rows = sorted(rows, key=lambda r: tuple(order_key(r.get(k)) for k in key_names) + (r.get("task_row", 0),))
+    rows = _sorted_rows(rows, key_names)
     cols: list[str] = list(key_names)
     seen = set(cols) | set(RUNNER_COLUMNS)
     for r in rows:
@@ -296,15 +337,27 @@ class _Store:
         if path.exists():
             df, self.old_meta = read_table(path)
             old_keys = self.old_meta.get("key_columns", list(df.columns[:0]))
-            for r in _records(df):
+            recs = _records(df)
+            own = self.old_meta.get("row_columns")
+            if own and len(own.get("index", [])) == len(recs):  # each row's own columns, not the padded union
+                recs = [{c: r[c] for c in own["sets"][j] if c in r} for r, j in zip(recs, own["index"])]
+            for r in recs:
                 self._put(r, old_keys)
         if self.journal_path.exists():  # a crashed run's rows: merged before anything else
-            for r in self._read_journal():
-                self._put(r, self.old_meta.get("key_columns", key_names))
-            self.flush(runs_entry=None)
+            n_tasks = n_rows = 0
+            for rows in self._read_journal():
+                n_tasks += 1
+                for r in rows:
+                    n_rows += 1
+                    self._put(r, self.old_meta.get("key_columns", key_names))
+            self.flush(runs_entry={"journal_merged": True, "merge_date": meta.get("run_date"),
+                                   "tasks_recovered": n_tasks, "rows_recovered": n_rows,
+                                   "note": "the journal of a run that ended without merging it (killed), merged "
+                                           "at the start of the next run; that run's own entry is missing"},
+                       new_meta=False)
 
-    def _read_journal(self) -> Iterator[dict[str, Any]]:
-        """The journal's rows; one line holds one task's rows, so a torn last line (a killed run)
+    def _read_journal(self) -> Iterator[list[dict[str, Any]]]:
+        """The journal's tasks (each a list of rows); one line holds one task's rows, so a torn last line (a killed run)
         drops exactly the task being written."""
         with open(self.journal_path) as f:
             for line in f:
@@ -312,7 +365,7 @@ class _Store:
                     rows = json.loads(line)
                 except json.JSONDecodeError:
                     continue
-                yield from rows
+                yield rows
 
     def _put(self, r: dict[str, Any], key_names: Sequence[str]) -> None:
         k = _key_of([(n, r.get(n)) for n in key_names])
@@ -341,8 +394,10 @@ class _Store:
     def all_rows(self) -> list[dict[str, Any]]:
         return [r for rs in self.rows.values() for r in rs]
 
-    def flush(self, runs_entry: dict[str, Any] | None) -> None:
-        """Merge everything into the Parquet file (atomic), then drop the journal."""
+    def flush(self, runs_entry: dict[str, Any] | None, new_meta: bool = True) -> None:
+        """Merge everything into the Parquet file (atomic), then drop the journal. ``runs_entry`` is
+        appended to the ``runs`` history; ``new_meta`` False keeps the table's own metadata (a
+        journal merged at start-up: the rows are the old run's)."""
         if self.path is None:
             return
         if self._journal is not None:
@@ -351,33 +406,102 @@ class _Store:
         runs = list(self.old_meta.get("runs", []))
         if runs_entry is not None:
             runs.append(runs_entry)
-        meta = {**(self.meta if runs_entry is not None else self.old_meta or self.meta), "runs": runs,
-                "key_columns": self.key_names if runs_entry is not None else
-                self.old_meta.get("key_columns", self.key_names)}
-        write_table(self.path, frame(self.all_rows(), meta["key_columns"]), meta)
+        base = self.meta if new_meta else (self.old_meta or self.meta)
+        key_columns = self.key_names if new_meta else self.old_meta.get("key_columns", self.key_names)
+        rows = _sorted_rows(self.all_rows(), key_columns)
+        sets: dict[tuple[str, ...], int] = {}
+        index = [sets.setdefault(tuple(r), len(sets)) for r in rows]
+        meta = {**base, "runs": runs, "key_columns": key_columns,
+                "row_columns": {"sets": [list(c) for c in sets], "index": index}}
+        write_table(self.path, frame(rows, key_columns), meta)
         self.old_meta = meta
         if self.journal_path.exists():
             self.journal_path.unlink()
 
 
 # ---------------------------------------------------------------------------- backends
+def _crash_row(exc: BaseException, t0: float, note: str) -> dict[str, Any]:
+    """The error record of a task whose worker process died; ``wall_s`` is the time from its
+    submission until the death was detected."""
+    return {"rows": None, "error": f"{type(exc).__name__}: {note} ({exc})", "wall_s": time.perf_counter() - t0}
+
+
+_POOL_DIED = "the worker process running this task died (a crash, os._exit or a kill: e.g. the OOM killer)"
+
+
 def _iter_local(items: list[tuple[int, Task]], workers: int | None, key_names: list[str]) -> Iterator[Any]:
+    """In this process (workers None / 1) or on a spawn-context process pool.
+
+    A worker that dies breaks a ProcessPoolExecutor and fails every future in it. So the pool is
+    fed at most ``2 * workers`` tasks at a time (the in-flight window); when it breaks, the
+    window's unfinished tasks are the suspects and the not yet submitted ones are untouched. A
+    lone suspect is the culprit; several are rerun one at a time in a fresh single-worker pool
+    (a new one after each death), so that only a task that kills its own worker gets the error
+    record. The remaining tasks then continue on a new pool of ``workers``."""
     if not workers or workers <= 1:
         for i, t in items:
             yield i, execute(t.fn, t.params)
         return
+    from concurrent.futures.process import BrokenProcessPool
+
     ctx = multiprocessing.get_context("spawn")
-    ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+    todo = list(reversed(items))  # a stack: pop() gives the next task in order
+    window = 2 * workers
+    while todo:
+        suspects: list[tuple[int, Task, float]] = []
+        ex = cf.ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx)
+        try:
+            inflight: dict[cf.Future, tuple[int, Task, float]] = {}
+            while todo or inflight:
+                while todo and len(inflight) < window and not suspects:
+                    i, t = todo.pop()
+                    inflight[ex.submit(execute, t.fn, t.params)] = (i, t, time.perf_counter())
+                if not inflight:
+                    break
+                done, _ = cf.wait(inflight, return_when=cf.FIRST_COMPLETED)
+                for f in done:
+                    i, t, t0 = inflight.pop(f)
+                    try:
+                        res = f.result()
+                    except BrokenProcessPool:
+                        suspects.append((i, t, t0))
+                        continue
+                    except Exception as exc:  # noqa: BLE001 - e.g. params that do not pickle: the task's error
+                        res = {"rows": None, "error": _short_traceback(exc), "wall_s": time.perf_counter() - t0}
+                    yield i, res
+        finally:
+            ex.shutdown(wait=True, cancel_futures=True)
+        if len(suspects) == 1:
+            i, t, t0 = suspects[0]
+            yield i, _crash_row(BrokenProcessPool("the pool broke while it was the only task in flight"), t0,
+                                _POOL_DIED)
+        elif suspects:
+            yield from _isolate(sorted(suspects, key=lambda s: s[0]), ctx)
+
+
+def _isolate(suspects: list[tuple[int, Task, float]], ctx: Any) -> Iterator[Any]:
+    """Rerun the tasks in flight when a pool broke, one at a time in a single-worker pool (a fresh
+    one after each death): the task whose worker dies is the culprit."""
+    from concurrent.futures.process import BrokenProcessPool
+
+    ex = None
     try:
-        futs = {ex.submit(execute, t.fn, t.params): i for i, t in items}
-        for f in cf.as_completed(futs):
+        for i, t, _t0 in suspects:
+            if ex is None:
+                ex = cf.ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+            t1 = time.perf_counter()
             try:
-                res = f.result()
-            except Exception as exc:  # noqa: BLE001 - a dead worker (BrokenProcessPool) is the task's error
-                res = {"rows": None, "error": _short_traceback(exc), "wall_s": float("nan")}
-            yield futs[f], res
+                res = ex.submit(execute, t.fn, t.params).result()
+            except BrokenProcessPool as exc:
+                res = _crash_row(exc, t1, _POOL_DIED + "; rerun alone in a fresh worker, it died again")
+                ex.shutdown(wait=True)
+                ex = None
+            except Exception as exc:  # noqa: BLE001
+                res = {"rows": None, "error": _short_traceback(exc), "wall_s": time.perf_counter() - t1}
+            yield i, res
     finally:
-        ex.shutdown(wait=True, cancel_futures=True)
+        if ex is not None:
+            ex.shutdown(wait=True, cancel_futures=True)
 
 
 def _iter_ray(items: list[tuple[int, Task]], workers: int | None, address: str | None,
@@ -397,6 +521,7 @@ def _iter_ray(items: list[tuple[int, Task]], workers: int | None, address: str |
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(execute)
         refs = {remote.remote(t.fn, t.params): i for i, t in items}
+        t_submit = time.perf_counter()
         pending = list(refs)
         try:
             while pending:
@@ -405,7 +530,8 @@ def _iter_ray(items: list[tuple[int, Task]], workers: int | None, address: str |
                     try:
                         res = ray.get(ref)
                     except Exception as exc:  # noqa: BLE001 - a worker crash is the task's error
-                        res = {"rows": None, "error": _short_traceback(exc), "wall_s": float("nan")}
+                        # wall_s: from submission until the crash was seen (finite, an upper bound)
+                        res = {"rows": None, "error": _short_traceback(exc), "wall_s": time.perf_counter() - t_submit}
                     yield refs[ref], res
         finally:
             for ref in pending:
@@ -426,6 +552,8 @@ def run_tasks(tasks: Sequence[Task], *, backend: str = "local", workers: int | N
         raise ValueError(f"backend = {backend!r}; allowed: ['local', 'ray']")
     if workers is not None and (not isinstance(workers, int) or workers < 1):
         raise ValueError(f"workers = {workers!r}; allowed: None or an integer >= 1")
+    for msg in option_conflicts(backend, workers, ray_address):
+        warnings.warn(msg, RunnerOptionWarning, stacklevel=2)
     if stop_after is not None and stop_after < 1:
         raise ValueError(f"stop_after = {stop_after!r}; allowed: None or an integer >= 1")
     key_names: list[str] = []
@@ -459,6 +587,15 @@ def run_tasks(tasks: Sequence[Task], *, backend: str = "local", workers: int | N
                                  f"!= {task_id(t)}); use another table or remove it")
             continue
         todo.append((i, t))
+    wanted = set(keys)
+    stale = [k for k in store.rows if k not in wanted]
+    if stale:
+        row0 = store.rows[stale[0]][0]
+        example = {name: row0.get(name) for name, _kind, _v in stale[0]}
+        raise StaleTableError(
+            f"table {table}: it holds {len(stale)} task key(s) the new tasks do not cover (e.g. {example}): it was "
+            f"made by another spec (or a larger grid); the new run would mix the two tables. Use another --out "
+            f"(table) or delete {table}")
     bar = None
     if progress and todo:
         from tqdm import tqdm
@@ -512,7 +649,6 @@ def run_tasks(tasks: Sequence[Task], *, backend: str = "local", workers: int | N
         store.flush({"run_date": meta["run_date"], "git_commit": meta["git_commit"], "version": meta["version"],
                      "backend": backend, "workers": workers, "tasks_run": n_ok + n_err, "tasks_failed": n_err,
                      "tasks_skipped": len(tasks) - len(todo), "wall_s": time.perf_counter() - t_start})
-    wanted = set(keys)
     rows_out = [r for k, rs in store.rows.items() if k in wanted for r in rs]
     return frame(rows_out, key_names)
 
@@ -587,7 +723,13 @@ def add_runner_options(p: Any) -> None:
     """``--backend`` / ``--workers`` / ``--ray-address`` of a benchmark subcommand (default: in-process)."""
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="where the episode grid runs (default local)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="local: worker processes (default: in this process); ray: CPUs of a new local cluster")
+    p.add_argument("--workers", type=workers_arg, default=None,
+                   help="local: worker processes, >= 1 (default: in this process); ray: CPUs of a new local cluster "
+                        "(ignored with --ray-address)")
     p.add_argument("--ray-address", dest="ray_address", default=None,
                    help="an existing Ray cluster (auto, HEAD:6379); default: a new local one")
+
+
+def probe_columns(i: int, columns: list[str]) -> dict[str, Any]:
+    """A test task whose row has its own columns: ``{c: i for c in columns}`` (rows of one sweep may differ)."""
+    return {c: i for c in columns}

@@ -8,10 +8,11 @@ into ``DIR/episodes.parquet`` (resumable: rerun the same command to finish an in
 
 Each env id has an *adapter* (:func:`register_adapter`): its agents (name -> factory), its episode
 function, its metrics and its config check. Braking-v0 and Following-v0 are registered here; an
-env whose adapter lives elsewhere is listed in :data:`ADAPTER_MODULES` (imported on first use).
+env whose adapter lives elsewhere is listed in :data:`ADAPTER_MODULES` (imported on first use:
+Highway-v0, registered by benchmarks/highway.py).
 
 ``--scaling`` measures the runner on the spec instead (episodes/s for 1 and 2 local workers and
-Ray with 2, and the per-task overhead of a no-op task): :func:`scaling`.
+Ray with 2, and the per-task overhead of a no-op task, median and spread of repeats): :func:`scaling`.
 """
 
 from __future__ import annotations
@@ -25,13 +26,23 @@ import os
 import pathlib
 import sys
 import time
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, is_dataclass
 from typing import Any
 
 import numpy as np
 
-from .runner import RUNNER_COLUMNS, Task, resolve, run_tasks
+from .runner import (
+    RUNNER_COLUMNS,
+    RunnerOptionWarning,
+    StaleTableError,
+    Task,
+    option_conflicts,
+    resolve,
+    run_tasks,
+    workers_arg,
+)
 
 
 class SpecError(ValueError):
@@ -75,8 +86,8 @@ class Adapter:
 
 #: env id -> its adapter
 ADAPTERS: dict[str, Adapter] = {}
-#: env id -> the module that registers its adapter (imported on first use of that env id). To add
-#: Highway-v0: call :func:`register_adapter` at import time of benchmarks/highway.py.
+#: env id -> the module that registers its adapter (imported on first use of that env id):
+#: benchmarks/highway.py registers Highway-v0's at import time.
 ADAPTER_MODULES: dict[str, str] = {"friction_env/Highway-v0": "benchmarks.highway"}
 #: columns the sweep adds beside the grid keys (a grid key or metric must not use them)
 SWEEP_COLUMNS = ("agent", "seed")
@@ -343,7 +354,10 @@ def run_spec(spec: Spec, *, out: str | os.PathLike | None, backend: str = "local
 
 
 def summary(df: Any, spec: Spec) -> Any:
-    """Per agent: episodes, errors and the mean of each numeric / boolean metric."""
+    """Per agent: episodes, errors and, for each numeric / boolean metric, the mean over its finite
+    values and beside it ``<metric>_missing``: how many ok episodes are not in that mean (a missing
+    value, None / NaN, or an infinite one, e.g. a time to collision that never became finite).
+    Nothing is dropped silently: a mean over fewer episodes says so."""
     import pandas as pd
 
     rows = []
@@ -354,9 +368,13 @@ def summary(df: Any, spec: Spec) -> Any:
         for m in spec.metrics:
             if m not in ok:
                 continue
-            col = pd.to_numeric(ok[m].replace({True: 1.0, False: 0.0}), errors="coerce")
-            col = col[np.isfinite(col)]
-            row[m] = float(col.mean()) if len(col) else None
+            vals = ok[m].tolist()
+            if any(isinstance(v, str) for v in vals):
+                continue  # a text metric: no mean
+            col = np.array([math.nan if v is None or v is pd.NA else float(v) for v in vals], dtype=float)
+            finite = col[np.isfinite(col)]
+            row[m] = float(finite.mean()) if len(finite) else None
+            row[f"{m}_missing"] = int(len(col) - len(finite))
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -453,12 +471,16 @@ _register_builtin()
 
 
 # ---------------------------------------------------------------------------- scaling
-def scaling(spec: Spec, *, noop_tasks: int = 200, ray_workers: int = 2, with_ray: bool = True) -> list[dict[str, Any]]:
+def scaling(spec: Spec, *, noop_tasks: int = 200, ray_workers: int = 2, with_ray: bool = True,
+            repeats: int = 5) -> list[dict[str, Any]]:
     """Episodes/s of the spec for 1 and 2 local workers and Ray with ``ray_workers``, each end to end
     (one run_tasks call: pool or cluster start, worker imports, the episodes; Ray also on a running
     cluster with warm workers), and the runner's per-task overhead: :func:`benchmarks.runner.noop`
     tasks at ``noop_tasks`` and 5x as many, the slope (marginal ms per task) and the intercept
-    (start-up) of the wall time."""
+    (start-up) of the wall time, each pair ``repeats`` times: the median and the min-max spread
+    (one pair is noise on a shared machine)."""
+    if repeats < 1:
+        raise ValueError(f"repeats = {repeats}; allowed: an integer >= 1")
     ts = tasks(spec)
     out: list[dict[str, Any]] = []
     print(f"load average before: {os.getloadavg()[0]:.2f} (1 min) on {os.cpu_count()} CPUs", flush=True)
@@ -476,15 +498,22 @@ def scaling(spec: Spec, *, noop_tasks: int = 200, ray_workers: int = 2, with_ray
 
     def overhead(label: str, **kw: Any) -> None:
         n1, n2 = noop_tasks, 5 * noop_tasks
-        w1 = timed(label, "no-op", n1, tasks=[Task("benchmarks.runner:noop", {"i": i}, (("i", i),)) for i in range(n1)],
-                   **kw)
-        w2 = timed(label, "no-op", n2, tasks=[Task("benchmarks.runner:noop", {"i": i}, (("i", i),)) for i in range(n2)],
-                   **kw)
-        slope = (w2 - w1) / (n2 - n1)
-        out.append({"what": "overhead", "backend": label, "marginal_ms_per_task": 1000 * slope,
-                    "startup_s": w1 - slope * n1})
-        print(f"overhead     {label:28s} marginal {1000 * slope:.3f} ms/task, start-up {w1 - slope * n1:.2f} s",
-              flush=True)
+        slopes, startups = [], []
+        for _ in range(repeats):
+            w1 = timed(label, "no-op", n1,
+                       tasks=[Task("benchmarks.runner:noop", {"i": i}, (("i", i),)) for i in range(n1)], **kw)
+            w2 = timed(label, "no-op", n2,
+                       tasks=[Task("benchmarks.runner:noop", {"i": i}, (("i", i),)) for i in range(n2)], **kw)
+            slopes.append((w2 - w1) / (n2 - n1))
+            startups.append(w1 - slopes[-1] * n1)
+        ms = [1000 * x for x in slopes]
+        out.append({"what": "overhead", "backend": label, "repeats": repeats,
+                    "marginal_ms_per_task": float(np.median(ms)), "marginal_ms_min": min(ms),
+                    "marginal_ms_max": max(ms), "marginal_ms_all": ms, "startup_s": float(np.median(startups)),
+                    "startup_s_min": min(startups), "startup_s_max": max(startups)})
+        print(f"overhead     {label:28s} marginal {np.median(ms):.3f} ms/task (median of {repeats}; "
+              f"{min(ms):.3f}-{max(ms):.3f}), start-up {np.median(startups):.2f} s "
+              f"({min(startups):.2f}-{max(startups):.2f})", flush=True)
 
     timed("local, in-process", "episodes", len(ts), tasks=ts)
     timed("local, 2 workers", "episodes", len(ts), tasks=ts, workers=2)
@@ -521,7 +550,8 @@ def run(args: argparse.Namespace) -> Any:
     print(f"{spec.env}: {len(list(_points(spec)))} grid points x {len(spec.agents)} agents x {len(spec.seeds)} seeds "
           f"= {spec.n_episodes()} episodes ({ad.description})", flush=True)
     if args.scaling:
-        res = scaling(spec, noop_tasks=args.noop_tasks, ray_workers=args.workers or 2, with_ray=not args.no_ray)
+        res = scaling(spec, noop_tasks=args.noop_tasks, ray_workers=args.workers or 2, with_ray=not args.no_ray,
+                      repeats=args.repeats)
         if args.out:
             p = pathlib.Path(args.out)
             p.mkdir(parents=True, exist_ok=True)
@@ -533,14 +563,20 @@ def run(args: argparse.Namespace) -> Any:
         return res
     if not args.out:
         raise SystemExit("--out DIR is required (the episode table is DIR/episodes.parquet)")
+    for msg in option_conflicts(args.backend, args.workers, args.ray_address):
+        print(f"warning: {msg}", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     try:
-        df = run_spec(spec, out=args.out, backend=args.backend, workers=args.workers, ray_address=args.ray_address,
-                      progress=not args.no_progress, spec_path=str(args.spec))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RunnerOptionWarning)  # printed above
+            df = run_spec(spec, out=args.out, backend=args.backend, workers=args.workers,
+                          ray_address=args.ray_address, progress=not args.no_progress, spec_path=str(args.spec))
     except ImportError as exc:
         if "friction_env[ray]" in str(exc):
             raise SystemExit(str(exc)) from None
         raise
+    except StaleTableError as exc:
+        raise SystemExit(str(exc)) from None
     wall = time.perf_counter() - t0
     import pandas as pd
 
@@ -559,14 +595,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sweep", help="run a TOML sweep spec (grid x agents x seeds) into a Parquet table")
     p.add_argument("spec", help="the sweep spec (TOML; docs/sweeps.md, benchmarks/specs/)")
     p.add_argument("--backend", choices=("local", "ray"), default="local")
-    p.add_argument("--workers", type=int, default=None,
-                   help="local: worker processes (default: in-process); ray: CPUs of a new local cluster")
+    p.add_argument("--workers", type=workers_arg, default=None,
+                   help="local: worker processes, >= 1 (default: in-process); ray: CPUs of a new local cluster "
+                        "(ignored, with a warning, with --ray-address)")
     p.add_argument("--ray-address", dest="ray_address", default=None,
-                   help="an existing Ray cluster (e.g. auto or HEAD:6379); default: a new local cluster")
+                   help="an existing Ray cluster (e.g. auto or HEAD:6379); default: a new local cluster "
+                        "(ignored, with a warning, with --backend local)")
     p.add_argument("--out", help="output folder: DIR/episodes.parquet (rerun to resume)")
     p.add_argument("--no-progress", dest="no_progress", action="store_true")
     p.add_argument("--scaling", action="store_true",
                    help="measure episodes/s (1 and 2 local workers, Ray with --workers or 2) and per-task overhead")
     p.add_argument("--noop-tasks", dest="noop_tasks", type=int, default=200)
+    p.add_argument("--repeats", type=int, default=5, help="--scaling: repeats of each per-task overhead pair")
     p.add_argument("--no-ray", dest="no_ray", action="store_true", help="--scaling without the Ray rows")
     p.set_defaults(func=run)

@@ -4,16 +4,29 @@ failures recorded, bad specs rejected before any episode, table metadata (issue 
 from __future__ import annotations
 
 import json
+import math
 import pathlib
 import subprocess
 import sys
 from importlib.metadata import version
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from benchmarks import sweep
-from benchmarks.runner import SweepInterrupted, Task, order_key, read_table, run_tasks
+from benchmarks.runner import (
+    RunnerOptionWarning,
+    StaleTableError,
+    SweepInterrupted,
+    Task,
+    execute,
+    option_conflicts,
+    order_key,
+    read_table,
+    records,
+    run_tasks,
+)
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 
@@ -43,6 +56,16 @@ def _write_spec(path: pathlib.Path, spec: dict) -> pathlib.Path:
 
 def _no_wall(df: pd.DataFrame) -> pd.DataFrame:
     return df.drop(columns=["wall_s"]).reset_index(drop=True)
+
+
+def _ray():
+    """Ray, or a failure (never a skip): the ray-marked tests run in CI, and ray is in the dev extra."""
+    try:
+        import ray
+    except ImportError as exc:
+        pytest.fail(f"the ray-marked tests need Ray, which is in the dev extra (pip install -e '.[dev]'): {exc}. "
+                    "Deselect them with -m 'not ray' only where Ray cannot be installed.")
+    return ray
 
 
 @pytest.fixture(scope="module")
@@ -90,8 +113,7 @@ def test_local_two_workers_equal_in_process(cli_tables):
 
 @pytest.mark.ray
 def test_ray_local_cluster_equals_local(cli_tables, tmp_path):
-    pytest.importorskip("ray")
-    import ray
+    ray = _ray()
 
     spec, one, _two = cli_tables
     df = sweep.run_spec(sweep.load_spec(spec), out=tmp_path, backend="ray", workers=2, progress=False)
@@ -146,6 +168,10 @@ def test_killed_run_journal_is_recovered(tmp_path):
     df = run_tasks(tasks, table=table, progress=False)
     _, meta = read_table(table)
     assert meta["runs"][-1]["tasks_run"] == 4  # tasks 4-7; 0-3 came from the journal
+    # the merge of the killed run's journal is in the history (it happened at the start of the
+    # run that raised "other params": the table was written then)
+    assert len(meta["runs"]) == 2 and meta["runs"][0]["journal_merged"] is True
+    assert meta["runs"][0]["tasks_recovered"] == 4 and meta["runs"][0]["rows_recovered"] == 8
     ref = run_tasks(tasks, progress=False)
     pd.testing.assert_frame_equal(_no_wall(df), _no_wall(ref))
     assert list(df["value"]) == [i * 10 + j for i in range(8) for j in range(2)]
@@ -315,3 +341,176 @@ def test_mu_calibration_through_the_runner_pool_equals_in_process(tmp_path):
     for k in ("machine", "wall_s"):
         ja.pop(k), jb.pop(k)
     assert ja == jb and len(ja["records"]["after"]) == 2
+
+
+# ---------------------------------------------------------------------------- a worker that dies
+CRASH_TASKS = [Task("benchmarks.runner:probe", {"i": i, "hard_exit": i == 1}, (("i", i),)) for i in range(8)]
+
+
+@pytest.fixture(scope="module")
+def crashed_pool():
+    """8 probe tasks on 2 local workers; task 1 kills its worker process (os._exit(3))."""
+    return run_tasks(CRASH_TASKS, workers=2, progress=False)
+
+
+def test_a_dead_worker_fails_only_its_own_task(crashed_pool):
+    df = crashed_pool
+    assert df["status"].tolist() == ["ok", "error", "ok", "ok", "ok", "ok", "ok", "ok"]
+    assert "BrokenProcessPool" in df["error"][1] and "worker process running this task died" in df["error"][1]
+    assert np.isfinite(df["wall_s"]).all() and df["wall_s"][1] > 0  # the time until the death was seen
+    # the other seven as in this process (task 1 cannot run here: it would kill pytest)
+    ref = run_tasks([t for t in CRASH_TASKS if t.params["i"] != 1], progress=False)
+    rest = df[df["i"] != 1].reset_index(drop=True)
+    assert records(rest) == records(ref) and len(ref) == 7  # values and types (the dtypes differ: a column
+    assert rest["task_id"].tolist() == ref["task_id"].tolist()  # with the error row's missing value is nullable)
+
+
+def test_a_dead_worker_in_a_long_pool_run_spares_the_queue():
+    """More tasks than the pool's in-flight window, two of them crashing: the pool is rebuilt and
+    the queue goes on; only the two crashing tasks are errors."""
+    ts = [Task("benchmarks.runner:probe", {"i": i, "hard_exit": i in (2, 9)}, (("i", i),)) for i in range(14)]
+    df = run_tasks(ts, workers=2, progress=False)
+    assert df.loc[df["status"] == "error", "i"].tolist() == [2, 9]
+    assert df.loc[df["status"] == "ok", "value"].tolist() == [10 * i for i in range(14) if i not in (2, 9)]
+    assert np.isfinite(df["wall_s"]).all()
+
+
+@pytest.mark.ray
+def test_a_dead_worker_on_ray_gives_the_local_pools_table(crashed_pool):
+    ray = _ray()
+    df = run_tasks(CRASH_TASKS, backend="ray", workers=2, progress=False)
+    assert not ray.is_initialized()
+    assert "WorkerCrashedError" in df["error"][1] and np.isfinite(df["wall_s"]).all()
+    # the same table but the error's wording (each backend's own exception) and wall_s
+    pd.testing.assert_frame_equal(_no_wall(df).drop(columns=["error"]), _no_wall(crashed_pool).drop(columns=["error"]))
+
+
+# ---------------------------------------------------------------------------- a table of another spec
+def _probe_tasks(ids):
+    return [Task("benchmarks.runner:probe", {"i": i}, (("i", i),)) for i in ids]
+
+
+def test_reusing_a_table_with_a_changed_task_list_is_refused(tmp_path):
+    table = tmp_path / "t.parquet"
+    run_tasks(_probe_tasks(range(4)), table=table, progress=False)
+    before = table.read_bytes()
+    with pytest.raises(StaleTableError) as e:
+        run_tasks(_probe_tasks([0, 1]), table=table, progress=False)
+    msg = str(e.value)
+    assert f"table {table}" in msg and "2 task key(s) the new tasks do not cover (e.g. {'i': 2})" in msg
+    assert "another --out" in msg and f"delete {table}" in msg
+    assert table.read_bytes() == before  # nothing ran, nothing written
+    # a grown task list covers the table: it resumes (runs only the new tasks)
+    run_tasks(_probe_tasks(range(6)), table=table, progress=False)
+    df, meta = read_table(table)
+    assert df["i"].tolist() == list(range(6)) and meta["runs"][-1]["tasks_run"] == 2
+
+
+def test_the_cli_refuses_an_output_folder_of_another_spec(tmp_path):
+    from benchmarks.__main__ import main
+
+    one = _write_spec(tmp_path / "one.toml", _with(grid={"road": [0.3]}, sweep={"agents": ["no_abs"], "seeds": [0]}))
+    other = _write_spec(tmp_path / "other.toml", _with(grid={"road": ["snow"]}, sweep={"agents": ["no_abs"],
+                                                                                        "seeds": [0]}))
+    assert main(["sweep", str(one), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    with pytest.raises(SystemExit) as e:
+        main(["sweep", str(other), "--out", str(tmp_path / "out"), "--no-progress"])
+    assert "1 task key(s) the new tasks do not cover (e.g. {'road': 0.3, 'agent': 'no_abs', 'seed': 0})" in str(e.value)
+
+
+# ---------------------------------------------------------------------------- column order
+def test_resumed_table_has_the_column_order_of_an_uninterrupted_one(tmp_path):
+    """Rows with different columns: the order is key, the rows' columns in first appearance over
+    the sorted rows, the runner's, whatever order the tasks ran in and however often it resumed."""
+    cols = {0: ["x", "y"], 1: ["z"], 2: ["w", "x"]}
+    ts = [Task("benchmarks.runner:probe_columns", {"i": i, "columns": cols[i]}, (("i", i),)) for i in (0, 2, 1)]
+    full = run_tasks(ts, progress=False)
+    assert list(full.columns) == ["i", "x", "y", "z", "w", "task_row", "status", "error", "wall_s", "task_id"]
+    table = tmp_path / "t.parquet"
+    with pytest.raises(SweepInterrupted):  # tasks 0 and 2 written: the table is padded with None
+        run_tasks(ts, table=table, progress=False, stop_after=2)
+    assert list(read_table(table)[0].columns[:4]) == ["i", "x", "y", "w"]
+    df = run_tasks(ts, table=table, progress=False)
+    pd.testing.assert_frame_equal(_no_wall(df), _no_wall(full))
+    pd.testing.assert_frame_equal(_no_wall(read_table(table)[0]), _no_wall(full))
+
+
+# ---------------------------------------------------------------------------- NaN and missing values
+def test_a_tasks_nan_is_a_missing_value_everywhere(tmp_path):
+    import pyarrow.parquet as pq
+
+    assert execute("benchmarks.runner:probe_value", {"value": float("nan")})["rows"] == [{"value": None}]
+    ts = [Task("benchmarks.runner:probe_value", {"value": v}, (("i", i),))
+          for i, v in enumerate([float("nan"), 2.5, None, math.inf])]
+    table = tmp_path / "t.parquet"
+    df = run_tasks(ts, table=table, progress=False)
+    assert (df["status"] == "ok").all()
+    assert [r["value"] for r in records(df)] == [None, 2.5, None, math.inf]
+    assert pq.read_table(table).column("value").null_count == 2  # Parquet nulls, not NaN
+    pd.testing.assert_frame_equal(_no_wall(read_table(table)[0]), _no_wall(df))
+
+
+def test_summary_counts_the_values_its_means_leave_out():
+    spec = sweep.load_spec(SMALL)
+    df = pd.DataFrame({"agent": ["no_abs"] * 4 + ["pid_ekf"] * 2, "status": ["ok"] * 5 + ["error"],
+                       "stopping_distance_m": [10.0, np.nan, 12.0, math.inf, 5.0, np.nan],
+                       "stop_time_s": pd.Series([1.0, 2.0, 3.0, 4.0, None, None], dtype=object),
+                       "stopped": [True, False, True, True, True, None],
+                       "mean_slip": [0.1] * 6, "final_mu_hat": [0.3] * 6})
+    s = sweep.summary(df, spec).set_index("agent")
+    assert s.loc["no_abs", "stopping_distance_m"] == 11.0 and s.loc["no_abs", "stopping_distance_m_missing"] == 2
+    assert s.loc["no_abs", "stopped"] == 0.75 and s.loc["no_abs", "stopped_missing"] == 0
+    assert s.loc["pid_ekf", "errors"] == 1 and s.loc["pid_ekf", "stop_time_s_missing"] == 1
+    assert pd.isna(s.loc["pid_ekf", "stop_time_s"])
+    cols = list(s.columns)
+    assert cols.index("stopping_distance_m_missing") == cols.index("stopping_distance_m") + 1
+
+
+# ---------------------------------------------------------------------------- CLI options
+@pytest.mark.parametrize("argv", [["sweep", "SPEC", "--workers", "0", "--out", "OUT"],
+                                  ["sweep", "SPEC", "--workers", "-2", "--out", "OUT"],
+                                  ["mu_calibration", "--workers", "0"]])
+def test_workers_below_one_is_a_clean_usage_error(tmp_path, capsys, argv):
+    from benchmarks.__main__ import main
+
+    spec = _write_spec(tmp_path / "s.toml", SMALL)
+    argv = [str(spec) if a == "SPEC" else str(tmp_path / "out") if a == "OUT" else a for a in argv]
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "argument --workers: --workers:" in err and "allowed: an integer >= 1" in err
+    assert "Traceback" not in err and not (tmp_path / "out").exists()
+
+
+def test_ignored_runner_options_are_named():
+    assert option_conflicts("ray", 2, "auto") == [
+        "--workers 2 is ignored with --ray-address auto: an existing Ray cluster runs as many tasks at once as it "
+        "has CPUs (--workers sizes only a new local cluster)"]
+    assert option_conflicts("local", None, "HEAD:6379")[0].startswith("--ray-address HEAD:6379 is ignored with "
+                                                                      "--backend local")
+    assert option_conflicts("ray", 2, None) == [] and option_conflicts("local", 2, None) == []
+    with pytest.warns(RunnerOptionWarning, match="--ray-address auto is ignored with --backend local"):
+        run_tasks(_probe_tasks([0]), ray_address="auto", progress=False)
+
+
+def test_the_cli_prints_what_it_ignores(tmp_path, capsys):
+    from benchmarks.__main__ import main
+
+    p = _write_spec(tmp_path / "s.toml", _with(grid={"road": [0.3]}, sweep={"agents": ["no_abs"], "seeds": [0]}))
+    assert main(["sweep", str(p), "--ray-address", "auto", "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("warning: --ray-address auto is ignored with --backend local") == 1  # once, not twice
+
+
+# ---------------------------------------------------------------------------- --scaling's overhead
+def test_scaling_overhead_is_a_median_of_repeats(monkeypatch):
+    spec = sweep.load_spec(SMALL)
+    monkeypatch.setattr(sweep, "tasks", lambda spec: _probe_tasks(range(4)))  # no episodes: the runner only
+    res = sweep.scaling(spec, noop_tasks=10, with_ray=False, repeats=3)
+    over = [r for r in res if r["what"] == "overhead"]
+    assert [r["backend"] for r in over] == ["local, in-process", "local, 2 workers"]
+    for r in over:
+        assert r["repeats"] == 3 and len(r["marginal_ms_all"]) == 3
+        assert r["marginal_ms_per_task"] == float(np.median(r["marginal_ms_all"]))
+        assert r["marginal_ms_min"] == min(r["marginal_ms_all"]) and r["marginal_ms_max"] == max(r["marginal_ms_all"])
+    assert sum(r["what"] == "no-op" for r in res) == 2 * 2 * 3  # 2 backends x (n, 5n) x 3 repeats
