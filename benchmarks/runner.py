@@ -13,19 +13,31 @@ returns something that is not a row, is one "error" row (its key columns, no val
 not stop the others.
 
 Backends: ``"local"`` (``workers`` None / 1: in this process, no pool; more: a spawn-context
-``ProcessPoolExecutor``) and ``"ray"`` (``ray.init(address=ray_address)``, or a local cluster of
-``num_cpus=workers``; one remote task per Task, gathered as they finish; only a cluster this call
-started is shut down). The result does not depend on the backend or the worker count.
+``ProcessPoolExecutor`` fed at most ``2 * workers`` tasks at a time; a worker process that dies
+breaks the pool, which is rebuilt: the tasks in flight are rerun one at a time in a single-worker
+pool and only the one whose worker dies again is an error row, the others and the queue go on)
+and ``"ray"`` (``ray.init(address=ray_address)``, or a local cluster of ``num_cpus=workers``; one
+remote task per Task, gathered as they finish; only a cluster this call started is shut down;
+``workers`` with ``ray_address``, or ``ray_address`` with the local backend, is ignored with a
+:class:`RunnerOptionWarning`). The result does not depend on the backend or the worker count.
+A crashed task's ``wall_s`` is the time from its submission until the crash was seen (finite).
+
+Missing values: a NaN a task returns is stored as None (Parquet null), like a None; in a frame a
+numeric column shows it as NaN / ``<NA>``, :func:`records` and :func:`read_table` as None.
 
 ``table``: a Parquet file. Rows already there with status "ok" are kept and their tasks skipped
 (resume; a kept task whose ``task_id`` — a hash of fn and params — differs from the new one is an
-error: the table was made by another spec). Errored tasks are retried. Each finished task's rows
+error: the table was made by another spec; so is a table holding keys the tasks do not cover,
+:class:`StaleTableError`). Errored tasks are retried. Each finished task's rows
 are appended to a journal beside the table (``<table>.journal.jsonl``, flushed and fsynced
 before the next task is counted); the journal is merged into the Parquet file (written to a
 temporary file and renamed) at the end of the run, on any exception out of it, and at the start
 of the next run if a crash left it behind: an interruption loses at most the tasks in flight.
 The Parquet schema metadata (key ``friction_env``) holds JSON: the caller's ``metadata`` (e.g.
-the sweep spec), the package version, the git commit, the run date and the history of runs.
+the sweep spec), the package version, the git commit, the run date, the history of runs (a
+journal merged at start-up is an entry of its own), the key columns and each row's own columns
+(``row_columns``: a resumed table's column order is that of an uninterrupted run: key columns,
+the rows' columns in first appearance over the sorted rows, the runner's).
 
 ``stop_after=k`` is the test hook for an interrupted sweep: once k rows of this run are durably
 written, :class:`SweepInterrupted` is raised out of :func:`run_tasks` (the remaining tasks are
