@@ -1,7 +1,19 @@
 """``python -m benchmarks learned_braking``: the shipped learned braking policies beside PID/EKF and
 PID/ideal, in the env the policies were trained for (the envs' default estimator, slip set-point
-actions), on the Fig. 14 cells (55 mph, mu 0.3 / 0.5 / 0.85, ``--seeds`` noise seeds each) and the
-stopping-distance sweep (mu 0.2-1.0 x 10-35 m/s, seed 0).
+actions), on the Fig. 14 cells (55 mph, mu 0.3 / 0.5 / 0.85, noise seeds), the stopping-distance
+sweep (mu x speed, seed 0) and four held-out conditions (from 25 m/s, noise seeds).
+
+Grids (docs/learned-policies.md): the CLI runs FULL_GRID by default (``--full``; a namespace whose
+``full`` is True or absent): the Fig. 14 cells over 10 seeds, the sweep at mu 0.2-1.0 (step 0.1) x
+10-35 m/s (step 5), the held-out cases over 5 seeds. ``--quick`` (a namespace whose ``full`` is
+False: ``stopping_distance``'s ``learned`` section in the report) runs QUICK_GRID: the Fig. 14
+cells over 3 seeds, the sweep at mu 0.2-1.0 step 0.2 x 10, 20, 30 m/s, the held-out cases over 3
+seeds. ``--seeds N`` replaces the grid's Fig. 14 seeds (and the held-out cases run min(N, 5)).
+
+Every episode (system x cell x seed) is one task of :func:`benchmarks.runner.run_tasks`
+(``--backend/--workers/--ray-address``; default in-process): :func:`episode_task`, whose params
+name the policies (shipped names, or folders the workers can read), the system, the cell and the
+seed; a worker loads the policies itself (once per process).
 
 The reproduction benchmark (``stopping_distance``) runs the report's estimator; a learned policy
 refuses that env's observation layout, so the comparison lives here, every system in the same env
@@ -17,11 +29,20 @@ from typing import Any
 import numpy as np
 
 from ._common import machine, plots_dir, pyplot, write_json
+from .runner import add_runner_options
 
 MPH55 = 55 * 0.44704
 FIG14_MU = (0.3, 0.5, 0.85)
 SWEEP_MU = tuple(float(m) for m in np.round(np.arange(0.2, 1.0001, 0.1), 2))
 SWEEP_V0 = (10.0, 15.0, 20.0, 25.0, 30.0, 35.0)
+#: the full grid (the CLI's default, ``--full``): Fig. 14 cells over 10 noise seeds, the sweep at
+#: mu 0.2-1.0 (step 0.1) x 10-35 m/s, the held-out cases over min(seeds, 5) = 5 seeds
+FULL_GRID: dict[str, Any] = {"seeds": 10, "sweep_mu": SWEEP_MU, "sweep_v0": SWEEP_V0}
+#: the quick grid (``--quick``; the report's ``stopping_distance`` part): Fig. 14 cells over 3
+#: seeds, the sweep at mu 0.2, 0.4, 0.6, 0.8, 1.0 x 10, 20, 30 m/s, the held-out cases over 3 seeds
+QUICK_GRID: dict[str, Any] = {"seeds": 3, "sweep_mu": (0.2, 0.4, 0.6, 0.8, 1.0), "sweep_v0": (10.0, 20.0, 30.0)}
+#: held-out cases run over min(seeds, OOD_MAX_SEEDS) noise seeds
+OOD_MAX_SEEDS = 5
 GOALS = {"fig14_per_cell_vs_pid_ekf_pct": ("<=", 0.5), "sweep_mean_vs_pid_ekf_pct": ("<=", -2.0)}
 
 
@@ -100,11 +121,12 @@ OOD_V0 = 25.0
 
 
 def _ood_keys(keys: dict[str, Any]) -> dict[str, Any]:
+    """A held-out case's env keys (a new dict: OOD_CASES is not changed), the patch road built."""
     from friction_env.road import DistancePatchRoad
 
     if keys.get("road") == "__patch__":
         return {**keys, "road": DistancePatchRoad((20.0,), ("dry_asphalt", "ice"))}
-    return keys
+    return dict(keys)
 
 
 def rollout(make_env: Any, agent: Any, mu: Any, v0: float, seed: int, **extra: Any) -> dict[str, Any]:
@@ -115,39 +137,145 @@ def rollout(make_env: Any, agent: Any, mu: Any, v0: float, seed: int, **extra: A
     return {"stopping_distance_m": r["distance_x_m"], "stable": r["stable"], "stopped": r["stopped"]}
 
 
+#: one process's systems: (policies, their model files' stamps) -> _systems(policies)
+_SYSTEMS_CACHE: dict[tuple, list[tuple[str, Any, Any]]] = {}
+
+
+def _policy_stamp(name: str) -> tuple:
+    """What identifies a loaded policy: its folder and its files' mtimes and sizes (a folder
+    retrained in the same process is loaded again)."""
+    import pathlib
+
+    from agents.learned import POLICY_DIR
+
+    d = pathlib.Path(name)
+    if not (d / "metadata.json").is_file():
+        d = POLICY_DIR / name
+    out: list[Any] = [str(d.resolve())]
+    for f in ("metadata.json", "model.zip", "normalize.npz"):
+        try:
+            st = (d / f).stat()
+            out.append((f, st.st_mtime_ns, st.st_size))
+        except OSError:
+            out.append((f, None))
+    return tuple(out)
+
+
+def cached_systems(policies: list[str] | tuple[str, ...]) -> list[tuple[str, Any, Any]]:
+    """:func:`_systems` of ``policies`` (with the cross-obs-mode rows), loaded once per process.
+    The agents keep no state between episodes (``run_episode`` binds them to each env), so the
+    episodes of a grid do not depend on which process ran which."""
+    key = tuple((n, _policy_stamp(n)) for n in policies)
+    if key not in _SYSTEMS_CACHE:
+        if len(_SYSTEMS_CACHE) >= 4:
+            _SYSTEMS_CACHE.clear()
+        _SYSTEMS_CACHE[key] = _systems(list(policies))
+    return _SYSTEMS_CACHE[key]
+
+
+def episode_task(policies: list[str], system: str, figure: str, v0: float, seed: int, mu: float | None = None,
+                 case: str | None = None) -> dict[str, Any]:
+    """The runner's task: one episode of ``system`` (a name of ``_systems(policies)``) — a Fig. 14
+    or sweep cell (``mu``, ``v0``) or the held-out ``case`` of OOD_CASES from ``v0`` — as the
+    benchmark's record."""
+    by_name = {n: (a, m) for n, a, m in cached_systems(policies)}
+    if system not in by_name:
+        raise KeyError(f"system {system!r} is not one of {list(by_name)}")
+    agent, make_env = by_name[system]
+    if figure == "ood":
+        cases = dict(OOD_CASES)
+        if case not in cases:
+            raise KeyError(f"held-out case {case!r} is not one of {list(cases)}")
+        kk = _ood_keys(cases[case])
+        road = kk.pop("road")
+        rec = rollout(make_env, agent, road, v0, seed, **kk)
+        return {"figure": "ood", "case": case, "system": system, "mu": None, "v0_mps": v0, "seed": seed, **rec}
+    if figure not in ("fig14", "sweep"):
+        raise ValueError(f"figure = {figure!r}; allowed: ['fig14', 'sweep', 'ood']")
+    rec = rollout(make_env, agent, mu, v0, seed)
+    return {"figure": figure, "system": system, "mu": mu, "v0_mps": v0, "seed": seed, **rec}
+
+
+def grid_tasks(policies: list[str], names: list[str], seeds: int, grid: dict[str, Any], sweep: bool = True,
+               ood: bool = True) -> list[Any]:
+    """The benchmark's episodes as runner tasks, in the order of its records: the Fig. 14 cells
+    (mu x system x seed), the sweep (mu x v0 x system, seed 0), the held-out cases (case x system
+    x seed). Key: (figure, case, system, mu, v0_mps, seed)."""
+    from .runner import Task
+
+    out = []
+
+    def add(figure: str, system: str, mu: float | None, v0: float, seed: int, case: str | None = None) -> None:
+        key = (("figure", figure), ("case", case), ("system", system), ("mu", mu), ("v0_mps", v0), ("seed", seed))
+        prm: dict[str, Any] = {"policies": list(policies), "system": system, "figure": figure, "v0": v0,
+                               "seed": seed}
+        if figure == "ood":
+            prm["case"] = case
+        else:
+            prm["mu"] = mu
+        out.append(Task("benchmarks.learned_braking:episode_task", prm, key))
+
+    for mu in FIG14_MU:
+        for name in names:
+            for seed in range(seeds):
+                add("fig14", name, mu, MPH55, seed)
+    for mu in grid["sweep_mu"] if sweep else ():
+        for v0 in grid["sweep_v0"]:
+            for name in names:
+                add("sweep", name, float(mu), float(v0), 0)
+    for case, _keys in OOD_CASES if ood else ():
+        for name in names:
+            for seed in range(min(seeds, OOD_MAX_SEEDS)):
+                add("ood", name, None, OOD_V0, seed, case)
+    return out
+
+
+#: the columns of a record (``case`` only in the held-out records)
+RECORD_COLUMNS = ("figure", "case", "system", "mu", "v0_mps", "seed", "stopping_distance_m", "stable", "stopped")
+
+
+def grid_of(args: argparse.Namespace) -> tuple[dict[str, Any], int]:
+    """The namespace's grid (FULL_GRID unless ``full`` is False) and its Fig. 14 seeds (``seeds``
+    when given)."""
+    g = QUICK_GRID if getattr(args, "full", True) is False else FULL_GRID
+    seeds = getattr(args, "seeds", None)
+    seeds = g["seeds"] if seeds is None else int(seeds)
+    if seeds < 1:
+        raise SystemExit(f"--seeds = {seeds}: must be at least 1")
+    return g, seeds
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Every episode as a :func:`benchmarks.runner.run_tasks` task (``args.backend`` / ``workers``
+    / ``ray_address``; default in-process) over :func:`grid_of`'s grid; the records in the order of
+    :func:`grid_tasks`."""
     from agents.learned import available
 
-    if args.seeds < 1:
-        raise SystemExit(f"--seeds = {args.seeds}: must be at least 1")
+    from .runner import run_tasks, task_records
+
+    g, seeds = grid_of(args)
     t0 = time.perf_counter()
-    policies = list(args.policy) or [p for p in available() if p.startswith("braking-")]
+    policies = list(getattr(args, "policy", None) or []) or [p for p in available() if p.startswith("braking-")]
     if not policies:
         raise SystemExit("no braking policy: none shipped (agents/policies/braking-*) and no --policy given")
-    systems = _systems(policies)
-    records: list[dict[str, Any]] = []
-    for mu in FIG14_MU:
-        for name, agent, make_env in systems:
-            for seed in range(args.seeds):
-                rec = rollout(make_env, agent, mu, MPH55, seed)
-                records.append({"figure": "fig14", "system": name, "mu": mu, "v0_mps": MPH55, "seed": seed, **rec})
-    for mu in SWEEP_MU if args.sweep else ():
-        for v0 in SWEEP_V0:
-            for name, agent, make_env in systems:
-                rec = rollout(make_env, agent, mu, v0, 0)
-                records.append({"figure": "sweep", "system": name, "mu": mu, "v0_mps": v0, "seed": 0, **rec})
-    for case, keys in OOD_CASES if getattr(args, "ood", True) else ():
-        kk = _ood_keys(keys)
-        road = kk.pop("road")
-        for name, agent, make_env in systems:
-            for seed in range(min(args.seeds, 5)):
-                rec = rollout(make_env, agent, road, OOD_V0, seed, **kk)
-                records.append({"figure": "ood", "case": case, "system": name, "mu": None, "v0_mps": OOD_V0,
-                                "seed": seed, **rec})
-    summary = summarise(records, [s[0] for s in systems], args.sweep)
+    systems = cached_systems(policies)
+    names = [s[0] for s in systems]
+    sweep = getattr(args, "sweep", True)
+    tasks = grid_tasks(policies, names, seeds, g, sweep=sweep, ood=getattr(args, "ood", True))
+    df = run_tasks(tasks, backend=getattr(args, "backend", "local"), workers=getattr(args, "workers", None),
+                   ray_address=getattr(args, "ray_address", None), progress=getattr(args, "progress", True))
+    records = task_records(df, tasks, RECORD_COLUMNS)
+    for r in records:  # as the records always were: a held-out case names its case, the cells do not
+        if r["figure"] != "ood":
+            r.pop("case")
+    summary = summarise(records, names, sweep, g)
     res = {"machine": machine(), "policies": {name: agent.metadata.get("command") for name, agent, _ in systems
                                               if name in policies},
-           "seeds": args.seeds, "records": records, "summary": summary, "wall_s": time.perf_counter() - t0}
+           "seeds": seeds, "full": g is FULL_GRID,
+           "grid": {"fig14_mu": list(FIG14_MU), "fig14_seeds": seeds, "sweep_mu": list(g["sweep_mu"]) if sweep else [],
+                    "sweep_v0": list(g["sweep_v0"]) if sweep else [],
+                    "ood_seeds": min(seeds, OOD_MAX_SEEDS) if getattr(args, "ood", True) else 0},
+           "records": records, "summary": summary, "wall_s": time.perf_counter() - t0}
     for name, s in summary["fig14"].items():
         print(f"{name:28s} " + ", ".join(f"mu {mu}: {d['mean_m']:.1f} m (sd {d['sd_m']:.1f})"
                                          for mu, d in s.items()))
@@ -159,13 +287,17 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             f"{n} {d['mean_m']:.1f} m{'' if d['all_stable'] and d['all_stopped'] else ' (NOT all stable stops)'}"
             for n, d in rows.items()))
     p = plots_dir(args)
-    if p is not None and args.sweep:
-        plot(records, [s[0] for s in systems], p)
+    if p is not None and sweep:
+        plot(records, names, p, g)
     write_json(args.json, res)
     return res
 
 
-def summarise(records: list[dict[str, Any]], names: list[str], sweep: bool = True) -> dict[str, Any]:
+def summarise(records: list[dict[str, Any]], names: list[str], sweep: bool = True,
+              grid: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Per system: the Fig. 14 cells (mean, sd), the relative distances to PID/EKF (per cell, over
+    ``grid``'s sweep: FULL_GRID unless given) and the goals; the held-out cases."""
+    g = FULL_GRID if grid is None else grid
     fig14: dict[str, Any] = {}
     for name in names:
         fig14[name] = {}
@@ -180,8 +312,8 @@ def summarise(records: list[dict[str, Any]], names: list[str], sweep: bool = Tru
         cells = [100.0 * (fig14[name][str(mu)]["mean_m"] / fig14["pid_ekf"][str(mu)]["mean_m"] - 1.0)
                  for mu in FIG14_MU]
         sw: list[float] = []
-        for mu in SWEEP_MU if sweep else ():
-            for v0 in SWEEP_V0:
+        for mu in g["sweep_mu"] if sweep else ():
+            for v0 in g["sweep_v0"]:
                 a = next(r for r in records if r["figure"] == "sweep" and r["system"] == name and r["mu"] == mu
                          and r["v0_mps"] == v0)
                 b = next(r for r in records if r["figure"] == "sweep" and r["system"] == "pid_ekf" and r["mu"] == mu
@@ -208,7 +340,8 @@ def summarise(records: list[dict[str, Any]], names: list[str], sweep: bool = Tru
             "goals": {k: f"{a} {b}" for k, (a, b) in GOALS.items()}}
 
 
-def plot(records: list[dict[str, Any]], names: list[str], out: Any) -> None:
+def plot(records: list[dict[str, Any]], names: list[str], out: Any, grid: dict[str, Any] | None = None) -> None:
+    g = FULL_GRID if grid is None else grid
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(12, 4))
     x = np.arange(len(FIG14_MU))
@@ -225,15 +358,15 @@ def plot(records: list[dict[str, Any]], names: list[str], out: Any) -> None:
         if name.startswith(("pid_", "constant_")):
             continue
         pct = []
-        for mu in SWEEP_MU:
+        for mu in g["sweep_mu"]:
             a = [r for r in records if r["figure"] == "sweep" and r["system"] == name and r["mu"] == mu]
             b = [r for r in records if r["figure"] == "sweep" and r["system"] == "pid_ekf" and r["mu"] == mu]
             pct.append(100.0 * (np.mean([r["stopping_distance_m"] for r in a])
                                 / np.mean([r["stopping_distance_m"] for r in b]) - 1.0))
-        axes[1].plot(SWEEP_MU, pct, "o-", label=name)
+        axes[1].plot(g["sweep_mu"], pct, "o-", label=name)
     axes[1].axhline(0.0, color="k", lw=0.8)
     axes[1].set_xlabel("mu")
-    axes[1].set_ylabel("vs PID/EKF, mean over 10-35 m/s [%]")
+    axes[1].set_ylabel(f"vs PID/EKF, mean over {min(g['sweep_v0']):g}-{max(g['sweep_v0']):g} m/s [%]")
     axes[1].set_title("sweep")
     axes[1].legend(fontsize=7)
     fig.tight_layout()
@@ -243,7 +376,13 @@ def plot(records: list[dict[str, Any]], names: list[str], out: Any) -> None:
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("learned_braking", help="shipped learned braking policies vs PID/EKF and PID/ideal")
-    p.add_argument("--seeds", type=int, default=10)
+    p.add_argument("--seeds", type=int, default=None,
+                   help="noise seeds per Fig. 14 cell (default: the grid's, 10 full / 3 quick); the held-out "
+                        "cases run min(seeds, 5)")
+    p.add_argument("--full", dest="full", action="store_true", default=True,
+                   help="the full grid (FULL_GRID; the default)")
+    p.add_argument("--quick", dest="full", action="store_false",
+                   help="the quick grid (QUICK_GRID: the report's) instead of the full one")
     p.add_argument("--policy", action="append", default=[],
                    help="a policy name or folder (repeatable; default: every shipped braking-* policy)")
     p.add_argument("--no-sweep", dest="sweep", action="store_false", help="the Fig. 14 cells only")
@@ -251,4 +390,5 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="skip the held-out conditions (patch road, grades, headwind)")
     p.add_argument("--json", help="write results to this JSON file")
     p.add_argument("--plots", help="write figures to this folder")
+    add_runner_options(p)
     p.set_defaults(func=run)

@@ -6,7 +6,11 @@ Grids (docs/sweeps.md): the CLI runs FULL_GRID by default (Fig. 14 over 10 noise
 surface run, the mu 0.2-1.0 step 0.1 x 10-35 m/s sweep, Fig. 16 at 40-100 %); ``--quick``, or a
 namespace whose ``full`` is False or absent (the report), runs QUICK_GRID (Fig. 14 over 5 seeds,
 the sweep at mu 0.2-1.0 step 0.2 x 10, 20, 30 m/s, the rest as full). Every rollout is one task
-of :func:`benchmarks.runner.run_tasks` (``--backend/--workers/--ray-address``; default in-process)."""
+of :func:`benchmarks.runner.run_tasks` (``--backend/--workers/--ray-address``; default in-process).
+The ``learned`` section (:mod:`benchmarks.learned_braking`, its tasks through the same runner
+options) follows: its FULL_GRID with the full grid (Fig. 14 cells over 10 seeds, the 9 x 6 sweep,
+the held-out cases over 5 seeds), its QUICK_GRID with the quick one (3 seeds, a 5 x 3 sweep, the
+held-out cases over 3 seeds); ``--learned-seeds`` replaces its Fig. 14 seeds."""
 
 from __future__ import annotations
 
@@ -210,8 +214,13 @@ def learned_section(args: argparse.Namespace) -> dict[str, Any] | None:
         print("learned policies: none shipped and no --policy given; section skipped")
         return None
     print(f"\n--- learned braking policies {policies} ---")
-    ns = argparse.Namespace(seeds=int(getattr(args, "learned_seeds", 10) or 10), policy=policies, sweep=True,
-                            json=None, plots=getattr(args, "plots", None))
+    # the grid follows the section's: learned_braking.FULL_GRID with ``full``, else its QUICK_GRID
+    # (the report); ``--learned-seeds`` replaces the grid's Fig. 14 seeds
+    seeds = getattr(args, "learned_seeds", None)
+    ns = argparse.Namespace(seeds=None if seeds is None else int(seeds), policy=policies, sweep=True, ood=True,
+                            full=bool(getattr(args, "full", False)), json=None, plots=getattr(args, "plots", None),
+                            backend=getattr(args, "backend", "local"), workers=getattr(args, "workers", None),
+                            ray_address=getattr(args, "ray_address", None), progress=getattr(args, "progress", True))
     return learned_braking.run(ns)
 
 
@@ -366,8 +375,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--policy", action="append", default=[],
                    help="a learned braking policy (shipped name or folder; repeatable; default: every shipped "
                         "braking-* policy) compared on the Fig. 14 cells and the sweep")
-    p.add_argument("--learned-seeds", dest="learned_seeds", type=int, default=10,
-                   help="noise seeds per Fig. 14 cell for the learned comparison")
+    p.add_argument("--learned-seeds", dest="learned_seeds", type=int, default=None,
+                   help="noise seeds per Fig. 14 cell for the learned comparison (default: its grid's, "
+                        "10 full / 3 quick: benchmarks.learned_braking FULL_GRID / QUICK_GRID)")
     p.add_argument("--no-learned", dest="learned", action="store_false", help="skip the learned policies")
     p.add_argument("--quick", dest="full", action="store_false",
                    help="the quick grid (QUICK_GRID: the report's default) instead of the full one (the CLI's default)")
