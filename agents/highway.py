@@ -108,11 +108,12 @@ class HighwayBrakeRatioLogic(HighwayAgent):
     accelerations; when that lane asks for more braking than the change leaves, the change is
     aborted: back to the old lane, braking as its logic says). A lane needs a front gap of
     ``min_side_gap_m`` + ``min_side_headway_s`` x v and a rear gap of ``min_side_gap_m`` + half
-    that headway x the follower's speed. During a change braking is limited to
-    ``lane_change_brake_frac`` x A(mu_hat) during the change (the rest of the friction circle is
-    the lateral grip the change needs; A at the 5 % quantile would forbid braking, and with it the
-    excitation the identification needs, whenever the posterior is flat); with no open lane it
-    brakes. A change is not repeated within ``cooldown_s``.
+    that headway x the follower's speed. While merging (until across), unless the in-lane state is
+    emergency, braking is limited to ``lane_change_brake_frac`` x A(mu_hat) (the rest of the
+    friction circle is the lateral grip the change needs; A at the 5 % quantile would forbid
+    braking, and with it the excitation the identification needs, whenever the posterior is flat);
+    after an abort or once across, the logic brakes as it says; with no open lane it brakes. A
+    change is not repeated within ``cooldown_s``.
     ``set_speed_mps`` defaults to the top of highway-env's ``reward_speed_range``."""
 
     set_speed_mps: float | None = None
@@ -197,7 +198,7 @@ class HighwayBrakeRatioLogic(HighwayAgent):
                 self._since = 0.0
                 return self.action(a, 1 if merging == "left" else -1)
             a = min(a, a_t)
-        if self._since < self.cooldown_s:  # changing lanes: keep lateral grip
+        if self._change is not None and st != EMERGENCY:  # merging (not yet across): keep lateral grip
             a = max(a, a_lc)
         self.state = {BRAKE: "brake", EMERGENCY: "emergency"}.get(st, "lane")
         if st in (BRAKE, EMERGENCY) and self._since >= self.cooldown_s:
@@ -212,7 +213,8 @@ class HighwayBrakeRatioLogic(HighwayAgent):
                 self.brl_target.new_episode = np.array([True])
                 a = min(a, float(self.brl_target.accel(self._side_as_lead(obs, self._change)[None, :],
                                                        np.array([v_set]))[0]))
-                a = max(a, a_lc)
+                if st != EMERGENCY:
+                    a = max(a, a_lc)
         return self.action(a, lane)
 
 
@@ -222,7 +224,7 @@ class FrictionIDM(HighwayAgent):
     ego. ``friction_aware``: the maximum acceleration a and comfortable deceleration b scale with
     k = min(1, mu_lo90 / mu_ref) (the mu estimate's lower bound: what the road surely gives) and
     the time gap with 1 / sqrt(k), MOBIL's safe deceleration is b_safe x k, and in-lane braking
-    is allowed up to A(mu 5 %), and no lane change starts while braking harder than half of it
+    is allowed up to A(mu_hat), and no lane change starts while braking harder than half of A(mu 5 %)
     (the change needs lateral grip); otherwise k = 1 (highway-env's IDM/MOBIL on a dry road).
     Defaults are highway-env's IDMVehicle / MOBIL constants (a 3 m/s^2, b 5 m/s^2, T 1.5 s,
     delta 4, s0 5 m bumper to bumper, politeness 0, threshold 0.2 m/s^2, b_safe 2 m/s^2). Until
@@ -282,7 +284,9 @@ class FrictionIDM(HighwayAgent):
         valid = f(obs, "target_valid") > 0.5
         v_lead = max(v + f(obs, "range_rate"), 0.0) if valid else None
         a = self.idm(v, f(obs, "gap"), v_lead, k, v_set)
-        a_floor = -max(f(obs, "max_decel_lo"), 0.5) if self.friction_aware else self.a_lo
+        # braking down to A(mu_hat) (the slip cap guards the wheels; A at the 5 % quantile would keep a
+        # flat posterior flat: no hard braking, no excitation)
+        a_floor = -max(f(obs, "max_decel"), 0.5) if self.friction_aware else self.a_lo
         self._since += self._dt_policy
         merging = _merging(self, obs)
         if merging is not None:  # until crossed: the target lane's vehicle ahead too

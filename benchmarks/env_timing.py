@@ -114,12 +114,23 @@ def highway_breakdown(steps: int = 200, env_id: str = "friction_env/Highway-v0",
         from friction_env.envs import highway as H
     except ImportError as e:  # pragma: no cover
         return {"error": str(e)}
-    acc = {"traffic_act": 0.0, "road_step": 0.0, "kinematics_obs": 0.0, "ego_stack": 0.0, "ego_features": 0.0}
+    from highway_env.vehicle.controller import MDPVehicle
+    from highway_env.vehicle.kinematics import Vehicle
+
+    acc = {"traffic_act": 0.0, "road_step": 0.0, "kinematics_obs": 0.0, "ego_stack": 0.0, "ego_features": 0.0,
+           "ego_act": 0.0}
     wrapped = [(Road, "act", "traffic_act"), (Road, "step", "road_step"),
                (KinematicObservation, "observe", "kinematics_obs"), (H._StackDriven, "step", "ego_stack"),
                (H.FrictionHighwayEnv, "ego_features", "ego_features"),
                (H.FrictionHighwayEnv, "_on_frame", "ego_features")]
+    # the egos' own act (lane / speed controllers: inside Road.act) apart from the traffic's; highway-fast's
+    # ego is an MDPVehicle
+    ego_acts: list[tuple[Any, Any]] = [(H.StackMDPVehicle, MDPVehicle.act), (H.StackVehicle, Vehicle.act),
+                (H.StackLaneVehicle, H.StackLaneVehicle.__dict__["act"])]
+    if env_id == "highway-fast-v0":
+        ego_acts.append((MDPVehicle, MDPVehicle.act))
     saved = [(cls, name, cls.__dict__[name]) for cls, name, _ in wrapped]
+    saved_acts: list[tuple[Any, Any]] = [(cls, cls.__dict__.get("act")) for cls, _ in ego_acts]
 
     def timer(fn: Any, key: str) -> Any:
         def inner(*a: Any, **k: Any) -> Any:
@@ -134,6 +145,11 @@ def highway_breakdown(steps: int = 200, env_id: str = "friction_env/Highway-v0",
     try:
         for cls, name, key in wrapped:
             setattr(cls, name, timer(cls.__dict__[name], key))
+        for cls, fn in ego_acts:
+            cls.act = timer(fn, "ego_act")
+        u = env.unwrapped
+        if hasattr(u, "_on_frame") and getattr(u.road, "on_frame", None) is not None:
+            u.road.on_frame = u._on_frame  # the road holds the callback bound before the timers
         t0 = time.perf_counter()
         for _ in range(steps):
             _, _, te, tr, _ = env.step(env.action_space.sample())
@@ -143,10 +159,16 @@ def highway_breakdown(steps: int = 200, env_id: str = "friction_env/Highway-v0",
     finally:
         for cls, name, fn in saved:
             setattr(cls, name, fn)
+        for cls, fn in saved_acts:
+            if fn is None:
+                delattr(cls, "act")
+            else:
+                cls.act = fn
     ms = {k: 1e3 * v / steps for k, v in acc.items()}
     # Road.step includes our ego's step and the radar callback: the rest is highway-env's own
     ms["road_step"] -= ms["ego_stack"]  # (the radar callback runs after Road.step, not inside it)
-    parts = {"highway_env_traffic_act_ms": ms["traffic_act"],
+    ms["traffic_act"] -= ms["ego_act"]  # Road.act runs every vehicle's act, the ego's too
+    parts = {"highway_env_traffic_act_ms": ms["traffic_act"], "ego_act_ms": ms["ego_act"],
              "highway_env_vehicles_and_collisions_ms": ms["road_step"],
              "highway_env_kinematics_obs_ms": ms["kinematics_obs"],
              "ego_stack_ms": ms["ego_stack"], "ego_radar_and_features_ms": ms["ego_features"]}
@@ -155,8 +177,8 @@ def highway_breakdown(steps: int = 200, env_id: str = "friction_env/Highway-v0",
             "other_ms": per_step - sum(parts.values())}
 
 
-def measure(single_steps: int = 20000, vector_steps: int = 40000, highway_steps: int = 300,
-            repeats: int = 5) -> dict[str, Any]:
+def measure(single_steps: int = 20000, vector_steps: int = 40000, highway_steps: int = 150,
+            repeats: int = 5, highway_repeats: int = 4) -> dict[str, Any]:
     singles = [_single(single_steps) for _ in range(repeats)]
     by_n: dict[str, Any] = {}
     for n in (1, 64, 256):
@@ -168,10 +190,18 @@ def measure(single_steps: int = 20000, vector_steps: int = 40000, highway_steps:
     f_single = [_single(single_steps, "friction_env/Following-v0", FOLLOWING_KW) for _ in range(repeats)]
     f_runs = [_vector(256, vector_steps, following=True) for _ in range(repeats)]
     f256 = {key: statistics.median(r[key] for r in f_runs) for key in f_runs[0]}
-    hw = _highway(highway_steps)
-    fhw = _highway(highway_steps, "friction_env/Highway-v0", road="wet_asphalt")
-    breakdown = [highway_breakdown(highway_steps, "highway-fast-v0"),
-                 highway_breakdown(highway_steps, "friction_env/Highway-v0", road="wet_asphalt")]
+    # alternating runs of the pair (this VM's speed drifts by +-10 % within minutes): the median ratio
+    hw_runs: list[Any] = []
+    fhw_runs: list[Any] = []
+    for _ in range(highway_repeats):
+        hw_runs.append(_highway(highway_steps).get("steps_per_s"))
+        fhw_runs.append(_highway(highway_steps, "friction_env/Highway-v0", road="wet_asphalt").get("steps_per_s"))
+    ok = all(hw_runs) and all(fhw_runs)
+    hw = {"steps_per_s": statistics.median(hw_runs)} if ok else {}
+    fhw = {"steps_per_s": statistics.median(fhw_runs)} if ok else {}
+    ratios = [b / a for a, b in zip(hw_runs, fhw_runs)] if ok else []
+    breakdown = [highway_breakdown(2 * highway_steps, "highway-fast-v0"),
+                 highway_breakdown(2 * highway_steps, "friction_env/Highway-v0", road="wet_asphalt")]
     single = statistics.median(singles)
     return {
         "braking_env_steps_per_s": single,
@@ -187,8 +217,9 @@ def measure(single_steps: int = 20000, vector_steps: int = 40000, highway_steps:
         "braking_over_highway_fast": (single / hw["steps_per_s"]) if hw.get("steps_per_s") else None,
         "highway_friction_steps_per_s": fhw.get("steps_per_s"),
         "highway_breakdown": breakdown,
-        "highway_friction_over_highway_fast": (fhw["steps_per_s"] / hw["steps_per_s"])
-        if hw.get("steps_per_s") and fhw.get("steps_per_s") else None,
+        "highway_friction_over_highway_fast": statistics.median(ratios) if ratios else None,
+        "highway_friction_over_highway_fast_runs": ratios,
+        "highway_fast_steps_per_s_runs": hw_runs, "highway_friction_steps_per_s_runs": fhw_runs,
         "floor_braking_env_steps_per_s": 10000.0,
         "goal_braking_env_steps_per_s": 20000.0,
         "floor_vector_env_steps_per_s": 16000.0,

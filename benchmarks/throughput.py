@@ -105,12 +105,13 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if envt.get("highway_friction_steps_per_s"):
         print(f"friction_env/Highway-v0 (same highway-env config, wet asphalt, 8-DOF ego + estimator): "
               f"{envt['highway_friction_steps_per_s']:.1f} steps/s = {envt['highway_friction_over_highway_fast']:.2f}x "
-              "highway-fast-v0 (floor 0.8x)")
+              "highway-fast-v0 (floor 0.8x; median of the ratios of alternating runs: "
+              + ", ".join(f"{r:.2f}" for r in envt.get("highway_friction_over_highway_fast_runs", [])) + ")")
     for b in envt.get("highway_breakdown", []):
         if "error" in b:
             continue
         print(f"  {b['env']:<26} {b['ms_per_step']:.1f} ms/step: highway-env traffic act "
-              f"{b['highway_env_traffic_act_ms']:.1f}, "
+              f"{b['highway_env_traffic_act_ms']:.1f} (the ego's act {b['ego_act_ms']:.2f}), "
               f"vehicles + collisions {b['highway_env_vehicles_and_collisions_ms']:.1f}, kinematics obs "
               f"{b['highway_env_kinematics_obs_ms']:.1f}; our ego stack {b['ego_stack_ms']:.1f}, radar + features "
               f"{b['ego_radar_and_features_ms']:.1f}; other {b['other_ms']:.1f}")

@@ -42,9 +42,9 @@ loss of stability (|sideslip| > ``max_sideslip_rad`` or |yaw rate| > ``max_yaw_r
 crash too (``info["unstable"]``). ``info`` keeps highway-env's keys and adds ``mu_true``,
 ``mu_hat``, ``mu_std``, ``mu_lo90``, ``mu_hi90``, ``mu_mismatch``, ``mu_obs``, ``cost`` (1 on a
 crash), ``unstable``, ``ego_x_m``, ``lane_index``, the truth's ``gap_true_m`` and ``ttc_s`` to the
-vehicle ahead in the lane, and the decision parameters as observed (``front_gap_m``,
-``closing_speed_mps``, ``brake_ratio``, ``brake_ratio_band``, ``stopping_distance_m``,
-``stopping_distance_band_m``).
+vehicle ahead in the lane (``inf`` when nothing is ahead / not closing; TTC 0 in contact), and
+the decision parameters as observed (``front_gap_m``, ``closing_speed_mps``, ``brake_ratio``,
+``brake_ratio_band``, ``stopping_distance_m``, ``stopping_distance_band_m``).
 
 ## Arguments
 
@@ -428,6 +428,11 @@ class FrictionHighwayEnv(HighwayEnvFast):
         if abs(per - round(per)) > 1e-9 or round(per) < 1:
             raise ConfigError(f"config['simulation_frequency'] = {hz!r}: 1 / frequency must be a whole number of "
                               f"control periods ({self.stack.dt:g} s): e.g. 5, 8, 10, 20 or 40 Hz")
+        pf = self.config["policy_frequency"]
+        if not (isinstance(pf, (int, float)) and 0 < pf <= hz and abs(hz / pf - round(hz / pf)) < 1e-9):
+            # highway-env divides them as integers: otherwise its clock and the simulation drift apart
+            raise ConfigError(f"config['policy_frequency'] = {pf!r}: must divide simulation_frequency = {hz!r} "
+                              f"(allowed: {[hz // k for k in range(1, int(hz) + 1) if hz % k == 0]})")
         super()._reset()
 
     def _create_road(self) -> None:
@@ -659,8 +664,8 @@ class FrictionHighwayEnv(HighwayEnvFast):
             if front is not None:
                 gap_t = self._gap(ego, front)
                 closing = float(ego.velocity[0] - front.velocity[0])
-                if closing > 1e-6 and gap_t > 0.0:
-                    ttc = gap_t / closing
+                if closing > 1e-6:  # in contact (gap <= 0) while closing: TTC 0
+                    ttc = max(gap_t, 0.0) / closing
         info["gap_true_m"], info["ttc_s"] = float(gap_t), float(ttc)
         return info
 

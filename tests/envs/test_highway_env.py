@@ -362,3 +362,46 @@ def test_brake_ratio_logic_changes_lane_when_its_lane_asks_to_brake_and_the_next
     ag.reset()
     a = ag.act(blocked, info)
     assert abs(a[1]) < 0.5 and a[0] < -0.5 and ag.state in ("brake", "emergency")
+
+
+def test_traffic_on_an_icy_lane_changes_speed_no_faster_than_ice_allows():
+    """Per-lane road, independent reference: the ice curve's own peak (surfaces.surface_peak) for
+    vehicles in the icy lane; checked on the traffic's actual speed change per frame (not the
+    commanded acceleration), crashed vehicles excluded (highway-env stops them, documented)."""
+    from friction_env.envs.highway import lane_road
+    from friction_env.surfaces import surface_code, surface_peak
+
+    env = gym.make(ID, road=lane_road(["dry_asphalt", "ice", "dry_asphalt"]), config={"vehicles_count": 20})
+    env.reset(seed=4)
+    u = env.unwrapped
+    k_ice = int(surface_code("ice") - friction_env.surfaces.SURFACE_CODE_BASE + 0.5)
+    dt = 1.0 / u.config["simulation_frequency"]
+    prev = {}
+    worst, n = -np.inf, 0
+    orig = u.road.on_frame
+
+    def spy(frame_dt):
+        nonlocal worst, n
+        orig(frame_dt)
+        for v in u.road.vehicles:
+            if not isinstance(v, FrictionIDMVehicle):
+                continue
+            if id(v) in prev and not v.crashed and prev[id(v)][1] == 1 and v.lane_index[2] == 1:
+                v0 = prev[id(v)][0]
+                lim = 0.9 * float(surface_peak(k_ice, max(v0, 0.0))[0]) * 9.80665
+                worst = max(worst, abs(v.speed - v0) / dt - lim)
+                n += 1
+            prev[id(v)] = (float(v.speed), v.lane_index[2])
+
+    u.road.on_frame = spy
+    for _ in range(8):
+        _, _, te, tr, _ = env.step(1)
+        if te or tr:
+            break
+    assert n > 20 and worst <= 1e-6
+
+
+def test_policy_frequency_must_divide_the_simulation_frequency():
+    for pf in (10, 2):
+        with pytest.raises(ConfigError, match="policy_frequency"):
+            gym.make(ID, config={"policy_frequency": pf}).reset(seed=0)
