@@ -591,6 +591,16 @@ def run(args: argparse.Namespace) -> Any:
     return df
 
 
+def _repeats_arg(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--repeats: {text!r} is not an integer; allowed: an integer >= 1") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"--repeats: {n}; allowed: an integer >= 1")
+    return n
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sweep", help="run a TOML sweep spec (grid x agents x seeds) into a Parquet table")
     p.add_argument("spec", help="the sweep spec (TOML; docs/sweeps.md, benchmarks/specs/)")
@@ -606,6 +616,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scaling", action="store_true",
                    help="measure episodes/s (1 and 2 local workers, Ray with --workers or 2) and per-task overhead")
     p.add_argument("--noop-tasks", dest="noop_tasks", type=int, default=200)
-    p.add_argument("--repeats", type=int, default=5, help="--scaling: repeats of each per-task overhead pair")
+    p.add_argument("--repeats", type=_repeats_arg, default=5,
+                   help="--scaling: repeats (>= 1) of each per-task overhead pair; the median and min-max are reported")
     p.add_argument("--no-ray", dest="no_ray", action="store_true", help="--scaling without the Ray rows")
     p.set_defaults(func=run)

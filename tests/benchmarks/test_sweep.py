@@ -469,7 +469,8 @@ def test_summary_counts_the_values_its_means_leave_out():
 # ---------------------------------------------------------------------------- CLI options
 @pytest.mark.parametrize("argv", [["sweep", "SPEC", "--workers", "0", "--out", "OUT"],
                                   ["sweep", "SPEC", "--workers", "-2", "--out", "OUT"],
-                                  ["mu_calibration", "--workers", "0"]])
+                                  ["mu_calibration", "--workers", "0"],
+                                  ["sweep", "SPEC", "--scaling", "--repeats", "0"]])
 def test_workers_below_one_is_a_clean_usage_error(tmp_path, capsys, argv):
     from benchmarks.__main__ import main
 
@@ -478,7 +479,8 @@ def test_workers_below_one_is_a_clean_usage_error(tmp_path, capsys, argv):
     with pytest.raises(SystemExit) as e:
         main(argv)
     err = capsys.readouterr().err
-    assert e.value.code == 2 and "argument --workers: --workers:" in err and "allowed: an integer >= 1" in err
+    flag = "--repeats" if "--repeats" in argv else "--workers"
+    assert e.value.code == 2 and f"argument {flag}: {flag}:" in err and "allowed: an integer >= 1" in err
     assert "Traceback" not in err and not (tmp_path / "out").exists()
 
 
