@@ -7,8 +7,11 @@ Grids (docs/learned-policies.md): the CLI runs FULL_GRID by default (``--full``;
 ``full`` is True or absent): the Fig. 14 cells over 10 seeds, the sweep at mu 0.2-1.0 (step 0.1) x
 10-35 m/s (step 5), the held-out cases over 5 seeds. ``--quick`` (a namespace whose ``full`` is
 False: ``stopping_distance``'s ``learned`` section in the report) runs QUICK_GRID: the Fig. 14
-cells over 3 seeds, the sweep at mu 0.2-1.0 step 0.2 x 10, 20, 30 m/s, the held-out cases over 3
-seeds. ``--seeds N`` replaces the grid's Fig. 14 seeds (and the held-out cases run min(N, 5)).
+cells over 3 seeds, the sweep at mu 0.2-1.0 step 0.2 x 15, 25, 35 m/s, the held-out cases over 3
+seeds (seeds 0-2 hold an unstable stop of the estimated policy on the patch and on the downhill
+grade). The quick sweep's mean relative distances sit ~0.25 points above the full sweep's, with
+the same ranking and the same goal verdicts (docs/learned-policies.md); judge the goals on the
+full grid. ``--seeds N`` replaces the grid's Fig. 14 seeds (and the held-out cases run min(N, 5)).
 
 Every episode (system x cell x seed) is one task of :func:`benchmarks.runner.run_tasks`
 (``--backend/--workers/--ray-address``; default in-process): :func:`episode_task`, whose params
@@ -39,8 +42,9 @@ SWEEP_V0 = (10.0, 15.0, 20.0, 25.0, 30.0, 35.0)
 #: mu 0.2-1.0 (step 0.1) x 10-35 m/s, the held-out cases over min(seeds, 5) = 5 seeds
 FULL_GRID: dict[str, Any] = {"seeds": 10, "sweep_mu": SWEEP_MU, "sweep_v0": SWEEP_V0}
 #: the quick grid (``--quick``; the report's ``stopping_distance`` part): Fig. 14 cells over 3
-#: seeds, the sweep at mu 0.2, 0.4, 0.6, 0.8, 1.0 x 10, 20, 30 m/s, the held-out cases over 3 seeds
-QUICK_GRID: dict[str, Any] = {"seeds": 3, "sweep_mu": (0.2, 0.4, 0.6, 0.8, 1.0), "sweep_v0": (10.0, 20.0, 30.0)}
+#: seeds, the sweep at mu 0.2, 0.4, 0.6, 0.8, 1.0 x 15, 25, 35 m/s (the top speed kept: the
+#: relative distances depend most on the speed), the held-out cases over 3 seeds
+QUICK_GRID: dict[str, Any] = {"seeds": 3, "sweep_mu": (0.2, 0.4, 0.6, 0.8, 1.0), "sweep_v0": (15.0, 25.0, 35.0)}
 #: held-out cases run over min(seeds, OOD_MAX_SEEDS) noise seeds
 OOD_MAX_SEEDS = 5
 GOALS = {"fig14_per_cell_vs_pid_ekf_pct": ("<=", 0.5), "sweep_mean_vs_pid_ekf_pct": ("<=", -2.0)}

@@ -9,8 +9,8 @@ the sweep at mu 0.2-1.0 step 0.2 x 10, 20, 30 m/s, the rest as full). Every roll
 of :func:`benchmarks.runner.run_tasks` (``--backend/--workers/--ray-address``; default in-process).
 The ``learned`` section (:mod:`benchmarks.learned_braking`, its tasks through the same runner
 options) follows: its FULL_GRID with the full grid (Fig. 14 cells over 10 seeds, the 9 x 6 sweep,
-the held-out cases over 5 seeds), its QUICK_GRID with the quick one (3 seeds, a 5 x 3 sweep, the
-held-out cases over 3 seeds); ``--learned-seeds`` replaces its Fig. 14 seeds."""
+the held-out cases over 5 seeds), its QUICK_GRID with the quick one (3 seeds, a 5 x 3 sweep at
+15-35 m/s, the held-out cases over 3 seeds); ``--learned-seeds`` replaces its Fig. 14 seeds."""
 
 from __future__ import annotations
 
