@@ -97,6 +97,38 @@ def _highway(steps: int, env_id: str = "highway-fast-v0", **kw: Any) -> dict[str
     return {"steps_per_s": steps / (time.perf_counter() - t0)}
 
 
+def highway_pair(chunk: int = 25, chunks: int = 16) -> dict[str, Any]:
+    """highway-fast-v0 and Highway-v0 (wet asphalt) side by side, interleaved in chunks of ``chunk``
+    policy steps (random actions, both envs alive and warmed): this VM's speed drifts by tens of
+    per cent within minutes, which separate runs of each env turn into a spread of ratios of 0.6 to
+    1.2 (measured); interleaving cancels the drift. Returns each env's steps/s over all its chunks,
+    the ratio, and the ratio per chunk pair (its spread)."""
+    try:
+        import gymnasium as gym
+        import highway_env  # noqa: F401
+
+        import friction_env  # noqa: F401
+    except ImportError as e:  # pragma: no cover
+        return {"error": str(e)}
+    envs = [_warmed(gym.make("highway-fast-v0")), _warmed(gym.make("friction_env/Highway-v0", road="wet_asphalt"))]
+    totals = [0.0, 0.0]
+    pairs = []
+    for _ in range(chunks):
+        walls = []
+        for i, env in enumerate(envs):
+            t0 = time.perf_counter()
+            for _ in range(chunk):
+                _, _, te, tr, _ = env.step(env.action_space.sample())
+                if te or tr:
+                    env.reset()
+            walls.append(time.perf_counter() - t0)
+            totals[i] += walls[-1]
+        pairs.append(walls[0] / walls[1])
+    n = chunk * chunks
+    return {"highway_fast_steps_per_s": n / totals[0], "highway_friction_steps_per_s": n / totals[1],
+            "ratio": totals[0] / totals[1], "ratio_per_chunk": pairs, "steps_each": n}
+
+
 def highway_breakdown(steps: int = 200, env_id: str = "friction_env/Highway-v0", **kw: Any) -> dict[str, Any]:
     """Where a policy step's time goes (ms per policy step, random actions, highway-fast config):
     highway-env's traffic decisions (``Road.act``: IDM/MOBIL, with our friction clip inside), its
@@ -178,7 +210,7 @@ def highway_breakdown(steps: int = 200, env_id: str = "friction_env/Highway-v0",
 
 
 def measure(single_steps: int = 20000, vector_steps: int = 40000, highway_steps: int = 150,
-            repeats: int = 5, highway_repeats: int = 4) -> dict[str, Any]:
+            repeats: int = 5) -> dict[str, Any]:
     singles = [_single(single_steps) for _ in range(repeats)]
     by_n: dict[str, Any] = {}
     for n in (1, 64, 256):
@@ -190,16 +222,10 @@ def measure(single_steps: int = 20000, vector_steps: int = 40000, highway_steps:
     f_single = [_single(single_steps, "friction_env/Following-v0", FOLLOWING_KW) for _ in range(repeats)]
     f_runs = [_vector(256, vector_steps, following=True) for _ in range(repeats)]
     f256 = {key: statistics.median(r[key] for r in f_runs) for key in f_runs[0]}
-    # alternating runs of the pair (this VM's speed drifts by +-10 % within minutes): the median ratio
-    hw_runs: list[Any] = []
-    fhw_runs: list[Any] = []
-    for _ in range(highway_repeats):
-        hw_runs.append(_highway(highway_steps).get("steps_per_s"))
-        fhw_runs.append(_highway(highway_steps, "friction_env/Highway-v0", road="wet_asphalt").get("steps_per_s"))
-    ok = all(hw_runs) and all(fhw_runs)
-    hw = {"steps_per_s": statistics.median(hw_runs)} if ok else {}
-    fhw = {"steps_per_s": statistics.median(fhw_runs)} if ok else {}
-    ratios = [b / a for a, b in zip(hw_runs, fhw_runs)] if ok else []
+    pair = highway_pair()
+    ok = "error" not in pair
+    hw = {"steps_per_s": pair["highway_fast_steps_per_s"]} if ok else {}
+    fhw = {"steps_per_s": pair["highway_friction_steps_per_s"]} if ok else {}
     breakdown = [highway_breakdown(2 * highway_steps, "highway-fast-v0"),
                  highway_breakdown(2 * highway_steps, "friction_env/Highway-v0", road="wet_asphalt")]
     single = statistics.median(singles)
@@ -217,9 +243,9 @@ def measure(single_steps: int = 20000, vector_steps: int = 40000, highway_steps:
         "braking_over_highway_fast": (single / hw["steps_per_s"]) if hw.get("steps_per_s") else None,
         "highway_friction_steps_per_s": fhw.get("steps_per_s"),
         "highway_breakdown": breakdown,
-        "highway_friction_over_highway_fast": statistics.median(ratios) if ratios else None,
-        "highway_friction_over_highway_fast_runs": ratios,
-        "highway_fast_steps_per_s_runs": hw_runs, "highway_friction_steps_per_s_runs": fhw_runs,
+        "highway_friction_over_highway_fast": pair["ratio"] if ok else None,
+        "highway_friction_over_highway_fast_per_chunk": pair.get("ratio_per_chunk", []),
+        "highway_pair": pair,
         "floor_braking_env_steps_per_s": 10000.0,
         "goal_braking_env_steps_per_s": 20000.0,
         "floor_vector_env_steps_per_s": 16000.0,

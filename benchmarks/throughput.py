@@ -105,8 +105,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if envt.get("highway_friction_steps_per_s"):
         print(f"friction_env/Highway-v0 (same highway-env config, wet asphalt, 8-DOF ego + estimator): "
               f"{envt['highway_friction_steps_per_s']:.1f} steps/s = {envt['highway_friction_over_highway_fast']:.2f}x "
-              "highway-fast-v0 (floor 0.8x; median of the ratios of alternating runs: "
-              + ", ".join(f"{r:.2f}" for r in envt.get("highway_friction_over_highway_fast_runs", [])) + ")")
+              "highway-fast-v0 (floor 0.8x; interleaved chunks of 25 steps, per-chunk ratios "
+              + "{:.2f}-{:.2f}".format(min(envt["highway_friction_over_highway_fast_per_chunk"]),
+                                       max(envt["highway_friction_over_highway_fast_per_chunk"])) + ")")
     for b in envt.get("highway_breakdown", []):
         if "error" in b:
             continue

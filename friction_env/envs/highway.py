@@ -345,7 +345,8 @@ class FrictionIDMVehicle(IDMVehicle):
             return
         lim = self.efficiency * self.friction.peak_mu(float(self.position[0]), float(self.speed),
                                                       float(self.position[1])) * G_MPS2
-        self.action["acceleration"] = float(np.clip(self.action["acceleration"], -lim, lim))
+        a = float(self.action["acceleration"])
+        self.action["acceleration"] = -lim if a < -lim else (lim if a > lim else a)
 
 
 class _FrameRoad(Road):
