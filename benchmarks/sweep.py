@@ -193,27 +193,9 @@ def load_spec(source: str | os.PathLike | Mapping[str, Any]) -> Spec:
         raise SpecError(f"sweep.env: expected an env id string, got {_type_name(env)}; allowed: {sorted(ADAPTERS)}")
     ad = get_adapter(env)
     # agents
-    agents = sw.get("agents")
-    if not isinstance(agents, list) or not all(isinstance(a, str) for a in agents):
-        raise SpecError(f"sweep.agents: expected a list of agent names; allowed: {sorted(ad.agents)}")
-    if not agents:
-        raise SpecError(f"sweep.agents: empty; allowed: {sorted(ad.agents)}")
-    for j, a in enumerate(agents):
-        if a not in ad.agents:
-            raise SpecError(f"sweep.agents[{j}]: unknown agent {a!r} of {env}; allowed: {sorted(ad.agents)}")
-    if len(set(agents)) != len(agents):
-        raise SpecError(f"sweep.agents: duplicates in {agents}")
+    agents = _names("agents", "agent", sw.get("agents"), sorted(ad.agents), env)
     seeds = _seeds(sw.get("seeds"))
-    metrics = sw.get("metrics", list(ad.metrics))
-    if not isinstance(metrics, list) or not all(isinstance(m, str) for m in metrics):
-        raise SpecError(f"sweep.metrics: expected a list of metric names; allowed: {list(ad.metrics)}")
-    if not metrics:
-        raise SpecError(f"sweep.metrics: empty; allowed: {list(ad.metrics)}")
-    for j, m in enumerate(metrics):
-        if m not in ad.metrics:
-            raise SpecError(f"sweep.metrics[{j}]: unknown metric {m!r} of {env}; allowed: {list(ad.metrics)}")
-    if len(set(metrics)) != len(metrics):
-        raise SpecError(f"sweep.metrics: duplicates in {metrics}")
+    metrics = _names("metrics", "metric", sw.get("metrics", list(ad.metrics)), list(ad.metrics), env)
     for k in ("name", "description"):
         if k in sw and not isinstance(sw[k], str):
             raise SpecError(f"sweep.{k}: expected a string, got {_type_name(sw[k])}")
@@ -261,6 +243,20 @@ def load_spec(source: str | os.PathLike | Mapping[str, Any]) -> Spec:
                 description=sw.get("description", ""), raw=raw)
     _check_configs(spec, ad)
     return spec
+
+
+def _names(key: str, what: str, values: Any, allowed: list[str], env: str) -> list[str]:
+    """``sweep.<key>``: a non-empty list of distinct names from ``allowed`` (else a SpecError naming it)."""
+    if not isinstance(values, list) or not all(isinstance(v, str) for v in values):
+        raise SpecError(f"sweep.{key}: expected a list of {what} names; allowed: {allowed}")
+    if not values:
+        raise SpecError(f"sweep.{key}: empty; allowed: {allowed}")
+    for j, v in enumerate(values):
+        if v not in allowed:
+            raise SpecError(f"sweep.{key}[{j}]: unknown {what} {v!r} of {env}; allowed: {allowed}")
+    if len(set(values)) != len(values):
+        raise SpecError(f"sweep.{key}: duplicates in {values}")
+    return values
 
 
 def _seeds(s: Any) -> tuple[int, ...]:
