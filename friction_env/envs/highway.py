@@ -382,7 +382,7 @@ class FrictionHighwayEnv(HighwayEnvFast):
         self._kx = np.zeros(2)
         self._kp = np.zeros((2, 2))
         self._target: int | None = None
-        self._radar_meas = (0.0, 0.0, False, 0.0, 0.0)  # gap, range rate, valid, true lead accel, side noise
+        self._radar_meas = (0.0, 0.0, False, 0.0)  # gap, range rate, valid, the true lead acceleration
         super().__init__(config=config, render_mode=render_mode)
 
     @classmethod
@@ -509,7 +509,7 @@ class FrictionHighwayEnv(HighwayEnvFast):
         else:
             FC.radar_kf(rr_m, self._kx, self._kp, dt, r.range_rate_noise_mps ** 2, r.accel_walk_var * dt)
         self._target = tid
-        self._radar_meas = (gap_m, rr_m, valid, al_t, 0.0)
+        self._radar_meas = (gap_m, rr_m, valid, al_t)
 
     # ------------------------------------------------------------------ rendering
     def render(self) -> np.ndarray | None:  # type: ignore[override]
@@ -569,18 +569,18 @@ class FrictionHighwayEnv(HighwayEnvFast):
         key = (float(st.t[0]), self._episode, id(self.vehicle))
         if self._feat_key == key:  # observe, info and render of one step share one evaluation
             return np.concatenate([self._F, self._H])
-        gap_m, rr_m, valid, al_t, _ = self._radar_meas
+        gap_m, rr_m, valid, al_t = self._radar_meas
         ego = self.vehicle
         oracle = f.obs_mode == "oracle"
         pr = st.PROB[0]
         if oracle:
             mu = self.true_mu()
             v, a = float(st.X[0, D.X_VX]), float(st.DG[0, D.D_AX])
-            if valid and ego is not None:
-                front, _ = self._front(ego.lane_index)
+            front = self._front(ego.lane_index)[0] if (valid and ego is not None) else None
+            if front is not None:  # the radar's target, exactly (features follow the frame's measurement)
                 gap, rr = self._gap(ego, front), float(front.velocity[0] - ego.velocity[0])
             else:
-                gap, rr = f.radar.max_range_m, 0.0
+                gap, rr, valid = f.radar.max_range_m, 0.0, False
             al, al_std = (al_t, 0.0) if valid else (0.0, 0.0)
             m = (mu, 0.0, mu, mu)
             point = True
