@@ -383,6 +383,7 @@ class FrictionHighwayEnv(HighwayEnvFast):
         self._kp = np.zeros((2, 2))
         self._target: int | None = None
         self._radar_meas = (0.0, 0.0, False, 0.0)  # gap, range rate, valid, the true lead acceleration
+        self._truth_ahead = (np.inf, 0.0)  # true gap and range rate to the vehicle ahead in the lane
         super().__init__(config=config, render_mode=render_mode)
 
     @classmethod
@@ -495,9 +496,10 @@ class FrictionHighwayEnv(HighwayEnvFast):
         front, _ = self._front(ego.lane_index)
         n = self._radar_rng.standard_normal(2)  # drawn every frame: one stream position per frame
         gap_t = self._gap(ego, front) if front is not None else np.inf
+        rr_t = float(front.velocity[0] - ego.velocity[0]) if front is not None else 0.0
+        self._truth_ahead = (gap_t, rr_t)  # the oracle's features and info's TTC read the same frame
         valid = front is not None and 0.0 < gap_t <= r.max_range_m
         if valid:
-            rr_t = float(front.velocity[0] - ego.velocity[0])
             gap_m, rr_m = gap_t + r.range_noise_m * n[0], rr_t + r.range_rate_noise_mps * n[1]
             al_t = float(front.action.get("acceleration", 0.0)) if isinstance(front.action, dict) else 0.0
         else:
@@ -570,17 +572,12 @@ class FrictionHighwayEnv(HighwayEnvFast):
         if self._feat_key == key:  # observe, info and render of one step share one evaluation
             return np.concatenate([self._F, self._H])
         gap_m, rr_m, valid, al_t = self._radar_meas
-        ego = self.vehicle
         oracle = f.obs_mode == "oracle"
         pr = st.PROB[0]
         if oracle:
             mu = self.true_mu()
             v, a = float(st.X[0, D.X_VX]), float(st.DG[0, D.D_AX])
-            front = self._front(ego.lane_index)[0] if (valid and ego is not None) else None
-            if front is not None:  # the radar's target, exactly (features follow the frame's measurement)
-                gap, rr = self._gap(ego, front), float(front.velocity[0] - ego.velocity[0])
-            else:
-                gap, rr, valid = f.radar.max_range_m, 0.0, False
+            gap, rr = self._truth_ahead if valid else (f.radar.max_range_m, 0.0)  # the radar's target, exactly
             al, al_std = (al_t, 0.0) if valid else (0.0, 0.0)
             m = (mu, 0.0, mu, mu)
             point = True
@@ -659,14 +656,8 @@ class FrictionHighwayEnv(HighwayEnvFast):
         info["ego_x_m"] = float(self.stack.X[0, D.X_X])  # along the road (highway-env's x)
         info["lane_index"] = int(ego.lane_index[2]) if ego is not None else -1
         # truth for the benchmarks: the gap and time to collision to the vehicle ahead in the lane
-        ttc, gap_t = np.inf, np.inf
-        if ego is not None:
-            front, _ = self._front(ego.lane_index)
-            if front is not None:
-                gap_t = self._gap(ego, front)
-                closing = float(ego.velocity[0] - front.velocity[0])
-                if closing > 1e-6:  # in contact (gap <= 0) while closing: TTC 0
-                    ttc = max(gap_t, 0.0) / closing
+        gap_t, rr_t = self._truth_ahead  # after the last frame (no vehicle ahead: inf)
+        ttc = max(gap_t, 0.0) / -rr_t if (np.isfinite(gap_t) and rr_t < -1e-6) else np.inf  # contact: TTC 0
         info["gap_true_m"], info["ttc_s"] = float(gap_t), float(ttc)
         return info
 
