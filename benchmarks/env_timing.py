@@ -78,25 +78,6 @@ def _warmed(env: Any) -> Any:
     return env
 
 
-def _highway(steps: int, env_id: str = "highway-fast-v0", **kw: Any) -> dict[str, Any]:
-    """Policy steps/s with random actions (highway-fast-v0, or friction_env/Highway-v0 with the same
-    highway-env config: 5 Hz simulation, 1 Hz policy, 20 vehicles, 3 lanes); 5 warm-up steps."""
-    try:
-        import gymnasium as gym
-        import highway_env  # noqa: F401
-
-        import friction_env  # noqa: F401
-    except ImportError as e:  # pragma: no cover
-        return {"error": str(e)}
-    env = _warmed(gym.make(env_id, **kw))
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        _, _, te, tr, _ = env.step(env.action_space.sample())
-        if te or tr:
-            env.reset()
-    return {"steps_per_s": steps / (time.perf_counter() - t0)}
-
-
 def highway_pair(chunk: int = 25, chunks: int = 16) -> dict[str, Any]:
     """highway-fast-v0 and Highway-v0 (wet asphalt) side by side, interleaved in chunks of ``chunk``
     policy steps (random actions, both envs alive and warmed): this VM's speed drifts by tens of
@@ -209,7 +190,7 @@ def highway_breakdown(steps: int = 200, env_id: str = "friction_env/Highway-v0",
             "other_ms": per_step - sum(parts.values())}
 
 
-def measure(single_steps: int = 20000, vector_steps: int = 40000, highway_steps: int = 150,
+def measure(single_steps: int = 20000, vector_steps: int = 40000, highway_steps: int = 300,
             repeats: int = 5) -> dict[str, Any]:
     singles = [_single(single_steps) for _ in range(repeats)]
     by_n: dict[str, Any] = {}
@@ -226,8 +207,8 @@ def measure(single_steps: int = 20000, vector_steps: int = 40000, highway_steps:
     ok = "error" not in pair
     hw = {"steps_per_s": pair["highway_fast_steps_per_s"]} if ok else {}
     fhw = {"steps_per_s": pair["highway_friction_steps_per_s"]} if ok else {}
-    breakdown = [highway_breakdown(2 * highway_steps, "highway-fast-v0"),
-                 highway_breakdown(2 * highway_steps, "friction_env/Highway-v0", road="wet_asphalt")]
+    breakdown = [highway_breakdown(highway_steps, "highway-fast-v0"),
+                 highway_breakdown(highway_steps, "friction_env/Highway-v0", road="wet_asphalt")]
     single = statistics.median(singles)
     return {
         "braking_env_steps_per_s": single,
