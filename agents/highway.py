@@ -37,20 +37,16 @@ G = 9.80665
 class HighwayAgent(Agent):
     """Base: binds to Highway-v0 with LaneAccelAction; features by name."""
 
-    action_mode = None
-
     def bind(self, env: Any) -> None:
         u = env.unwrapped
         act: Any = getattr(u, "action_type", None)
         if type(act).__name__ != "LaneAccelAction":
             raise ConfigError(f"{type(self).__name__} drives friction_env/Highway-v0 with config={{'action': "
                               f"{{'type': 'LaneAccelAction'}}}}; this env's action type is {type(act).__name__}")
-        self.env_config = getattr(u, "friction", None)
         self.layout = u.obs_layout
         self.control_dt_s = float(u.control_dt_s)
         self.a_lo, self.a_hi = (float(v) for v in act.acceleration_range)
-        lo, hi = u.config.get("reward_speed_range", (20.0, 30.0))
-        self.v_set_default = float(hi)
+        self.v_set_default = float(u.config.get("reward_speed_range", (20.0, 30.0))[1])
         self.r_max = float(u.friction.radar.max_range_m)
         self.new_episode = True
 
