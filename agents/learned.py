@@ -38,8 +38,17 @@ def train_braking(algo: str = "PPO", total_timesteps: int = 100_000, num_envs: i
         kw["policy_kwargs"] = policy_kwargs
     kw.update(algo_kwargs or {})
     model = cls("MlpPolicy", venv, **kw)
+    model.set_logger(quiet_logger())  # SB3's default logger would leave an empty /tmp/SB3-<date> folder per run
     model.learn(total_timesteps=total_timesteps)
     return model
+
+
+def quiet_logger() -> Any:
+    """An SB3 logger with no outputs and no folder (with verbose=0, SB3's default configures one in a
+    new, empty ``$TMPDIR/SB3-<date>`` folder at every ``learn``)."""
+    from stable_baselines3.common.logger import Logger
+
+    return Logger(folder=None, output_formats=[])
 
 
 class SB3Agent:

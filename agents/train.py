@@ -177,6 +177,7 @@ def train(task: str, algo: str = "ppo", obs_mode: str = "estimated", timesteps: 
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
+    from agents.learned import quiet_logger
     from friction_env.envs.sb3 import make_sb3_vec_env
 
     torch.set_num_threads(1)
@@ -195,6 +196,7 @@ def train(task: str, algo: str = "ppo", obs_mode: str = "estimated", timesteps: 
         model = getattr(sb3, algo.upper())("MlpPolicy", venv, **kw)
     except TypeError as e:  # an SB3 keyword the algorithm does not take
         raise ConfigError(f"algo_kwargs {sorted(algo_kwargs or {})}: {e}") from None
+    model.set_logger(quiet_logger())  # no empty /tmp/SB3-<date> folder per run (SB3's default with verbose=0)
     curve: list[dict[str, Any]] = []
 
     def policy_fn(obs: np.ndarray) -> np.ndarray:

@@ -72,10 +72,12 @@ def test_a_reloaded_policy_reproduces_its_saved_evaluation_exactly(tiny):
     assert ev_raw["metric"] != meta["saved"]["eval"]["metric"]
 
 
-def test_following_training_runs_and_keeps_the_highest_return(tmp_path):
+def test_following_training_runs_and_keeps_the_highest_return(tmp_path, monkeypatch):
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path / "sb3"))  # where SB3's default logger would make its folder
     meta = train("following", "ppo", "estimated", 512, 0, tmp_path / "f", 4, 256, True, {"max_time_s": 5.0},
                  {"n_steps": 64, "batch_size": 64}, progress=False)
     assert meta["saved"]["eval"]["metric"] == max(c["metric"] for c in meta["curve"])
+    assert not (tmp_path / "sb3").exists()  # no empty logger folder left behind
     assert "collision_rate" in meta["final_eval"] and meta["action_config"]["action_mode"] == "accel"
     pol = load(str(tmp_path / "f"))
     env = pol.make_env(scenario="ccrs")

@@ -169,9 +169,11 @@ def test_short_ppo_training_runs(route):
     assert act.shape == (venv.num_envs, 1)
 
 
-def test_learned_agent_trains_and_runs_through_the_agent_interface():
+def test_learned_agent_trains_and_runs_through_the_agent_interface(tmp_path, monkeypatch):
     from agents.braking import run_episode
     from agents.learned import SB3Agent, train_braking
+
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path / "sb3"))  # where SB3's default logger would make its folder
 
     model = train_braking("PPO", total_timesteps=1024, num_envs=4, v0_mps=(10.0, 20.0),
                           algo_kwargs=dict(n_steps=128, batch_size=128, n_epochs=1))
@@ -179,5 +181,6 @@ def test_learned_agent_trains_and_runs_through_the_agent_interface():
     r = run_episode(env, SB3Agent(model), seed=0)
     assert r["terminated"] or r["truncated"]
     assert np.isfinite(r["stopping_distance_m"])
+    assert not (tmp_path / "sb3").exists()  # training leaves no empty logger folder behind
     with pytest.raises(fe.ConfigError, match="algo"):
         train_braking("DQN")
