@@ -78,12 +78,14 @@ def _warmed(env: Any) -> Any:
     return env
 
 
-def highway_pair(chunk: int = 25, chunks: int = 16) -> dict[str, Any]:
+def highway_pair(chunk: int = 25, chunks: int = 40, seed: int = 0) -> dict[str, Any]:
     """highway-fast-v0 and Highway-v0 (wet asphalt) side by side, interleaved in chunks of ``chunk``
-    policy steps (random actions, both envs alive and warmed): this VM's speed drifts by tens of
-    per cent within minutes, which separate runs of each env turn into a spread of ratios of 0.6 to
-    1.2 (measured); interleaving cancels the drift. Returns each env's steps/s over all its chunks,
-    the ratio, and the ratio per chunk pair (its spread)."""
+    policy steps (random actions, both envs alive and warmed), the order alternating from chunk to
+    chunk (ABBA: neither env always runs on the caches the other left): this VM's speed drifts by
+    tens of per cent within minutes, which separate runs of each env turn into a spread of ratios
+    of 0.6 to 1.2 (measured); interleaving cancels the drift. Returns each env's steps/s over all
+    its chunks, the ratio of the totals, the ratio per chunk pair (its spread) and a 90 % bootstrap
+    interval of the ratio (the chunk pairs resampled, ``seed``)."""
     try:
         import gymnasium as gym
         import highway_env  # noqa: F401
@@ -92,22 +94,30 @@ def highway_pair(chunk: int = 25, chunks: int = 16) -> dict[str, Any]:
     except ImportError as e:  # pragma: no cover
         return {"error": str(e)}
     envs = [_warmed(gym.make("highway-fast-v0")), _warmed(gym.make("friction_env/Highway-v0", road="wet_asphalt"))]
-    totals = [0.0, 0.0]
-    pairs = []
-    for _ in range(chunks):
-        walls = []
-        for i, env in enumerate(envs):
+    walls = np.zeros((chunks, 2))
+    for c in range(chunks):
+        for i in ((0, 1) if c % 2 == 0 else (1, 0)):
+            env = envs[i]
             t0 = time.perf_counter()
             for _ in range(chunk):
                 _, _, te, tr, _ = env.step(env.action_space.sample())
                 if te or tr:
                     env.reset()
-            walls.append(time.perf_counter() - t0)
-            totals[i] += walls[-1]
-        pairs.append(walls[0] / walls[1])
+            walls[c, i] = time.perf_counter() - t0
+    for env in envs:
+        env.close()
     n = chunk * chunks
+    totals = walls.sum(axis=0)
+    rng = np.random.default_rng(seed)
+    boot = []
+    for _ in range(2000):
+        w = walls[rng.integers(0, chunks, chunks)].sum(axis=0)
+        boot.append(w[0] / w[1])
+    lo, hi = (float(q) for q in np.quantile(boot, [0.05, 0.95]))
     return {"highway_fast_steps_per_s": n / totals[0], "highway_friction_steps_per_s": n / totals[1],
-            "ratio": totals[0] / totals[1], "ratio_per_chunk": pairs, "steps_each": n}
+            "ratio": float(totals[0] / totals[1]), "ratio_lo90": lo, "ratio_hi90": hi,
+            "ratio_per_chunk": [float(r) for r in walls[:, 0] / walls[:, 1]], "steps_each": n, "chunk": chunk,
+            "chunks": chunks}
 
 
 def highway_breakdown(steps: int = 200, env_id: str = "friction_env/Highway-v0", **kw: Any) -> dict[str, Any]:
@@ -225,6 +235,9 @@ def measure(single_steps: int = 20000, vector_steps: int = 40000, highway_steps:
         "highway_friction_steps_per_s": fhw.get("steps_per_s"),
         "highway_breakdown": breakdown,
         "highway_friction_over_highway_fast": pair["ratio"] if ok else None,
+        "highway_friction_over_highway_fast_lo90": pair["ratio_lo90"] if ok else None,
+        "highway_friction_over_highway_fast_hi90": pair["ratio_hi90"] if ok else None,
+        "floor_highway_friction_over_highway_fast": 0.8,
         "highway_friction_over_highway_fast_per_chunk": pair.get("ratio_per_chunk", []),
         "highway_pair": pair,
         "floor_braking_env_steps_per_s": 10000.0,

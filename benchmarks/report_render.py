@@ -617,7 +617,10 @@ _THROUGHPUT = (
     ("following_vector_env_steps_per_s", "Following-v0 native vector env N=256 [steps/s]", None, None, True),
     ("highway_fast_steps_per_s", "highway-env highway-fast-v0 [steps/s]", None, None, True),
     ("highway_friction_steps_per_s", "friction_env/Highway-v0 [steps/s]", None, None, True),
-    ("highway_friction_over_highway_fast", "Highway-v0 / highway-fast-v0", None, None, True),
+    ("highway_friction_over_highway_fast", "Highway-v0 / highway-fast-v0 (interleaved)",
+     "floor_highway_friction_over_highway_fast", None, True),
+    ("highway_friction_over_highway_fast_lo90", "  its 90 % bootstrap interval: lower end", None, None, True),
+    ("highway_friction_over_highway_fast_hi90", "  its 90 % bootstrap interval: upper end", None, None, True),
 )
 
 

@@ -103,11 +103,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         print(f"highway-env highway-fast-v0, random actions: {envt['highway_fast_steps_per_s']:.0f} steps/s; "
               f"Braking-v0 / highway-fast = {envt['braking_over_highway_fast']:.0f}x")
     if envt.get("highway_friction_steps_per_s"):
+        pc = envt["highway_friction_over_highway_fast_per_chunk"]
         print(f"friction_env/Highway-v0 (same highway-env config, wet asphalt, 8-DOF ego + estimator): "
               f"{envt['highway_friction_steps_per_s']:.1f} steps/s = {envt['highway_friction_over_highway_fast']:.2f}x "
-              "highway-fast-v0 (floor 0.8x; interleaved chunks of 25 steps, per-chunk ratios "
-              + "{:.2f}-{:.2f}".format(min(envt["highway_friction_over_highway_fast_per_chunk"]),
-                                       max(envt["highway_friction_over_highway_fast_per_chunk"])) + ")")
+              f"highway-fast-v0, 90 % interval {envt['highway_friction_over_highway_fast_lo90']:.2f}-"
+              f"{envt['highway_friction_over_highway_fast_hi90']:.2f} (floor 0.8x; {len(pc)} interleaved chunks of "
+              f"25 steps, per-chunk ratios {min(pc):.2f}-{max(pc):.2f})")
     for b in envt.get("highway_breakdown", []):
         if "error" in b:
             continue

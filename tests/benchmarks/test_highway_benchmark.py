@@ -85,3 +85,14 @@ def test_a_failed_episode_is_recorded_and_the_run_fails_loudly(tmp_path, monkeyp
         H.run(ns)
     out = json.loads((tmp_path / "hw.json").read_text())
     assert len(out["failed"]) == 1 and "injected" in out["failed"][0]["error"] and out["summary"][0]["episodes"] == 1
+
+
+def test_highway_pair_interleaves_both_envs_and_brackets_the_ratio():
+    from benchmarks.env_timing import highway_pair
+
+    r = highway_pair(chunk=2, chunks=4)
+    assert r["steps_each"] == 8 and len(r["ratio_per_chunk"]) == 4
+    assert r["ratio_lo90"] <= r["ratio"] <= r["ratio_hi90"]
+    # the ratio is of the totals: steps/s of highway-fast over ours, both from the same walls
+    assert abs(r["ratio"] - r["highway_friction_steps_per_s"] / r["highway_fast_steps_per_s"]) < 1e-12
+    assert min(r["ratio_per_chunk"]) <= r["ratio"] <= max(r["ratio_per_chunk"])
