@@ -619,7 +619,8 @@ _THROUGHPUT = (
     ("highway_friction_steps_per_s", "friction_env/Highway-v0 [steps/s]", None, None, True),
     ("highway_friction_over_highway_fast", "Highway-v0 / highway-fast-v0 (interleaved)",
      "floor_highway_friction_over_highway_fast", None, True),
-    ("highway_friction_over_highway_fast_lo90", "  its 90 % bootstrap interval: lower end", None, None, True),
+    ("highway_friction_over_highway_fast_lo90", "  its 90 % interval: lower end (floor met with confidence?)",
+     "floor_highway_friction_over_highway_fast", None, True),
     ("highway_friction_over_highway_fast_hi90", "  its 90 % bootstrap interval: upper end", None, None, True),
 )
 

@@ -108,7 +108,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
               f"{envt['highway_friction_steps_per_s']:.1f} steps/s = {envt['highway_friction_over_highway_fast']:.2f}x "
               f"highway-fast-v0, 90 % interval {envt['highway_friction_over_highway_fast_lo90']:.2f}-"
               f"{envt['highway_friction_over_highway_fast_hi90']:.2f} (floor 0.8x; {len(pc)} interleaved chunks of "
-              f"25 steps, per-chunk ratios {min(pc):.2f}-{max(pc):.2f})")
+              f"{envt['highway_pair']['chunk']} steps, per-chunk ratios {min(pc):.2f}-{max(pc):.2f})")
     for b in envt.get("highway_breakdown", []):
         if "error" in b:
             continue

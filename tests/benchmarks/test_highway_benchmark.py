@@ -92,7 +92,9 @@ def test_highway_pair_interleaves_both_envs_and_brackets_the_ratio():
 
     r = highway_pair(chunk=2, chunks=4)
     assert r["steps_each"] == 8 and len(r["ratio_per_chunk"]) == 4
-    assert r["ratio_lo90"] <= r["ratio"] <= r["ratio_hi90"]
-    # the ratio is of the totals: steps/s of highway-fast over ours, both from the same walls
+    # the ratio is of the totals (Highway-v0's steps/s over highway-fast-v0's), a wall-weighted mean of the
+    # chunks' ratios, and so is every bootstrap resample's: all lie within the chunks' range
+    lo, hi = min(r["ratio_per_chunk"]), max(r["ratio_per_chunk"])
+    assert lo <= r["ratio_lo90"] <= r["ratio_hi90"] <= hi
     assert abs(r["ratio"] - r["highway_friction_steps_per_s"] / r["highway_fast_steps_per_s"]) < 1e-12
     assert min(r["ratio_per_chunk"]) <= r["ratio"] <= max(r["ratio_per_chunk"])
