@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from benchmarks._common import write_json
 
@@ -54,3 +55,19 @@ def test_fig2_posterior_diagnostic_runs_and_reports_a_normalised_posterior():
     assert abs(sum(out["shape_marginal"]) - 1.0) < 0.01  # rounded to 3 decimals
     assert 0.3 < out["mu_hat_final"] < 0.7
     assert 0.3 < out["front_axle_fx_over_fz_true_mean"] < 0.55
+
+
+def test_tracking_seeds_diagnostic_matches_mu_tracking_on_seed_0_and_names_bad_input(tmp_path, capsys):
+    from benchmarks.diagnostics.tracking_seeds import main
+
+    out = main(["--seeds", "2", "--cases", "fig2", "fig10a_brake_mu0.5", "--json", str(tmp_path / "s.json")])
+    assert set(out["cases"]) == {"fig2", "fig10a_brake_mu0.5"}
+    fig2 = out["cases"]["fig2"]
+    # seed 0 is mu_tracking's run: the report's fixed P collapses onto the true hypothesis there (docs: 0.0001)
+    assert fig2["errors"]["fixed"][0] < 0.005
+    assert fig2["fixed_max"] >= fig2["fixed_median"] >= 0.0
+    assert 0 <= fig2["robust_within_tolerance_seeds"] <= 2
+    assert json.loads((tmp_path / "s.json").read_text())["seeds"] == 2
+    with pytest.raises(SystemExit):
+        main(["--cases", "fig99"])
+    assert "fig99" in capsys.readouterr().err
