@@ -37,7 +37,8 @@ AGENTS = ("highway_brake_ratio_logic", "friction_idm", "idm_mobil", "following-p
 ICE_FROM_M, ICE_TO_M = 400.0, 800.0  # the ego starts near x = 200 m (highway-env's placement)
 TTC_EXPOSURE_S = 1.5
 METRICS = ("crashed", "collided", "unstable", "distance_m", "time_s", "mean_speed_mps", "min_ttc_s",
-           "ttc_exposure_s", "lane_changes", "mean_abs_mu_error", "mean_mu_true", "steps", "episode_wall_s")
+           "ttc_exposure_s", "lane_changes", "mean_abs_mu_error", "mean_mu_true", "steps", "episode_wall_s",
+           "lead_braking", "lead_brake_gap_m")
 
 
 def road_for(surface: str) -> Any:
@@ -68,12 +69,13 @@ def make_agent(name: str) -> Any:
     raise ValueError(f"agent = {name!r}; allowed: {list(AGENTS)} or another shipped following-* policy")
 
 
-def make_env(surface: str, obs_mode: str, duration_s: float = 40.0, policy_hz: int = 5) -> Any:
+def make_env(surface: str, obs_mode: str, duration_s: float = 40.0, policy_hz: int = 5,
+             lead_brake_s: float | None = None) -> Any:
     import gymnasium as gym
 
     import friction_env  # noqa: F401  (registers the ids)
 
-    return gym.make(ENV_ID, road=road_for(surface), obs_mode=obs_mode,
+    return gym.make(ENV_ID, road=road_for(surface), obs_mode=obs_mode, lead_brake_s=lead_brake_s,
                     config={"action": {"type": "LaneAccelAction"}, "policy_frequency": int(policy_hz),
                             "duration": float(duration_s)})  # highway-env: seconds
 
@@ -102,19 +104,23 @@ def rollout(env: Any, agent: Any, seed: int) -> dict[str, Any]:
         lane = int(info["lane_index"])
     crashed = bool(info["crashed"])
     unstable = bool(info["unstable"])
+    lead_gap = float(info.get("lead_brake_gap_m", np.inf))
     return {"crashed": crashed, "collided": crashed and not unstable, "unstable": unstable,
             "distance_m": float(info["ego_x_m"]) - x0, "time_s": steps * dt,
             "mean_speed_mps": float(np.mean(speeds)) if speeds else 0.0,
             "min_ttc_s": float(min_ttc) if np.isfinite(min_ttc) else None, "ttc_exposure_s": exposure,
             "lane_changes": changes, "mean_abs_mu_error": float(np.mean(errs)) if errs else None,
             "mean_mu_true": float(np.mean(mus)) if mus else None, "steps": steps,
-            "episode_wall_s": time.perf_counter() - t0}
+            "episode_wall_s": time.perf_counter() - t0,
+            # lead_brake_s: the lead braked before the episode ended (a crash then came after it)
+            "lead_braking": bool(info.get("lead_braking", False)),
+            "lead_brake_gap_m": lead_gap if np.isfinite(lead_gap) else None}
 
 
 def episode(surface: str, agent: str, obs_mode: str, seed: int, duration_s: float = 40.0,
-            policy_hz: int = 5) -> dict[str, Any]:
+            policy_hz: int = 5, lead_brake_s: float | None = None) -> dict[str, Any]:
     """The runner's task: one episode of the grid."""
-    env = make_env(surface, obs_mode, duration_s, policy_hz)
+    env = make_env(surface, obs_mode, duration_s, policy_hz, lead_brake_s)
     try:
         return rollout(env, make_agent(agent), seed)
     finally:
@@ -122,7 +128,7 @@ def episode(surface: str, agent: str, obs_mode: str, seed: int, duration_s: floa
 
 
 # ---------------------------------------------------------------------------- the sweep adapter
-SWEEP_CONFIG_KEYS = ("surface", "obs_mode", "duration_s", "policy_hz")
+SWEEP_CONFIG_KEYS = ("surface", "obs_mode", "duration_s", "policy_hz", "lead_brake_s")
 
 
 def check_sweep_config(config: dict[str, Any]) -> None:
@@ -137,12 +143,16 @@ def check_sweep_config(config: dict[str, Any]) -> None:
         raise ValueError(f"duration_s = {config['duration_s']!r}; allowed: 5 to 600 s")
     if int(config.get("policy_hz", 5)) not in (1, 5):
         raise ValueError(f"policy_hz = {config['policy_hz']!r}; allowed: 1 or 5 (simulation at 5 Hz)")
+    lb = config.get("lead_brake_s")
+    dur = float(config.get("duration_s", 40.0))
+    if lb is not None and not (isinstance(lb, (int, float)) and 0.0 < float(lb) < dur):
+        raise ValueError(f"lead_brake_s = {lb!r}; allowed: None or 0 < lead_brake_s < duration_s")
 
 
 def sweep_episode(config: dict[str, Any], agent: Any, seed: int) -> dict[str, Any]:
     """The sweep adapter's episode: ``config`` keys of ``SWEEP_CONFIG_KEYS``."""
     env = make_env(config.get("surface", "wet_asphalt"), config.get("obs_mode", "estimated"),
-                   float(config.get("duration_s", 40.0)), int(config.get("policy_hz", 5)))
+                   float(config.get("duration_s", 40.0)), int(config.get("policy_hz", 5)), config.get("lead_brake_s"))
     try:
         return rollout(env, agent, seed)
     finally:
@@ -187,6 +197,10 @@ def summarise(records: list[dict[str, Any]], key: tuple[str, ...]) -> list[dict[
             "lane_changes_per_km": sum(r["lane_changes"] for r in rs) / km if km > 0 else None,
             "mean_abs_mu_error": float(np.mean([r["mean_abs_mu_error"] for r in rs])),
         })
+        events = [r for r in rs if r.get("lead_braking")]
+        row["lead_brake_events"] = len(events)  # episodes in which the lead braked (lead_brake_s)
+        row["crashes_after_lead_brake"] = sum(bool(r["crashed"]) for r in events)
+        row["crash_rate_per_lead_brake"] = row["crashes_after_lead_brake"] / len(events) if events else None
         out.append(row)
     return out
 
@@ -206,7 +220,11 @@ def cost_of_estimation(summary: list[dict[str, Any]]) -> list[dict[str, Any]]:
             out.append({"agent": agent, "vs_oracle": mode,
                         "d_crashes_per_100km": (r["crashes_per_100km"] or 0.0) - (o["crashes_per_100km"] or 0.0),
                         "d_mean_speed_mps": r["mean_speed_mps"] - o["mean_speed_mps"],
-                        "d_lane_changes_per_km": (r["lane_changes_per_km"] or 0.0) - (o["lane_changes_per_km"] or 0.0)})
+                        "d_lane_changes_per_km": (r["lane_changes_per_km"] or 0.0) - (o["lane_changes_per_km"] or 0.0),
+                        "d_crash_rate_per_lead_brake": (
+                            r["crash_rate_per_lead_brake"] - o["crash_rate_per_lead_brake"]
+                            if r.get("crash_rate_per_lead_brake") is not None
+                            and o.get("crash_rate_per_lead_brake") is not None else None)})
     return out
 
 
@@ -232,15 +250,19 @@ def grid(args: argparse.Namespace) -> tuple[tuple[str, ...], tuple[str, ...], tu
 def run(args: argparse.Namespace) -> dict[str, Any]:
     surfaces, agents, modes, seeds = grid(args)
     duration = float(getattr(args, "duration_s", 40.0) or 40.0)
+    lead_brake = getattr(args, "lead_brake_s", None)
+    if lead_brake is not None and not 0.0 < float(lead_brake) < duration:
+        raise ValueError(f"--lead-brake-s = {lead_brake!r}: must lie in (0, --duration-s = {duration:g})")
+    extra = {} if lead_brake is None else {"lead_brake_s": float(lead_brake)}
     tasks = [Task("benchmarks.highway:episode",
-                  {"surface": s, "agent": a, "obs_mode": m, "seed": k, "duration_s": duration},
+                  {"surface": s, "agent": a, "obs_mode": m, "seed": k, "duration_s": duration, **extra},
                   (("surface", s), ("agent", a), ("obs_mode", m), ("seed", k)))
              for s in surfaces for a in agents for m in modes for k in seeds]
     t0 = time.perf_counter()
     df = run_tasks(tasks, backend=getattr(args, "backend", "local") or "local", workers=getattr(args, "workers", None),
                    ray_address=getattr(args, "ray_address", None), progress=True,
                    metadata={"benchmark": "highway", "surfaces": surfaces, "agents": agents, "obs_modes": modes,
-                             "seeds": seeds, "duration_s": duration})
+                             "seeds": seeds, "duration_s": duration, "lead_brake_s": lead_brake})
     wall = time.perf_counter() - t0
     records = [{k: (None if (isinstance(v, float) and np.isnan(v)) else v) for k, v in row.items()}
                for row in df.to_dict("records")]
@@ -248,7 +270,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     by_agent = summarise(records, ("agent", "obs_mode"))
     out = {"machine": machine(), "wall_s": wall, "n_episodes": len(records), "failed": failed,
            "grid": {"surfaces": surfaces, "agents": agents, "obs_modes": modes, "seeds": seeds, "duration_s": duration,
-                    "full": bool(getattr(args, "full", False))},
+                    "full": bool(getattr(args, "full", False)), "lead_brake_s": lead_brake},
            "summary": by_agent, "by_surface": summarise(records, ("surface", "agent", "obs_mode")),
            "cost_of_estimation": cost_of_estimation(by_agent), "records": records}
     _print(out)
@@ -274,9 +296,17 @@ def _print(out: dict[str, Any]) -> None:
               f"{r['losses_of_control']:>4} {r['crashes_per_100km'] or 0:>7.1f} {r['mean_speed_mps']:>6.2f} "
               f"{(ttc if ttc is not None else float('nan')):>6.2f} {r['lane_changes_per_km'] or 0:>6.2f} "
               f"{r['mean_abs_mu_error']:>6.3f}")
+    if any(r["lead_brake_events"] for r in out["summary"]):
+        print("braking lead (lead_brake_s): crashes after the lead braked / episodes in which it did")
+        for r in out["summary"]:
+            rate = r["crash_rate_per_lead_brake"]
+            print(f"  {r['agent']:<28} {r['obs_mode']:<10} {r['crashes_after_lead_brake']:>3} / "
+                  f"{r['lead_brake_events']:<3} {'' if rate is None else f'{rate:.2f}'}")
     for c in out["cost_of_estimation"]:
+        lb = c["d_crash_rate_per_lead_brake"]
+        tail = "" if lb is None else f"  crash rate per braking lead {lb:+.2f}"
         print(f"cost of estimation {c['agent']:<28} {c['vs_oracle']:<10} crashes/100km {c['d_crashes_per_100km']:+.1f}"
-              f"  speed {c['d_mean_speed_mps']:+.2f} m/s")
+              f"  speed {c['d_mean_speed_mps']:+.2f} m/s" + tail)
 
 
 def plot(out: dict[str, Any], folder: Any) -> None:
@@ -314,6 +344,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                     "policy)")
     p.add_argument("--obs-modes", dest="obs_modes", help="comma-separated subset of " + ",".join(OBS_MODES))
     p.add_argument("--duration-s", dest="duration_s", type=float, default=40.0)
+    p.add_argument("--lead-brake-s", dest="lead_brake_s", type=float, default=None,
+                   help="a hard-braking lead: this long into each episode the vehicle ahead of the ego brakes to a "
+                        "standstill at up to 8 m/s^2 within its friction (Highway-v0's lead_brake_s; default off)")
     p.add_argument("--quick", dest="full", action="store_false", help="the report's quick grid")
     p.add_argument("--json", help="write results to this JSON file")
     p.add_argument("--plots", help="write figures to this folder")

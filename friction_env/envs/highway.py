@@ -44,14 +44,19 @@ crash too (``info["unstable"]``). ``info`` keeps highway-env's keys and adds ``m
 crash), ``unstable``, ``ego_x_m``, ``lane_index``, the truth's ``gap_true_m`` and ``ttc_s`` to the
 vehicle ahead in the lane (``inf`` when nothing is ahead / not closing; TTC 0 in contact), and
 the decision parameters as observed (``front_gap_m``, ``closing_speed_mps``, ``brake_ratio``,
-``brake_ratio_band``, ``stopping_distance_m``, ``stopping_distance_band_m``).
+``brake_ratio_band``, ``stopping_distance_m``, ``stopping_distance_band_m``), and with
+``lead_brake_s`` set ``lead_braking`` (the lead has started braking) and ``lead_brake_gap_m`` (the
+gap when it did; ``inf`` without a braking lead).
 
 ## Arguments
 
 ``gym.make("friction_env/Highway-v0", config={...highway-env keys...}, road=..., obs_mode=...,
 assumed_mu=..., vehicle=..., tire=..., control_dt_s=..., traffic_efficiency=..., radar=...,
-max_sideslip_rad=..., max_yaw_rate_radps=...)``; ``road``: a friction value, a surface name, a
-``DistancePatchRoad`` along x or a ``LaneRoad`` (:func:`lane_road`). highway-env's
+max_sideslip_rad=..., max_yaw_rate_radps=..., lead_brake_s=..., lead_brake_mps2=...)``; ``road``: a
+friction value, a surface name, a ``DistancePatchRoad`` along x or a ``LaneRoad`` (:func:`lane_road`);
+``lead_brake_s`` (default None: off): a hard-braking lead — that long after the reset the vehicle
+ahead of the ego in its lane (within the radar's range) brakes at ``lead_brake_mps2`` (default 8
+m/s^2, capped by its friction like all traffic) to a standstill in its lane. highway-env's
 ``simulation_frequency`` must make 1 / frequency a whole number of control periods (default 5 Hz:
 8 periods of 25 ms).
 """
@@ -177,6 +182,11 @@ class HighwayFrictionConfig:
     #: loss of stability (as Following-v0): |sideslip| or |yaw rate| beyond these ends the episode as a crash
     max_sideslip_rad: float = 0.35
     max_yaw_rate_radps: float = 1.5
+    #: a hard-braking lead (None: off): this long after the reset [s] the vehicle ahead of the ego in its lane,
+    #: if within the radar's range, brakes at ``lead_brake_mps2`` (its friction limit caps it, as every
+    #: traffic vehicle's) to a standstill, keeping its lane, and stays there
+    lead_brake_s: float | None = None
+    lead_brake_mps2: float = 8.0
 
     def __post_init__(self) -> None:
         r = as_road(self.road)
@@ -191,6 +201,9 @@ class HighwayFrictionConfig:
         check_range("traffic_efficiency", self.traffic_efficiency, 0.0, 1.0, lo_open=True)
         check_range("max_sideslip_rad", self.max_sideslip_rad, 0.0, 1.5, lo_open=True, unit="rad")
         check_range("max_yaw_rate_radps", self.max_yaw_rate_radps, 0.0, 10.0, lo_open=True, unit="rad/s")
+        if self.lead_brake_s is not None:
+            check_range("lead_brake_s", self.lead_brake_s, 0.0, 3600.0, lo_open=True, unit="s")
+        check_range("lead_brake_mps2", self.lead_brake_mps2, 0.0, 15.0, lo_open=True, unit="m/s^2")
 
 
 class _StackDriven:
@@ -334,19 +347,35 @@ class LaneAccelAction(ContinuousAction):
 
 class FrictionIDMVehicle(IDMVehicle):
     """highway-env's IDM/MOBIL traffic with its acceleration limited to +- efficiency x peak mu x g
-    at its position: a friction limit on a kinematic model (no sliding, no lateral limit)."""
+    at its position: a friction limit on a kinematic model (no sliding, no lateral limit). A braking
+    lead (``forced``: (acceleration [m/s^2], frame [s]), set by Highway-v0's ``lead_brake_s``)
+    keeps its lane and brakes at the lesser of that and its IDM's, within the same friction limit,
+    to a standstill."""
 
     friction: FrictionMap = FrictionMap(0.85)
     efficiency: float = 0.9
+    forced: tuple[float, float] | None = None
 
     def act(self, action: dict | str | None = None) -> None:
-        super().act(action)
+        if self.forced is not None and not self.crashed:
+            lane_change = bool(getattr(self, "enable_lane_change", True))
+            self.enable_lane_change = False  # a braking lead keeps its lane
+            try:
+                super().act(action)
+            finally:
+                self.enable_lane_change = lane_change
+            self.action["acceleration"] = min(float(self.action["acceleration"]), self.forced[0])
+        else:
+            super().act(action)
         if self.crashed:
             return
         lim = self.efficiency * self.friction.peak_mu(float(self.position[0]), float(self.speed),
                                                       float(self.position[1])) * G_MPS2
         a = float(self.action["acceleration"])
-        self.action["acceleration"] = -lim if a < -lim else (lim if a > lim else a)
+        a = -lim if a < -lim else (lim if a > lim else a)
+        if self.forced is not None:
+            a = max(a, -max(float(self.speed), 0.0) / self.forced[1])  # stops at 0 within the frame, stays
+        self.action["acceleration"] = a
 
 
 class _FrameRoad(Road):
@@ -384,6 +413,8 @@ class FrictionHighwayEnv(HighwayEnvFast):
         self._target: int | None = None
         self._radar_meas = (0.0, 0.0, False, 0.0)  # gap, range rate, valid, the true lead acceleration
         self._truth_ahead = (np.inf, 0.0)  # true gap and range rate to the vehicle ahead in the lane
+        self._lead_due = False  # lead_brake_s: the event still to come this episode
+        self._lead_gap_m = np.inf  # the gap to the braking lead when it started (inf: no braking lead)
         super().__init__(config=config, render_mode=render_mode)
 
     @classmethod
@@ -474,6 +505,8 @@ class FrictionHighwayEnv(HighwayEnvFast):
         self.road.vehicles[self.road.vehicles.index(old)] = ego
         self.controlled_vehicles = [ego]
         self._target = None
+        self._lead_due = f.lead_brake_s is not None
+        self._lead_gap_m = np.inf
         self._on_frame(0.0)
 
     # ------------------------------------------------------------------ radar
@@ -512,6 +545,12 @@ class FrictionHighwayEnv(HighwayEnvFast):
             FC.radar_kf(rr_m, self._kx, self._kp, dt, r.range_rate_noise_mps ** 2, r.accel_walk_var * dt)
         self._target = tid
         self._radar_meas = (gap_m, rr_m, valid, al_t)
+        lb = self.friction.lead_brake_s
+        if self._lead_due and lb is not None and float(self.stack.t[0]) >= lb - 1e-9:
+            self._lead_due = False  # once: if nothing is ahead within range then, no braking lead this episode
+            if isinstance(front, FrictionIDMVehicle) and not front.crashed and 0.0 < gap_t <= r.max_range_m:
+                front.forced = (-self.friction.lead_brake_mps2, 1.0 / float(self.config["simulation_frequency"]))
+                self._lead_gap_m = float(gap_t)
 
     # ------------------------------------------------------------------ rendering
     def render(self) -> np.ndarray | None:  # type: ignore[override]
@@ -659,6 +698,8 @@ class FrictionHighwayEnv(HighwayEnvFast):
         gap_t, rr_t = self._truth_ahead  # after the last frame (no vehicle ahead: inf)
         ttc = max(gap_t, 0.0) / -rr_t if (np.isfinite(gap_t) and rr_t < -1e-6) else np.inf  # contact: TTC 0
         info["gap_true_m"], info["ttc_s"] = float(gap_t), float(ttc)
+        info["lead_braking"] = bool(np.isfinite(self._lead_gap_m))  # lead_brake_s: the lead brakes (from then on)
+        info["lead_brake_gap_m"] = float(self._lead_gap_m)  # the gap when it started (inf: no braking lead)
         return info
 
 

@@ -98,3 +98,34 @@ def test_highway_pair_interleaves_both_envs_and_brackets_the_ratio():
     assert lo <= r["ratio_lo90"] <= r["ratio_hi90"] <= hi
     assert abs(r["ratio"] - r["highway_friction_steps_per_s"] / r["highway_fast_steps_per_s"]) < 1e-12
     assert min(r["ratio_per_chunk"]) <= r["ratio"] <= max(r["ratio_per_chunk"])
+
+
+def test_braking_lead_crash_rate_and_its_cost_of_estimation():
+    base = {"surface": "ice", "collided": False, "unstable": False, "time_s": 40.0, "mean_speed_mps": 20.0,
+            "min_ttc_s": 3.0, "ttc_exposure_s": 0.0, "lane_changes": 0, "mean_abs_mu_error": 0.1, "status": "ok",
+            "agent": "a", "distance_m": 500.0}
+    recs = [dict(base, obs_mode="oracle", crashed=False, lead_braking=True),
+            dict(base, obs_mode="oracle", crashed=False, lead_braking=True),
+            dict(base, obs_mode="assumed", crashed=True, collided=True, lead_braking=True),
+            dict(base, obs_mode="assumed", crashed=False, lead_braking=True),
+            dict(base, obs_mode="assumed", crashed=True, collided=True, lead_braking=False)]  # crashed before it
+    s = {r["obs_mode"]: r for r in H.summarise(recs, ("agent", "obs_mode"))}
+    assert (s["oracle"]["lead_brake_events"], s["oracle"]["crash_rate_per_lead_brake"]) == (2, 0.0)
+    assert (s["assumed"]["lead_brake_events"], s["assumed"]["crashes_after_lead_brake"]) == (2, 1)
+    assert s["assumed"]["crash_rate_per_lead_brake"] == pytest.approx(0.5)
+    c = H.cost_of_estimation(list(s.values()))
+    assert c == [dict(c[0], vs_oracle="assumed", d_crash_rate_per_lead_brake=pytest.approx(0.5))]
+    # without the scenario: no events, no rate (not a rate of 0)
+    plain = H.summarise([dict(base, obs_mode="oracle", crashed=False)], ("agent", "obs_mode"))[0]
+    assert plain["lead_brake_events"] == 0 and plain["crash_rate_per_lead_brake"] is None
+
+
+def test_lead_brake_option_is_checked_before_any_episode():
+    import argparse
+
+    with pytest.raises(ValueError, match="lead-brake-s"):
+        H.run(argparse.Namespace(lead_brake_s=50.0, duration_s=40.0, surfaces="snow", agents="idm_mobil",
+                                 obs_modes="oracle", seeds=1))
+    with pytest.raises(ValueError, match="lead_brake_s"):
+        H.check_sweep_config({"duration_s": 10.0, "lead_brake_s": 12.0})
+    H.check_sweep_config({"duration_s": 10.0, "lead_brake_s": 4.0})

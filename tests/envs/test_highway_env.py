@@ -405,3 +405,45 @@ def test_policy_frequency_must_divide_the_simulation_frequency():
     for pf in (10, 2):
         with pytest.raises(ConfigError, match="policy_frequency"):
             gym.make(ID, config={"policy_frequency": pf}).reset(seed=0)
+
+
+def test_a_braking_lead_stops_in_its_lane_within_its_friction():
+    """lead_brake_s: the vehicle ahead of the ego brakes once the time comes, at the lesser of the
+    request and 0.9 x peak mu x g (wet asphalt: ~7 m/s^2 of the 8 asked), keeps its lane, stops and
+    stays; info says when and at what gap it started."""
+    from friction_env.surfaces import surface_peak
+
+    env = gym.make(ID, road="wet_asphalt", lead_brake_s=2.0, config={"policy_frequency": 5})
+    obs, info = env.reset(seed=3)
+    u = env.unwrapped
+    assert info["lead_braking"] is False and info["lead_brake_gap_m"] == np.inf
+    lead, accels, lane0, t_on = None, [], None, None
+    for k in range(60):
+        _, _, te, tr, info = env.step(1)  # IDLE
+        if info["lead_braking"] and lead is None:
+            forced = [v for v in u.road.vehicles if getattr(v, "forced", None) is not None]
+            assert len(forced) == 1  # one braking lead, chosen once
+            lead, lane0, t_on = forced[0], forced[0].lane_index, float(u.stack.t[0])
+            assert 0.0 < info["lead_brake_gap_m"] <= u.friction.radar.max_range_m
+        if lead is not None:
+            accels.append(float(lead.action["acceleration"]))
+            assert lead.lane_index == lane0
+        if te or tr:
+            break
+    assert lead is not None and 2.0 - 1e-9 <= t_on <= 2.0 + 0.2 + 1e-9  # the step in which the time comes
+    lim = 0.9 * surface_peak(1, 0.0)[0] * 9.80665  # the peak at standstill bounds the peak at any speed
+    assert min(accels) >= -lim - 1e-9 and min(accels) < -5.0  # braked hard, within its friction
+    assert lead.speed == pytest.approx(0.0, abs=1e-9) and lead.lane_index == lane0  # stopped and stays
+
+
+def test_no_braking_lead_unless_asked_and_bad_values_name_the_key():
+    env = gym.make(ID, road="wet_asphalt", config={"policy_frequency": 5})
+    env.reset(seed=3)
+    for _ in range(15):
+        _, _, te, tr, info = env.step(1)
+    assert info["lead_braking"] is False
+    assert not any(getattr(v, "forced", None) is not None for v in env.unwrapped.road.vehicles)
+    with pytest.raises(ConfigError, match="lead_brake_s"):
+        gym.make(ID, lead_brake_s=-1.0)
+    with pytest.raises(ConfigError, match="lead_brake_mps2"):
+        gym.make(ID, lead_brake_s=5.0, lead_brake_mps2=30.0)
