@@ -516,3 +516,15 @@ def test_scaling_overhead_is_a_median_of_repeats(monkeypatch):
         assert r["marginal_ms_per_task"] == float(np.median(r["marginal_ms_all"]))
         assert r["marginal_ms_min"] == min(r["marginal_ms_all"]) and r["marginal_ms_max"] == max(r["marginal_ms_all"])
     assert sum(r["what"] == "no-op" for r in res) == 2 * 2 * 3  # 2 backends x (n, 5n) x 3 repeats
+
+
+def test_every_shipped_spec_loads_and_is_checked():
+    import pathlib
+
+    import benchmarks
+
+    specs = sorted((pathlib.Path(benchmarks.__file__).parent / "specs").glob("*.toml"))
+    assert len(specs) >= 5
+    for p in specs:
+        spec = sweep.load_spec(p)  # every grid point x agent checked against the env's config
+        assert spec.name == p.stem
