@@ -38,7 +38,9 @@ mu fixed at ``assumed_mu``).
 ## Rewards, episode end, info
 
 highway-env's (``HighwayEnv._reward``, crash = termination, ``duration`` truncation in seconds); a
-loss of stability (|sideslip| > ``max_sideslip_rad`` or |yaw rate| > ``max_yaw_rate_radps``) is a
+loss of stability (sideslip or yaw rate departing from the kinematic, no-slip motion at the steering
+angle by more than ``max_sideslip_rad`` or ``max_yaw_rate_radps``: at highway speed that is their
+size; at walking pace a tight turn's geometric sideslip is not counted) is a
 crash too (``info["unstable"]``). ``info`` keeps highway-env's keys and adds ``mu_true``,
 ``mu_hat``, ``mu_std``, ``mu_lo90``, ``mu_hi90``, ``mu_mismatch``, ``mu_obs``, ``cost`` (1 on a
 crash), ``unstable``, ``ego_x_m``, ``lane_index``, the truth's ``gap_true_m`` and ``ttc_s`` to the
@@ -179,7 +181,8 @@ class HighwayFrictionConfig:
     control_dt_s: float = 0.025
     traffic_efficiency: float = 0.9
     radar: Any = field(default_factory=RadarConfig)
-    #: loss of stability (as Following-v0): |sideslip| or |yaw rate| beyond these ends the episode as a crash
+    #: loss of stability (as Following-v0, measured from the kinematic motion at the steering angle): sideslip
+    #: or yaw rate departing by more than these ends the episode as a crash
     max_sideslip_rad: float = 0.35
     max_yaw_rate_radps: float = 1.5
     #: a hard-braking lead (None: off): this long after the reset [s] the vehicle ahead of the ego in its lane,
@@ -234,6 +237,7 @@ class _StackDriven:
     LANE_KD_PER_S = 1.0  # lateral-speed gain (damping ratio 0.8)
     LANE_MAX_LAT_ACCEL_MPS2 = 3.0  # the lane change's lateral acceleration limit ...
     LANE_GRIP_SHARE = 0.5  # ... and at most this share of mu g, the mu the obs mode trusts (lateral_mu)
+    LANE_MAX_STEER_RAD = 0.5  # road-wheel angle limit of the lane controller (a passenger car's lock: ~0.6)
 
     def lateral_mu(self) -> float:
         """The friction the lateral controller trusts: the truth under the wheels (oracle), the
@@ -253,7 +257,8 @@ class _StackDriven:
         PD on the lateral offset from the lane centre and the lateral speed gives a lateral
         acceleration, limited to ``LANE_MAX_LAT_ACCEL_MPS2`` and to ``LANE_GRIP_SHARE`` x
         :meth:`lateral_mu` x g (without it lane changes on ice spun the car), turned into the kinematic steering
-        angle atan(L a_y / v^2); evaluated each simulation frame like highway-env's."""
+        angle atan(L a_y / v^2), at most ``LANE_MAX_STEER_RAD`` (at walking pace the acceleration limit
+        alone asked for 1 rad, highway-env's clip at pi/3); evaluated each simulation frame like highway-env's."""
         lane = self.road.network.get_lane(target_lane_index)  # type: ignore[attr-defined]
         s, lat = lane.local_coordinates(self.position)  # type: ignore[attr-defined]
         err = (float(self.heading) - float(lane.heading_at(s)) + math.pi) % (2.0 * math.pi) - math.pi  # type: ignore
@@ -261,7 +266,8 @@ class _StackDriven:
         a_y = -self.LANE_KP_PER_S2 * float(lat) - self.LANE_KD_PER_S * v * math.sin(err)
         lim = min(self.LANE_MAX_LAT_ACCEL_MPS2, self.LANE_GRIP_SHARE * self.lateral_mu() * G_MPS2)
         a_y = min(max(a_y, -lim), lim)
-        return math.atan(float(self.stack.vehicle.wheelbase_m) * a_y / (v * v))
+        d = math.atan(float(self.stack.vehicle.wheelbase_m) * a_y / (v * v))
+        return min(max(d, -self.LANE_MAX_STEER_RAD), self.LANE_MAX_STEER_RAD)
 
     def step(self, dt: float) -> None:  # overrides highway-env's kinematic bicycle
         st = self.stack
@@ -285,8 +291,15 @@ class _StackDriven:
         if self.impact is not None:  # highway-env's collision response
             self.crashed = True
             self.impact = None
+        # loss of stability against the kinematic (no-slip) motion at the steering angle: at walking pace a
+        # tight turn has a large sideslip that is geometry, not a spin (beta_kin = atan(l_r tan(delta) / L),
+        # r_kin = v_x tan(delta) / L; at highway speeds both are ~0)
+        veh = st.vehicle
+        tan_d = math.tan(float(st.U[0, D.U_DELTA]))
+        beta_kin = math.atan(float(veh.L_r_m) * tan_d / float(veh.wheelbase_m))
+        r_kin = float(x[D.X_VX]) * tan_d / float(veh.wheelbase_m)
         beta = math.atan2(x[D.X_VY], max(abs(x[D.X_VX]), 1.0))
-        if abs(beta) > self.limits[0] or abs(x[D.X_R]) > self.limits[1]:
+        if abs(beta - beta_kin) > self.limits[0] or abs(x[D.X_R] - r_kin) > self.limits[1]:
             # a spin (e.g. hard braking in a lane change on a wet road): ends the episode as a crash
             self.unstable = True
             self.crashed = True

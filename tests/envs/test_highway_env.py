@@ -447,3 +447,33 @@ def test_no_braking_lead_unless_asked_and_bad_values_name_the_key():
         gym.make(ID, lead_brake_s=-1.0)
     with pytest.raises(ConfigError, match="lead_brake_mps2"):
         gym.make(ID, lead_brake_s=5.0, lead_brake_mps2=30.0)
+
+
+def test_a_lane_change_at_walking_pace_is_not_a_spin():
+    """Stopped nearly to a standstill, then asked to change lane: the lane controller's road-wheel
+    angle stays within its 0.5 rad lock (it asked for ~1 rad before) and the tight turn's geometric
+    sideslip is not counted as a loss of stability (it was: 5 false "spins" in the braking-lead
+    benchmark); the car does move across."""
+    from friction_env.envs.highway import _StackDriven
+
+    env = gym.make(ID, road="snow", obs_mode="oracle",
+                   config={"action": {"type": "LaneAccelAction"}, "policy_frequency": 5, "vehicles_count": 2,
+                           "duration": 60})
+    env.reset(seed=0)
+    u = env.unwrapped
+    for _ in range(100):
+        _, _, te, tr, info = env.step(np.array([-0.3, 0.0], dtype=np.float32))
+        if info["speed"] < 1.5 or te or tr:
+            break
+    assert not (te or tr) and info["speed"] < 1.5
+    lane0, y0 = info["lane_index"], float(u.vehicle.position[1])
+    side = -1.0 if lane0 > 0 else 1.0
+    steer = []
+    for _ in range(40):
+        _, _, te, tr, info = env.step(np.array([0.02, side], dtype=np.float32))
+        steer.append(abs(float(u.stack.U[0, D.U_DELTA])))
+        if te or tr:
+            break
+    assert not info["unstable"] and not info["crashed"]
+    assert max(steer) <= _StackDriven.LANE_MAX_STEER_RAD + 1e-12 and max(steer) > 0.1
+    assert abs(float(u.vehicle.position[1]) - y0) > 1.0  # on its way across
