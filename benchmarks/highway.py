@@ -331,7 +331,8 @@ def plot(out: dict[str, Any], folder: Any) -> None:
         ax.set_title(title)
     axes[0].legend(fontsize=6, ncol=2)
     fig.tight_layout()
-    fig.savefig(folder / "highway_by_surface.png", dpi=110)
+    lead = (out.get("grid") or {}).get("lead_brake_s") is not None  # a braking-lead grid: its own figure
+    fig.savefig(folder / ("highway_lead_brake_by_surface.png" if lead else "highway_by_surface.png"), dpi=110)
     plt.close(fig)
 
 

@@ -38,17 +38,25 @@ class Part:
     ``add_parser(sub)``; ``render`` turns its JSON into the section's blocks (None: the generic
     renderer); ``quick`` are the report's options for a part that has no quick grid of its own
     (applied unless ``--full`` or ``--part-defaults``, and only while the part's CLI has no
-    ``--full``)."""
+    ``--full``); ``options`` are applied always (a second view of one module, e.g. the highway grid
+    with a braking lead: its JSON, log and section under the part's name)."""
 
     name: str
     title: str
     render: R.Renderer | None = None
     quick: dict[str, Any] = field(default_factory=dict)
     module: str | None = None
+    options: dict[str, Any] = field(default_factory=dict)
 
     @property
     def module_name(self) -> str:
         return self.module or f"benchmarks.{self.name}"
+
+    @property
+    def cli_name(self) -> str:
+        """The ``python -m benchmarks <name>`` subcommand that runs it."""
+        m = self.module_name
+        return m.split(".", 1)[1] if m.startswith("benchmarks.") and m.count(".") == 1 else self.name
 
 
 #: the report's parts, in page order; a new benchmark is one entry (no renderer: the generic one)
@@ -62,6 +70,8 @@ PARTS: list[Part] = [
     Part("following", "Car following: the estimator-in-the-loop safety benchmark (Following-v0)",
          R.render_following),
     Part("highway", "Highway traffic: Highway-v0 (friction-limited traffic, the estimator-in-the-loop ego)"),
+    Part("highway_braking_lead", "Highway traffic with a braking lead: what estimation costs in safety",
+         module="benchmarks.highway", options={"lead_brake_s": 15.0}),
     Part("mu_calibration", "Friction-estimate calibration", R.render_mu_calibration),
     Part("throughput", "Throughput", R.render_throughput),
 ]
@@ -104,13 +114,19 @@ def part_namespace(part: Part, parser: argparse.ArgumentParser | None, args: arg
         if v is not None and k in dests:
             setattr(ns, k, v)
     applied: dict[str, Any] = {}
+    unknown = [k for k in part.options if parser is None or k not in dests]
+    if unknown:
+        raise ValueError(f"{part.name}: options {unknown} are not options of {part.module_name}")
+    for k, v in part.options.items():
+        setattr(ns, k, v)
+    applied.update(part.options)
     if part.quick and not args.full and not getattr(args, "part_defaults", False) and "full" not in dests:
         unknown = [k for k in part.quick if parser is not None and k not in dests]
         if unknown:
             raise ValueError(f"{part.name}: the report's quick options {unknown} are not options of the part")
         for k, v in part.quick.items():
             setattr(ns, k, v)
-        applied = dict(part.quick)
+        applied.update(part.quick)
     return ns, applied
 
 
@@ -217,7 +233,7 @@ def run_part(part: Part, args: argparse.Namespace, out: pathlib.Path) -> dict[st
         parser = part_parser(mod)
         ns, applied = part_namespace(part, parser, args, out)
         entry["quick_options"] = applied
-        entry["command"] = part_command(part.name, parser, ns)
+        entry["command"] = part_command(part.cli_name, parser, ns)
         entry["grid"] = ("full" if args.full else "quick: the part's own" if "full" in _dests(parser)
                          else "quick: the report's options " + json.dumps(applied) if applied
                          else "the part's defaults (it has no quick grid)")

@@ -40,7 +40,8 @@ def test_summaries_per_100_km_and_cost_of_estimation():
     assert s["estimated"]["lane_changes_per_km"] == pytest.approx(2.0)
     c = H.cost_of_estimation(list(s.values()))
     assert c == [{"agent": "a", "vs_oracle": "estimated", "d_crashes_per_100km": pytest.approx(100.0),
-                  "d_mean_speed_mps": pytest.approx(-2.0), "d_lane_changes_per_km": pytest.approx(1.0)}]
+                  "d_mean_speed_mps": pytest.approx(-2.0), "d_lane_changes_per_km": pytest.approx(1.0),
+                  "d_crash_rate_per_lead_brake": None}]  # no braking lead in these episodes: no rate
 
 
 @pytest.mark.parametrize("grid, agents, expected", [

@@ -226,10 +226,12 @@ def fake_parts(monkeypatch):
     hw = {"machine": MACHINE, "n_episodes": 3, "summary": [{"agent": "idm", "collision_rate": 0.0}],
           "by_lane": {"0": {"mu": 0.3, "n": 2}, "1": {"mu": 0.8, "n": 1}}, "config": {"lanes": 3, "mu": [0.3, 0.8]}}
     data.setdefault("highway", hw)
+    data.setdefault("highway_braking_lead", hw)
     parts, mods = [], {}
     for p in rep.PARTS:
         name = f"_fake_report.{p.name}"
-        mods[p.name] = _module(name, data[p.name], figures=(f"{p.name}_a.png",), extra=tuple(p.quick))
+        mods[p.name] = _module(name, data[p.name], figures=(f"{p.name}_a.png",),
+                               extra=tuple(p.quick) + tuple(p.options))
         monkeypatch.setitem(sys.modules, name, mods[p.name])
         parts.append(dataclasses.replace(p, module=name))
     mods["broken"] = _module("_fake_report.broken", None, error="boom: the part failed", figures=("broken_a.png",))
@@ -417,6 +419,18 @@ def test_the_report_parts_table():
         assert parser is not None
         dests = {a.dest for a in parser._actions}
         assert set(p.quick) <= dests, p.name
+        assert set(p.options) <= dests, p.name
+    # a second view of one module: run with its options always, its command names the module's CLI
+    lead = next(p for p in rep.PARTS if p.name == "highway_braking_lead")
+    assert lead.cli_name == "highway" and rep.Part("following", "f").cli_name == "following"
+    parser = rep.part_parser(importlib.import_module(lead.module_name))
+    for full in (False, True):
+        ns, applied = rep.part_namespace(lead, parser, _args("/tmp/x", full=full), pathlib.Path("/tmp/x"))
+        assert ns.lead_brake_s == 15.0 and applied["lead_brake_s"] == 15.0
+    assert rep.part_command(lead.cli_name, parser, ns).startswith("python -m benchmarks highway --lead-brake-s 15.0")
+    with pytest.raises(ValueError, match="options"):
+        rep.part_namespace(rep.Part("x", "x", module="benchmarks.highway", options={"nope": 1}), parser,
+                           _args("/tmp/x"), pathlib.Path("/tmp/x"))
 
 
 def test_render_primitives():

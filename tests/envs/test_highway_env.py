@@ -418,7 +418,7 @@ def test_a_braking_lead_stops_in_its_lane_within_its_friction():
     u = env.unwrapped
     assert info["lead_braking"] is False and info["lead_brake_gap_m"] == np.inf
     lead, accels, lane0, t_on = None, [], None, None
-    for k in range(60):
+    for _ in range(60):
         _, _, te, tr, info = env.step(1)  # IDLE
         if info["lead_braking"] and lead is None:
             forced = [v for v in u.road.vehicles if getattr(v, "forced", None) is not None]
