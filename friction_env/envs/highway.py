@@ -39,8 +39,9 @@ mu fixed at ``assumed_mu``).
 
 highway-env's (``HighwayEnv._reward``, crash = termination, ``duration`` truncation in seconds); a
 loss of stability (sideslip or yaw rate departing from the kinematic, no-slip motion at the steering
-angle by more than ``max_sideslip_rad`` or ``max_yaw_rate_radps``: at highway speed that is their
-size; at walking pace a tight turn's geometric sideslip is not counted) is a
+angle — the steering the road's grip can follow, tan(delta) <= mu g L / v^2 — by more than
+``max_sideslip_rad`` or ``max_yaw_rate_radps``: at highway speed that is their size; at walking pace
+a tight turn's geometric sideslip is not counted) is a
 crash too (``info["unstable"]``). ``info`` keeps highway-env's keys and adds ``mu_true``,
 ``mu_hat``, ``mu_std``, ``mu_lo90``, ``mu_hi90``, ``mu_mismatch``, ``mu_obs``, ``cost`` (1 on a
 crash), ``unstable``, ``ego_x_m``, ``lane_index``, the truth's ``gap_true_m`` and ``ttc_s`` to the
@@ -291,13 +292,19 @@ class _StackDriven:
         if self.impact is not None:  # highway-env's collision response
             self.crashed = True
             self.impact = None
-        # loss of stability against the kinematic (no-slip) motion at the steering angle: at walking pace a
-        # tight turn has a large sideslip that is geometry, not a spin (beta_kin = atan(l_r tan(delta) / L),
-        # r_kin = v_x tan(delta) / L; at highway speeds both are ~0)
+        # loss of stability against the kinematic (no-slip) motion at the steering angle, as far as the road's
+        # grip allows it: at walking pace a tight turn has a large sideslip that is geometry, not a spin
+        # (beta_kin = atan(l_r tan(delta) / L), r_kin = v_x tan(delta) / L); at speed the steering that grip
+        # can follow is small (tan(delta) <= mu g L / v^2: 0.05 on dry asphalt at 25 m/s), so there the test is
+        # the plain |sideslip| / |yaw rate| one and a car ploughing on with a large steering angle is not a spin
         veh = st.vehicle
+        wb = float(veh.wheelbase_m)
+        vx = float(x[D.X_VX])
         tan_d = math.tan(float(st.U[0, D.U_DELTA]))
-        beta_kin = math.atan(float(veh.L_r_m) * tan_d / float(veh.wheelbase_m))
-        r_kin = float(x[D.X_VX]) * tan_d / float(veh.wheelbase_m)
+        grip = max(float(np.mean(st.DG[0, D.D_MU:D.D_MU + 4])), 0.0) * G_MPS2 * wb / max(vx * vx, 1e-6)
+        tan_d = min(max(tan_d, -grip), grip)
+        beta_kin = math.atan(float(veh.L_r_m) * tan_d / wb)
+        r_kin = vx * tan_d / wb
         beta = math.atan2(x[D.X_VY], max(abs(x[D.X_VX]), 1.0))
         if abs(beta - beta_kin) > self.limits[0] or abs(x[D.X_R] - r_kin) > self.limits[1]:
             # a spin (e.g. hard braking in a lane change on a wet road): ends the episode as a crash
