@@ -292,20 +292,22 @@ class _StackDriven:
         if self.impact is not None:  # highway-env's collision response
             self.crashed = True
             self.impact = None
-        # loss of stability against the kinematic (no-slip) motion at the steering angle, as far as the road's
-        # grip allows it: at walking pace a tight turn has a large sideslip that is geometry, not a spin
-        # (beta_kin = atan(l_r tan(delta) / L), r_kin = v_x tan(delta) / L); at speed the steering that grip
-        # can follow is small (tan(delta) <= mu g L / v^2: 0.05 on dry asphalt at 25 m/s), so there the test is
-        # the plain |sideslip| / |yaw rate| one and a car ploughing on with a large steering angle is not a spin
+        # loss of stability against the kinematic (no-slip) motion at the steering angle, as far as the
+        # road's grip allows it: at walking pace a tight turn has a large sideslip that is geometry, not a
+        # spin (beta_kin = atan(l_r tan(delta) / L) while moving, r_kin = v_x tan(delta) / L); at speed the
+        # steering that grip can follow is small (tan(delta) <= mu g L / v^2: 0.05 on dry asphalt at 25 m/s),
+        # so there the test is the plain |sideslip| / |yaw rate| one, and a car ploughing on with a large
+        # steering angle is not a spin
         veh = st.vehicle
         wb = float(veh.wheelbase_m)
         vx = float(x[D.X_VX])
         tan_d = math.tan(float(st.U[0, D.U_DELTA]))
         grip = max(float(np.mean(st.DG[0, D.D_MU:D.D_MU + 4])), 0.0) * G_MPS2 * wb / max(vx * vx, 1e-6)
         tan_d = min(max(tan_d, -grip), grip)
-        beta_kin = math.atan(float(veh.L_r_m) * tan_d / wb)
+        den = max(abs(vx), 1.0)  # the sideslip's own regularisation at standstill, for both
+        beta_kin = math.atan2(vx * float(veh.L_r_m) * tan_d / wb, den)  # the kinematic v_y = v_x l_r tan(delta) / L
         r_kin = vx * tan_d / wb
-        beta = math.atan2(x[D.X_VY], max(abs(x[D.X_VX]), 1.0))
+        beta = math.atan2(x[D.X_VY], den)
         if abs(beta - beta_kin) > self.limits[0] or abs(x[D.X_R] - r_kin) > self.limits[1]:
             # a spin (e.g. hard braking in a lane change on a wet road): ends the episode as a crash
             self.unstable = True
@@ -394,7 +396,7 @@ class FrictionIDMVehicle(IDMVehicle):
         a = float(self.action["acceleration"])
         a = -lim if a < -lim else (lim if a > lim else a)
         if self.forced is not None:
-            a = max(a, -max(float(self.speed), 0.0) / self.forced[1])  # stops at 0 within the frame, stays
+            a = max(a, -float(self.speed) / self.forced[1])  # stops at 0 within the frame (or back to 0), stays
         self.action["acceleration"] = a
 
 
@@ -568,8 +570,10 @@ class FrictionHighwayEnv(HighwayEnvFast):
         lb = self.friction.lead_brake_s
         if self._lead_due and lb is not None and float(self.stack.t[0]) >= lb - 1e-9:
             self._lead_due = False  # once: if nothing is ahead within range then, no braking lead this episode
-            if isinstance(front, FrictionIDMVehicle) and not front.crashed and 0.0 < gap_t <= r.max_range_m:
+            if (isinstance(front, FrictionIDMVehicle) and not front.crashed and not ego.crashed
+                    and 0.0 < gap_t <= r.max_range_m):
                 front.forced = (-self.friction.lead_brake_mps2, 1.0 / float(self.config["simulation_frequency"]))
+                front.target_lane_index = front.lane_index  # caught in a lane change: it stays where it is
                 self._lead_gap_m = float(gap_t)
 
     # ------------------------------------------------------------------ rendering

@@ -1,6 +1,8 @@
 """friction_env/Highway-v0 (first slice of tracker issue 11): highway-env's traffic around the
 stack's ego; the API checkers, determinism, the ego's pose from the truth, friction-limited traffic."""
 
+import math
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -259,11 +261,33 @@ def test_loss_of_stability_ends_the_episode_as_a_crash():
     env = gym.make(ID, road="wet_asphalt", obs_mode="oracle",
                    config={"action": {"type": "ContinuousAction"}, "policy_frequency": 5})
     env.reset(seed=0)
+    u = env.unwrapped
     for k in range(20):
         _, _, te, tr, info = env.step(np.array([0.0, 0.3 if (k // 3) % 2 == 0 else -0.3], dtype=np.float32))
         if te or tr:
             break
     assert te and info["unstable"] and info["crashed"] and info["cost"] == 1.0
+    x = u.stack.X[0]
+    beta = abs(math.atan2(x[D.X_VY], max(abs(x[D.X_VX]), 1.0)))
+    assert k >= 7 and beta > 0.3  # a spin that built up (not a reference the car cannot follow, first frame)
+
+
+def test_ploughing_on_with_a_large_steering_angle_is_not_a_spin():
+    """A constant 0.2 rad of road-wheel angle at 25 m/s on snow: the car cannot follow it (the
+    kinematic yaw rate would be 1.9 rad/s), it ploughs on: not a loss of stability."""
+    env = gym.make(ID, road="snow", obs_mode="oracle",
+                   config={"action": {"type": "ContinuousAction"}, "policy_frequency": 5, "vehicles_count": 2})
+    env.reset(seed=0)
+    u = env.unwrapped
+    unstable = False
+    for _ in range(5):  # 1 s
+        _, _, te, tr, info = env.step(np.array([0.0, 0.2 / (np.pi / 4)], dtype=np.float32))  # range +-pi/4
+        unstable |= info["unstable"]
+        if te or tr:
+            break
+    x = u.stack.X[0]
+    assert abs(float(u.stack.U[0, D.U_DELTA])) == pytest.approx(0.2, rel=1e-6)
+    assert abs(math.atan2(x[D.X_VY], abs(x[D.X_VX]))) < 0.3 and not unstable
 
 
 def test_lane_accel_action_bad_range_names_the_key():
