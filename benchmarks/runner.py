@@ -113,18 +113,26 @@ def option_conflicts(backend: str, workers: int | None, ray_address: str | None)
     return out
 
 
-def workers_arg(text: str) -> int:
-    """argparse type of ``--workers``: an integer >= 1."""
+def positive_int_arg(option: str, hint: str = "") -> Any:
+    """An argparse type for ``option``: an integer >= 1 (errors name the option; ``hint`` follows the
+    range when the value is below 1)."""
     import argparse
 
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--workers: {text!r} is not an integer; allowed: an integer >= 1") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"--workers: {n}; allowed: an integer >= 1 (omit it to run in this "
-                                         "process)")
-    return n
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{option}: {text!r} is not an integer; allowed: an integer >= 1") from None
+        if n < 1:
+            raise argparse.ArgumentTypeError(f"{option}: {n}; allowed: an integer >= 1{hint}")
+        return n
+
+    return parse
+
+
+#: argparse type of ``--workers``: an integer >= 1
+workers_arg = positive_int_arg("--workers", " (omit it to run in this process)")
 
 
 # ---------------------------------------------------------------------------- values and order

@@ -39,6 +39,7 @@ from .runner import (
     StaleTableError,
     Task,
     option_conflicts,
+    positive_int_arg,
     resolve,
     run_tasks,
     workers_arg,
@@ -587,14 +588,7 @@ def run(args: argparse.Namespace) -> Any:
     return df
 
 
-def _repeats_arg(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--repeats: {text!r} is not an integer; allowed: an integer >= 1") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"--repeats: {n}; allowed: an integer >= 1")
-    return n
+_repeats_arg = positive_int_arg("--repeats")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:

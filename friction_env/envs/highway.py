@@ -210,6 +210,11 @@ class HighwayFrictionConfig:
         check_range("lead_brake_mps2", self.lead_brake_mps2, 0.0, 15.0, lo_open=True, unit="m/s^2")
 
 
+def _true_mean_mu(st: VehicleStack) -> float:
+    """The true peak mu under car 0's four wheels (their mean)."""
+    return float(np.mean(st.DG[0, D.D_MU:D.D_MU + 4]))
+
+
 class _StackDriven:
     """Mixin for a highway-env vehicle whose motion comes from a :class:`VehicleStack` (car 0)."""
 
@@ -246,7 +251,7 @@ class _StackDriven:
         with a flat posterior lane changes are gentle, the "I cannot tell" answer)."""
         st = self.stack
         if self.cap_mode == L.CAP_TRUE:
-            return float(np.mean(st.DG[0, D.D_MU:D.D_MU + 4]))
+            return _true_mean_mu(st)
         if self.cap_mode == L.CAP_FIXED:
             return self.cap_value
         return max(float(st.OUT[0, EC.O_MU_LO90]), 0.02)
@@ -302,7 +307,7 @@ class _StackDriven:
         wb = float(veh.wheelbase_m)
         vx = float(x[D.X_VX])
         tan_d = math.tan(float(st.U[0, D.U_DELTA]))
-        grip = max(float(np.mean(st.DG[0, D.D_MU:D.D_MU + 4])), 0.0) * G_MPS2 * wb / max(vx * vx, 1e-6)
+        grip = max(_true_mean_mu(st), 0.0) * G_MPS2 * wb / max(vx * vx, 1e-6)
         tan_d = min(max(tan_d, -grip), grip)
         den = max(abs(vx), 1.0)  # the sideslip's own regularisation at standstill, for both
         beta_kin = math.atan2(vx * float(veh.L_r_m) * tan_d / wb, den)  # the kinematic v_y = v_x l_r tan(delta) / L
@@ -621,7 +626,7 @@ class FrictionHighwayEnv(HighwayEnvFast):
     # ------------------------------------------------------------------ features
     def true_mu(self) -> float:
         """The ego's true mu: the mean peak friction under its four wheels."""
-        return float(np.mean(self.stack.DG[0, D.D_MU:D.D_MU + 4]))
+        return _true_mean_mu(self.stack)
 
     def ego_features(self) -> np.ndarray:
         """The ego's features in physical units (``obs_layout`` without ``traffic``), evaluated once
