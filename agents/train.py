@@ -239,7 +239,9 @@ def train(task: str, algo: str = "ppo", obs_mode: str = "estimated", timesteps: 
     wall = time.perf_counter() - t0
     final = evaluate(task, env_kw, policy_fn)
     if curve and curve[-1]["timesteps"] == int(model.num_timesteps):
-        curve.pop()  # the callback scored the model before the last update; the final score replaces it
+        # the callback scored the model before the last update at the same step count: it stays on the
+        # curve (marked), since the saved model may be that one
+        curve[-1]["before_last_update"] = True
     curve.append({"timesteps": int(model.num_timesteps), "metric": final["metric"], "wall_s": wall})
     save(final)
     hyper = {k: (v if isinstance(v, (int, float, str, bool, type(None))) else repr(v))

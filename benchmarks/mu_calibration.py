@@ -45,7 +45,7 @@ MISMATCH_P = (0.25, 0.15, 0.15, 0.15, 0.30)
 VEHICLE = "taurus-1994-field"
 #: "before": the report's estimator (eqs. 4-7, 13 hypotheses 0.25-0.85); "robust_tyre": the robust
 #: identification of the previous revision (excitation-aware, the "wide" grid, the configured tyre's
-#: curve family only); "after": the envs' default (StackConfig) — the interval mode on the "fine"
+#: curve family only, its 0.25 s evidence correlation time); "after": the envs' default (StackConfig) — the interval mode on the "fine"
 #: grid with joint (mu, curve shape) hypotheses over the tyre and the library, and the free-rolling
 #: speed reference; "after_holdout": the same without the truth's own surface curve in the shape
 #: set (a curve the estimator has never seen)
@@ -56,7 +56,8 @@ def estimator_kw(name: str) -> dict[str, Any]:
     """MuIdConfig keywords of an estimator column (ENV_MU_DEFAULTS for "after")."""
     from friction_env.estimation import ENV_MU_DEFAULTS
 
-    return {"before": {}, "robust_tyre": {"robust": True, "hypotheses": "wide", "mode": "excitation"},
+    return {"before": {}, "robust_tyre": {"robust": True, "hypotheses": "wide", "mode": "excitation",
+                                                    "evidence_corr_time_s": 0.25},
             "after": dict(ENV_MU_DEFAULTS), "after_holdout": {**ENV_MU_DEFAULTS, "shapes": "holdout"}}[name]
 
 

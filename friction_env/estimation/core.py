@@ -55,9 +55,13 @@ SIGN_SLIP = 0.005
 NIS_MISFIT = 2.0
 MISFIT_TAU_S = 0.5
 WIDEN_TAU_S = 1.0
-#: robust identification: correlation time of the EKF's force estimates; each sample's evidence
-#: is weighted dt / TAU_CORR_S (one independent sample per correlation time)
-TAU_CORR_S = 0.25
+#: robust identification: correlation time of the EKF's force-estimate errors; each sample's evidence
+#: is weighted dt / TAU_CORR_S (one independent sample per correlation time). Measured: the 90th
+#: percentile of the errors' integrated autocorrelation times over every force component of the
+#: calibration's matched runs, 0.051 s (seed 0) / 0.052 s (seed 1), median 0.034 s
+#: (``python -m benchmarks.diagnostics.force_error_correlation``); 0.25 s until 2026-12-15 (a guess
+#: from the brake and force-state time constants)
+TAU_CORR_S = 0.05
 #: robust identification: samples in a row whose best hypothesis lies outside the posterior's 90 %
 #: set before the evidence is taken untempered (a road change)
 CHANGE_SAMPLES = 4
@@ -85,17 +89,18 @@ NIS_DIVERGED = 4.0  #: diverged when the NIS average exceeds this multiple of it
 
 
 def model_tuple(p_model, p_fz, q, rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0,
-                robust=False, shapes=(SHAPE_TYRE,), shape_prior=(1.0,)) -> tuple:
+                robust=False, shapes=(SHAPE_TYRE,), shape_prior=(1.0,), tau_corr=TAU_CORR_S) -> tuple:
     """The constants of one estimator, in the order :func:`estimator_step` unpacks them.
     shapes: the identification's curve families (:func:`friction_env.estimation.mu_core.mu_update`),
-    shape_prior: their prior probabilities (sum 1)."""
+    shape_prior: their prior probabilities (sum 1); tau_corr: the robust identification's evidence
+    correlation time [s] (each sample's log-likelihood weighted min(dt / tau_corr, 1))."""
     return (np.ascontiguousarray(p_model, dtype=np.float64), np.ascontiguousarray(p_fz, dtype=np.float64),
             np.ascontiguousarray(q, dtype=np.float64), np.ascontiguousarray(rdiag, dtype=np.float64),
             float(w_lock), int(n_sub), np.ascontiguousarray(hyps, dtype=np.float64), int(kind),
             np.ascontiguousarray(tp, dtype=np.float64), np.ascontiguousarray(pinv, dtype=np.float64),
             np.ascontiguousarray(use6, dtype=np.bool_), float(eps), int(mode), float(min_speed),
             np.ascontiguousarray(p0, dtype=np.float64), bool(robust), np.ascontiguousarray(shapes, dtype=np.int64),
-            np.ascontiguousarray(shape_prior, dtype=np.float64))
+            np.ascontiguousarray(shape_prior, dtype=np.float64), float(tau_corr))
 
 
 def health_size(n_hyp: int, n_shapes: int = 1) -> int:
@@ -230,11 +235,12 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, mo
     handed to :func:`estimator_step_borrowed`.
     """
     (p_model, p_fz, q, rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0, robust, shapes,
-     shape_prior) = model
+     shape_prior, tau_corr) = model
     M, V, FI, FV, HI, HV, U, S, T, LL, MSCR = ws
     MS, MJ, LH, PK, SM = MSCR
     bm = (borrow(p_model), borrow(p_fz), borrow(q), borrow(rdiag), w_lock, n_sub, borrow(hyps), kind, borrow(tp),
-          borrow(pinv), borrow(use6), eps, mode, min_speed, borrow(p0), robust, borrow(shapes), borrow(shape_prior))
+          borrow(pinv), borrow(use6), eps, mode, min_speed, borrow(p0), robust, borrow(shapes), borrow(shape_prior),
+          tau_corr)
     bws = (borrow(M), borrow(V), borrow(FI), borrow(FV), borrow(HI), borrow(HV), borrow(U), borrow(S), borrow(T),
            borrow(LL), (borrow(MS), borrow(MJ), borrow(LH), borrow(PK), borrow(SM)))
     estimator_step_borrowed(borrow(xa), borrow(Pm), borrow(prob), borrow(hs), borrow(u_prev), borrow(u_k), borrow(z_k),
@@ -245,7 +251,7 @@ def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, mo
 def estimator_step_borrowed(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, model, ws, out):
     """:func:`estimator_step`'s body (its arguments already borrowed)."""
     (p_model, p_fz, q, rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0, robust, shapes,
-     shape_prior) = model
+     shape_prior, tau_corr) = model
     M, V, FI, FV, HI, HV, U, S, T, LL, MSCR = ws
     dx = V[0]
     # F evaluated at the start of the interval (x_{k-1}(+)), held over it for eq. (A.22)
@@ -336,7 +342,7 @@ def estimator_step_borrowed(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_u
         if robust:
             # change detection: while the sample's best hypothesis has stayed outside the posterior's
             # 90 % set for CHANGE_SAMPLES samples (the road changed), the evidence is not tempered
-            temper = 1.0 if hs[H_OUTSIDE] >= CHANGE_SAMPLES else min(dt / TAU_CORR_S, 1.0)
+            temper = 1.0 if hs[H_OUTSIDE] >= CHANGE_SAMPLES else min(dt / tau_corr, 1.0)
             if S > 1 and hs[H_OUTSIDE] == CHANGE_SAMPLES:
                 # the road changed: what was learnt about its curve's shape no longer holds; keep the
                 # mu marginal, restart the shapes from their prior

@@ -139,6 +139,10 @@ class MuIdConfig:
     #: the rest is shared equally by the surface shapes (unused when "tyre" is not listed: the
     #: listed surfaces then share the prior equally)
     shape_prior_tyre: float = 0.6
+    #: robust identification: correlation time of the EKF's force estimates [s]; each sample's
+    #: log-likelihood counts as min(dt / evidence_corr_time_s, 1) of an independent one (the
+    #: report's eqs. 5-6 count every sample fully); see docs/parameter-provenance.md
+    evidence_corr_time_s: float = C.TAU_CORR_S
 
     def __post_init__(self) -> None:
         if isinstance(self.hypotheses, str):
@@ -195,6 +199,7 @@ class MuIdConfig:
             object.__setattr__(self, "shapes", sh)
         # open at both ends: 1 would leave the surface shapes only the eps floor
         check_range("shape_prior_tyre", self.shape_prior_tyre, 0.0, 1.0, lo_open=True, hi_open=True)
+        check_range("evidence_corr_time_s", self.evidence_corr_time_s, 0.0, 10.0, lo_open=True, unit="s")
 
     def shape_names(self) -> tuple[str, ...]:
         """The curve families in the compiled order ("tyre" first when listed)."""
@@ -299,7 +304,7 @@ class Estimator:
         self.model = C.model_tuple(self.p_model, self.p_fz, self.q, self.rdiag, self.ekf.wheel_lock_radps,
                                    self.ekf.n_substeps, self.hypotheses, self.tire.kind, self.tire.to_array(),
                                    self.pinv, self.use6, self.mu.eps, self.mode, self.mu.min_speed_mps, self.p0,
-                                   self.mu.robust, self.shapes, self.shape_prior)
+                                   self.mu.robust, self.shapes, self.shape_prior, self.mu.evidence_corr_time_s)
         self._out = np.zeros(C.N_OUT)
         self.reset()
 

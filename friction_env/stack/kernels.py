@@ -121,11 +121,11 @@ def stack_step(idx, tr, cars, roads, sn, noise, reaction, fl, dt_truth, n_sub, d
         D.finish_diag(DG[c])
     sense(idx, tr, sn, noise, reaction, fl.UM)
     (p_model, _p_fz, q, rdiag, w_lock, n_sub_e, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0, robust, shapes,
-     shape_prior) = model
+     shape_prior, tau_corr) = model
     for ii in range(idx.shape[0]):
         c = idx[ii]
         m_c = (p_model, fl.PFZ[c], q, rdiag, w_lock, n_sub_e, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0,
-               robust, shapes, shape_prior)
+               robust, shapes, shape_prior, tau_corr)
         EC.estimator_step(fl.XA[c], fl.PM[c], fl.PROB[c], fl.HS[c], fl.UP[c], fl.UM[c], sn.Z[c], sn.ZV[c], dt_ctrl,
                           True, m_c, ws, fl.OUT[c])
         for k in range(fl.UM.shape[1]):
