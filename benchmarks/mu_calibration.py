@@ -45,10 +45,10 @@ MISMATCH_P = (0.25, 0.15, 0.15, 0.15, 0.30)
 VEHICLE = "taurus-1994-field"
 #: "before": the report's estimator (eqs. 4-7, 13 hypotheses 0.25-0.85); "robust_tyre": the robust
 #: identification of the previous revision (excitation-aware, the "wide" grid, the configured tyre's
-#: curve family only, its 0.25 s evidence correlation time); "after": the envs' default (StackConfig) — the interval mode on the "fine"
-#: grid with joint (mu, curve shape) hypotheses over the tyre and the library, and the free-rolling
-#: speed reference; "after_holdout": the same without the truth's own surface curve in the shape
-#: set (a curve the estimator has never seen)
+#: curve family only, its 0.25 s evidence correlation time); "after": the envs' default (StackConfig) —
+#: the interval mode on the "fine" grid with joint (mu, curve shape) hypotheses over the tyre and the
+#: library, and the free-rolling speed reference; "after_holdout": the same without the truth's own
+#: surface curve in the shape set (a curve the estimator has never seen)
 ESTIMATORS = ("before", "robust_tyre", "after", "after_holdout")
 
 
