@@ -35,8 +35,10 @@ def test_training_writes_model_normalisation_metadata_and_curve(tiny):
     for case in ("fig14_mu0.3", "fig14_mu0.5", "fig14_mu0.85"):
         assert meta["final_eval"][case]["stopping_distance_m"] > 10.0
     assert meta["versions"]["stable_baselines3"] and meta["steps_per_s"] > 0
-    # the saved model is the best evaluation's: no evaluation on the curve beats it
+    # the saved model is the best evaluation's: no evaluation on the curve beats it (the callback's
+    # score of the model before the last update stays on the curve, marked, next to the final one)
     assert meta["saved"]["eval"]["metric"] == min(c["metric"] for c in meta["curve"])
+    assert not any(c.get("before_last_update") for c in meta["curve"][:-2] + meta["curve"][-1:])
 
 
 def test_loaded_policy_runs_in_its_env_and_refuses_another_layout(tiny):

@@ -1,18 +1,26 @@
-"""How long the EKF's force-estimate errors stay correlated: the measurement behind the robust
+"""How long the identification's evidence stays correlated: the measurement behind the robust
 identification's evidence correlation time (``MuIdConfig.evidence_corr_time_s``, quoted in
 docs/estimation.md and docs/parameter-provenance.md).
 
-On the matched-model runs of ``python -m benchmarks mu_calibration`` (the truth's tyre and vehicle
-are the estimator's; the envs' default identification), every normalised force component the
-identification compares with its hypotheses is taken as the identification sees it: a wheel's
-Fx / Fz while neither wheel of its axle is locked, an axle's pooled Fx / Fz while one of its wheels
-is locked and the other axle's are not, the car's pooled Fx / Fz while both axles have a locked
-wheel, and each axle's Fy / Fz while no wheel is locked (locked: the truth's slip above 0.9). Its
-error against the truth over the calibration's scored samples (from 1 s after brake onset while both
-speeds exceed 2 m/s; at least 40 samples) gives one series; its integrated autocorrelation time is
-dt (1 + 2 sum_k rho_k), the sum over the lags up to the first non-positive autocorrelation
-(the initial positive sequence) — the time per independent sample. Printed per component and
-maneuver class, with the 90th percentile over every series (the value the default is set from).
+The robust identification weights each sample's log-likelihood by min(dt / tau, 1): tau is the time
+per independent sample of the evidence. Measured on the matched-model runs of ``python -m benchmarks
+mu_calibration`` (the truth's tyre and vehicle are the estimator's; the envs' default
+identification), over the calibration's scored samples (from 1 s after brake onset while both speeds
+exceed 2 m/s) on which the mismatch flag is down:
+
+* **the evidence** (the value tau is set from): the identification's own untempered per-sample
+  log-likelihood difference between the two grid hypotheses around the true mu (the configured
+  tyre's curve family, the truth's), every component with its weight, pooled and interval terms as
+  the identification computes them. Its integrated autocorrelation time, dt (1 + 2 sum_k rho_k)
+  over the lags up to the first non-positive autocorrelation (the initial positive sequence; the
+  series demeaned: the mean is the signal), is taken per run; the runs are combined weighted by
+  their evidence variance (n_r var_r), which makes the summed evidence's variance right:
+  Var(sum d) = sum_r n_r var_r tau_r / dt. A 90 % bootstrap interval over the runs is printed.
+* **the force-estimate errors** (descriptive): each normalised force component's error against the
+  truth — a wheel's Fx / Fz while neither wheel of its axle is locked, an axle's pooled Fx / Fz
+  while one of its wheels is locked and the other axle's are not, the car's pooled Fx / Fz while
+  both axles have a locked wheel, each axle's Fy / Fz while no wheel is locked (locked: the truth's
+  slip above 0.9) — with the same autocorrelation time per series.
 
     python -m benchmarks.diagnostics.force_error_correlation [--seed 0] [--runs 320] [--workers 2] [--json F]
 """
@@ -97,6 +105,67 @@ def run_series(k: int, seed: int) -> list[dict[str, Any]]:
     return out
 
 
+def run_evidence(k: int, seed: int) -> dict[str, Any] | None:
+    """Run k of the calibration grid (seed): None unless matched; else the evidence series' length,
+    variance and integrated autocorrelation time (module docstring)."""
+    from friction_env import dynamics as D
+    from friction_env.estimation import Estimator, MuIdConfig
+    from friction_env.estimation.estimator import log_arrays
+
+    from .. import mu_calibration as M
+
+    run = M.draw_run(k, seed)
+    if run["mismatch"] != "none":
+        return None
+    df, log = M.simulate_run(run)
+    t, Z, valid, Uin = log_arrays(log)
+    dt = float(np.median(np.diff(t)))
+    # tempering off (tau = dt): the log-likelihood rows do not depend on the posterior, so this
+    # records the default's untempered evidence sample by sample
+    est = Estimator(M.VEHICLE, "sti", "simulation",
+                    mu=MuIdConfig(weights="braking", **{**M.estimator_kw("after"), "evidence_corr_time_s": dt}))
+    x0 = np.zeros(D.N_X)
+    x0[D.X_VX] = run["v0_mps"]
+    x0[D.X_W:D.X_W + 4] = run["v0_mps"] / est.vehicle.R_w_m
+    U6 = np.column_stack([Uin, np.zeros(len(Uin))]) if Uin.shape[1] == 5 else Uin
+    est.reset(z0=Z[0], u0=U6[0], x0_truth=x0)
+    hyps = np.asarray(est.hypotheses)
+    j = int(np.clip(np.searchsorted(hyps, float(run["road"]), side="right") - 1, 0, len(hyps) - 2))
+    t_truth = df.t_s.to_numpy()
+    v_truth = df.vx_mps.to_numpy()
+    loglik = est._ws[9]  # the update's log-likelihood rows (shape-major; the tyre's family first)
+    d = []
+    for i in range(1, len(t)):
+        o = est.step(Z[i], U6[i], valid[i], dt_s=float(t[i] - t[i - 1]))
+        row = min(int(np.searchsorted(t_truth, t[i] - 1e-9)), len(t_truth) - 1)
+        if t[i] >= run["onset_s"] + 1.0 and o.state[0] >= 2.0 and v_truth[row] >= 2.0 and not o.mismatch:
+            d.append(float(loglik[j + 1] - loglik[j]))
+    x = np.asarray(d)
+    tau = integrated_autocorrelation_time(x, dt, max_lag=400)
+    if tau is None:
+        return None
+    return {"run": k, "maneuver": run["maneuver"], "n_samples": int(len(x)), "variance": float(np.var(x)),
+            "iat_s": tau, "hypotheses": [float(hyps[j]), float(hyps[j + 1])], "mu": float(run["road"])}
+
+
+def evidence_tau(rows: list[dict[str, Any]], n_boot: int = 2000) -> dict[str, float]:
+    """The runs' autocorrelation times weighted by their evidence variance (n var), with a 90 %
+    bootstrap interval over the runs (n_boot resamples; none when 0)."""
+    w = np.array([r["n_samples"] * r["variance"] for r in rows])
+    tau = np.array([r["iat_s"] for r in rows])
+    point = float((w * tau).sum() / w.sum())
+    out = {"tau_s": point, "n_runs": len(rows), "iat_p50_s": float(np.median(tau))}
+    if n_boot <= 0:
+        return out
+    rng = np.random.default_rng(0)
+    boot = []
+    for _ in range(n_boot):
+        k = rng.integers(0, len(rows), len(rows))
+        boot.append(float((w[k] * tau[k]).sum() / w[k].sum()))
+    lo, hi = np.percentile(boot, [5, 95])
+    return {**out, "tau_lo90_s": float(lo), "tau_hi90_s": float(hi)}
+
+
 def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
     from .. import mu_calibration as M
 
@@ -119,6 +188,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
+    from ..mu_calibration import MANEUVERS
     from ..runner import positive_int_arg
 
     ap = argparse.ArgumentParser(prog="python -m benchmarks.diagnostics.force_error_correlation")
@@ -132,19 +202,39 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
         with ProcessPoolExecutor(a.workers) as pool:
             parts = list(pool.map(run_series, range(a.runs), [a.seed] * a.runs))
+            ev = list(pool.map(run_evidence, range(a.runs), [a.seed] * a.runs))
     else:
         parts = [run_series(k, a.seed) for k in range(a.runs)]
+        ev = [run_evidence(k, a.seed) for k in range(a.runs)]
     rows = [r for p in parts for r in p]
+    ev_rows = [r for r in ev if r is not None]
     res = summarise(rows)
     res.update(seed=a.seed, runs=a.runs)
     for key, s in res.get("by_component", {}).items():
-        print(f"{key:24s} series {s['n_series']:4d}  IAT median {s['iat_p50_s']:.3f} s, p90 {s['iat_p90_s']:.3f} s; "
-              f"error std median {s['error_std_p50']:.3f}")
+        print(f"force error {key:24s} series {s['n_series']:4d}  IAT median {s['iat_p50_s']:.3f} s, "
+              f"p90 {s['iat_p90_s']:.3f} s; error std median {s['error_std_p50']:.3f}")
     if rows:
-        print(f"every series ({res['n_series']}): IAT median {res['iat_p50_s']:.3f} s, p90 {res['iat_p90_s']:.3f} s")
+        print(f"force errors, every series ({res['n_series']}): IAT median {res['iat_p50_s']:.3f} s, "
+              f"p90 {res['iat_p90_s']:.3f} s")
+    if ev_rows:
+        e = evidence_tau(ev_rows)
+        res["evidence"] = e
+        by = {}
+        for man in MANEUVERS:
+            sel = [r for r in ev_rows if r["maneuver"] == man]
+            if sel:
+                w_all = sum(r["n_samples"] * r["variance"] for r in ev_rows)
+                by[man] = {**evidence_tau(sel, n_boot=0),
+                           "evidence_share": sum(r["n_samples"] * r["variance"] for r in sel) / w_all}
+        res["evidence_by_maneuver"] = by
+        for man, b in by.items():
+            print(f"evidence {man:9s} runs {b['n_runs']:3d}: weighted IAT {b['tau_s']:.3f} s "
+                  f"(median {b['iat_p50_s']:.3f} s), share of the evidence variance {b['evidence_share']:.2f}")
+        print(f"evidence correlation time (matched runs, weighted by evidence variance): {e['tau_s']:.3f} s, "
+              f"90 % bootstrap {e['tau_lo90_s']:.3f}-{e['tau_hi90_s']:.3f} s over {e['n_runs']} runs")
     if a.json:
         with open(a.json, "w") as fh:
-            json.dump({**res, "series": rows}, fh, indent=1)
+            json.dump({**res, "series": rows, "evidence_runs": ev_rows}, fh, indent=1)
     return res
 
 

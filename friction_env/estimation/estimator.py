@@ -139,9 +139,10 @@ class MuIdConfig:
     #: the rest is shared equally by the surface shapes (unused when "tyre" is not listed: the
     #: listed surfaces then share the prior equally)
     shape_prior_tyre: float = 0.6
-    #: robust identification: correlation time of the EKF's force estimates [s]; each sample's
-    #: log-likelihood counts as min(dt / evidence_corr_time_s, 1) of an independent one (the
-    #: report's eqs. 5-6 count every sample fully); see docs/parameter-provenance.md
+    #: robust identification: correlation time of the evidence [s] (successive EKF force-estimate
+    #: errors are correlated); each sample's log-likelihood counts as min(dt / evidence_corr_time_s, 1)
+    #: of an independent one (the report's eqs. 5-6 count every sample fully); the default is
+    #: measured, see docs/parameter-provenance.md
     evidence_corr_time_s: float = C.TAU_CORR_S
 
     def __post_init__(self) -> None:

@@ -161,7 +161,7 @@ def mu_update_ws(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode,
     slip and tan(slip angle) estimates (modes 1 and 2); locked (4,): wheels whose Fx is not
     observable (robust identification: pooled per axle, or over the car when both axles have
     one); do_update: False computes the fit only; temper: the log-likelihood's weight (robust
-    identification: successive EKF force estimates are strongly correlated, so each sample counts
+    identification: successive EKF force-estimate errors are correlated, so each sample counts
     as a fraction of an independent one).
 
     Shapes (beyond the report): ``shapes`` (S,) lists curve families — ``SHAPE_TYRE`` (the
