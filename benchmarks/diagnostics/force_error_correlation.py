@@ -6,7 +6,7 @@ The robust identification weights each sample's log-likelihood by min(dt / tau, 
 per independent sample of the evidence. Measured on the matched-model runs of ``python -m benchmarks
 mu_calibration`` (the truth's tyre and vehicle are the estimator's; the envs' default
 identification), over the calibration's scored samples (from 1 s after brake onset while both speeds
-exceed 2 m/s) on which the mismatch flag is down:
+exceed 2 m/s; for the evidence, those on which the mismatch flag is down):
 
 * **the evidence** (the value tau is set from): the identification's own untempered per-sample
   log-likelihood difference between the two grid hypotheses around the true mu (the configured
@@ -138,7 +138,10 @@ def run_evidence(k: int, seed: int) -> dict[str, Any] | None:
     for i in range(1, len(t)):
         o = est.step(Z[i], U6[i], valid[i], dt_s=float(t[i] - t[i - 1]))
         row = min(int(np.searchsorted(t_truth, t[i] - 1e-9)), len(t_truth) - 1)
-        if t[i] >= run["onset_s"] + 1.0 and o.state[0] >= 2.0 and v_truth[row] >= 2.0 and not o.mismatch:
+        # the calibration's scored samples (its 2 m/s is also the identification's default min_speed_mps,
+        # below which no update writes the log-likelihood rows)
+        if (t[i] >= run["onset_s"] + 1.0 and o.state[0] >= max(2.0, est.mu.min_speed_mps) and v_truth[row] >= 2.0
+                and not o.mismatch):
             d.append(float(loglik[j + 1] - loglik[j]))
     x = np.asarray(d)
     tau = integrated_autocorrelation_time(x, dt, max_lag=400)

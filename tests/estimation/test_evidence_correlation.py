@@ -70,3 +70,20 @@ def test_evidence_tau_weights_runs_by_their_evidence_variance():
     assert r["tau_s"] == pytest.approx((100 * 0.1 + 300 * 0.02) / 400)
     assert 0.02 <= r["tau_lo90_s"] <= r["tau_s"] <= r["tau_hi90_s"] <= 0.1
     assert "tau_lo90_s" not in evidence_tau(rows, n_boot=0)
+
+
+def test_the_diagnostic_measures_a_matched_calibration_run():
+    from benchmarks import mu_calibration as M
+    from benchmarks.diagnostics.force_error_correlation import run_evidence, run_series
+
+    runs = [M.draw_run(k, 0) for k in range(80)]
+    k = next(r["run"] for r in runs if r["mismatch"] == "none" and r["maneuver"] == "locked")
+    ev = run_evidence(k, 0)
+    assert ev is not None and ev["n_samples"] >= 40 and ev["variance"] > 0.0
+    assert 0.025 <= ev["iat_s"] < 1.0  # at least one 40 Hz sample, well below the old 0.25 s guess x 4
+    lo, hi = ev["hypotheses"]
+    assert lo <= ev["mu"] <= hi and hi - lo == pytest.approx(0.05)
+    rows = run_series(k, 0)
+    assert rows and all(r["iat_s"] >= 0.025 and r["component"] in ("wheel_fx", "axle_fx_pooled", "car_fx_pooled",
+                                                                    "axle_fy") for r in rows)
+    assert run_evidence(next(r["run"] for r in runs if r["mismatch"] != "none"), 0) is None
