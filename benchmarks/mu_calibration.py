@@ -111,11 +111,13 @@ def simulate_run(run: dict[str, Any]) -> tuple[Any, Any]:
     return df, log
 
 
-def score_run(run: dict[str, Any], df: Any, log: Any, est_kw: dict[str, Any]) -> dict[str, Any]:
+def run_estimator(run: dict[str, Any], est_kw: dict[str, Any]) -> tuple[Any, np.ndarray]:
+    """(the calibration's estimator for a run — the field car, STI tyre, simulation sensors, braking
+    weights, ``est_kw`` (``shapes="holdout"``: the library without the run's own surface) — and the
+    true initial state it starts from)."""
     from friction_env import dynamics as D
     from friction_env.estimation import Estimator, MuIdConfig
-    from friction_env.surfaces import NAMES, SURFACES
-    from friction_env.tires import peak_slip
+    from friction_env.surfaces import NAMES
 
     kw = dict(est_kw)
     if kw.get("shapes") == "holdout":
@@ -124,6 +126,21 @@ def score_run(run: dict[str, Any], df: Any, log: Any, est_kw: dict[str, Any]) ->
     x0 = np.zeros(D.N_X)
     x0[D.X_VX] = run["v0_mps"]
     x0[D.X_W:D.X_W + 4] = run["v0_mps"] / est.vehicle.R_w_m
+    return est, x0
+
+
+def scored_samples(run: dict[str, Any], t: np.ndarray, vx_hat: np.ndarray, vx_true: np.ndarray) -> np.ndarray:
+    """The samples the calibration scores: from 1 s after brake onset while both the true and the
+    estimated speed are at least 2 m/s."""
+    return (np.asarray(t) >= run["onset_s"] + 1.0) & (np.asarray(vx_hat) >= 2.0) & (np.asarray(vx_true) >= 2.0)
+
+
+def score_run(run: dict[str, Any], df: Any, log: Any, est_kw: dict[str, Any]) -> dict[str, Any]:
+    from friction_env import dynamics as D
+    from friction_env.surfaces import NAMES, SURFACES
+    from friction_env.tires import peak_slip
+
+    est, x0 = run_estimator(run, est_kw)
     r = est.run_log(log, x0_truth=x0)
     rows = np.searchsorted(df.t_s.to_numpy(), r.t_s.to_numpy() - 1e-9)
     rows = np.minimum(rows, len(df) - 1)
@@ -139,7 +156,7 @@ def score_run(run: dict[str, Any], df: Any, log: Any, est_kw: dict[str, Any]) ->
         ps = np.full(len(tr), peak_slip("sti", float(run["road"]), float(np.median(fz)), 0.0, 15.0))
     past_peak = slip.max(axis=1) >= ps
     t = r.t_s.to_numpy()
-    scored = (t >= run["onset_s"] + 1.0) & (r.vx_hat_mps.to_numpy() >= 2.0) & (tr.vx_mps.to_numpy() >= 2.0)
+    scored = scored_samples(run, t, r.vx_hat_mps.to_numpy(), tr.vx_mps.to_numpy())
     lo, hi, mh = r.mu_lo90.to_numpy(), r.mu_hi90.to_numpy(), r.mu_hat.to_numpy()
     m = scored
     n = int(m.sum())

@@ -57,26 +57,30 @@ def integrated_autocorrelation_time(x: np.ndarray, dt: float, max_lag: int = 120
     return dt * (1.0 + 2.0 * acc)
 
 
-def run_series(k: int, seed: int) -> list[dict[str, Any]]:
-    """Run k of the calibration grid (seed): [] unless matched; else one row per component series."""
-    from friction_env import dynamics as D
-    from friction_env.estimation import Estimator, MuIdConfig
-
+def simulate_matched(k: int, seed: int) -> tuple[dict[str, Any], Any, Any] | None:
+    """Run k of the calibration grid (seed) simulated — (run, truth frame, sensor log) — or None
+    unless it is a matched-model run."""
     from .. import mu_calibration as M
 
     run = M.draw_run(k, seed)
     if run["mismatch"] != "none":
-        return []
+        return None
     df, log = M.simulate_run(run)
-    est = Estimator(M.VEHICLE, "sti", "simulation", mu=MuIdConfig(weights="braking", **M.estimator_kw("after")))
-    x0 = np.zeros(D.N_X)
-    x0[D.X_VX] = run["v0_mps"]
-    x0[D.X_W:D.X_W + 4] = run["v0_mps"] / est.vehicle.R_w_m
+    return run, df, log
+
+
+def run_series(run: dict[str, Any], df: Any, log: Any) -> list[dict[str, Any]]:
+    """One row per force-error component series of a simulated matched run (module docstring)."""
+    from friction_env import dynamics as D
+
+    from .. import mu_calibration as M
+
+    est, x0 = M.run_estimator(run, M.estimator_kw("after"))
     r = est.run_log(log, x0_truth=x0)
     rows = np.minimum(np.searchsorted(df.t_s.to_numpy(), r.t_s.to_numpy() - 1e-9), len(df) - 1)
     tr = df.iloc[rows]
     t = r.t_s.to_numpy()
-    scored = (t >= run["onset_s"] + 1.0) & (r.vx_hat_mps.to_numpy() >= 2.0) & (tr.vx_mps.to_numpy() >= 2.0)
+    scored = M.scored_samples(run, t, r.vx_hat_mps.to_numpy(), tr.vx_mps.to_numpy())
     dt = float(np.median(np.diff(t)))
     W = D.WHEELS
     locked = [tr[f"slip_{w}"].to_numpy() > LOCK_SLIP for w in W]
@@ -100,55 +104,51 @@ def run_series(k: int, seed: int) -> list[dict[str, Any]]:
     for comp, e in series:
         tau = integrated_autocorrelation_time(e, dt)
         if tau is not None:
-            out.append({"run": k, "maneuver": run["maneuver"], "component": comp, "iat_s": tau,
+            out.append({"run": run["run"], "maneuver": run["maneuver"], "component": comp, "iat_s": tau,
                         "error_std": float(np.std(e)), "n_samples": int(len(e))})
     return out
 
 
-def run_evidence(k: int, seed: int) -> dict[str, Any] | None:
-    """Run k of the calibration grid (seed): None unless matched; else the evidence series' length,
-    variance and integrated autocorrelation time (module docstring)."""
-    from friction_env import dynamics as D
-    from friction_env.estimation import Estimator, MuIdConfig
+def run_evidence(run: dict[str, Any], df: Any, log: Any) -> dict[str, Any] | None:
+    """The evidence series' length, variance and integrated autocorrelation time of a simulated
+    matched run (module docstring); None when too short to say."""
     from friction_env.estimation.estimator import log_arrays
 
     from .. import mu_calibration as M
 
-    run = M.draw_run(k, seed)
-    if run["mismatch"] != "none":
-        return None
-    df, log = M.simulate_run(run)
     t, Z, valid, Uin = log_arrays(log)
     dt = float(np.median(np.diff(t)))
     # tempering off (tau = dt): the log-likelihood rows do not depend on the posterior, so this
     # records the default's untempered evidence sample by sample
-    est = Estimator(M.VEHICLE, "sti", "simulation",
-                    mu=MuIdConfig(weights="braking", **{**M.estimator_kw("after"), "evidence_corr_time_s": dt}))
-    x0 = np.zeros(D.N_X)
-    x0[D.X_VX] = run["v0_mps"]
-    x0[D.X_W:D.X_W + 4] = run["v0_mps"] / est.vehicle.R_w_m
-    U6 = np.column_stack([Uin, np.zeros(len(Uin))]) if Uin.shape[1] == 5 else Uin
-    est.reset(z0=Z[0], u0=U6[0], x0_truth=x0)
+    est, x0 = M.run_estimator(run, {**M.estimator_kw("after"), "evidence_corr_time_s": dt})
+    est.reset(z0=Z[0], u0=Uin[0], x0_truth=x0)
     hyps = np.asarray(est.hypotheses)
     j = int(np.clip(np.searchsorted(hyps, float(run["road"]), side="right") - 1, 0, len(hyps) - 2))
-    t_truth = df.t_s.to_numpy()
-    v_truth = df.vx_mps.to_numpy()
     loglik = est._ws[9]  # the update's log-likelihood rows (shape-major; the tyre's family first)
-    d = []
+    n = len(t) - 1
+    d, vx_hat, ok = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
     for i in range(1, len(t)):
-        o = est.step(Z[i], U6[i], valid[i], dt_s=float(t[i] - t[i - 1]))
-        row = min(int(np.searchsorted(t_truth, t[i] - 1e-9)), len(t_truth) - 1)
-        # the calibration's scored samples (its 2 m/s is also the identification's default min_speed_mps,
-        # below which no update writes the log-likelihood rows)
-        if (t[i] >= run["onset_s"] + 1.0 and o.state[0] >= max(2.0, est.mu.min_speed_mps) and v_truth[row] >= 2.0
-                and not o.mismatch):
-            d.append(float(loglik[j + 1] - loglik[j]))
-    x = np.asarray(d)
+        o = est.step(Z[i], Uin[i], valid[i], dt_s=float(t[i] - t[i - 1]))
+        d[i - 1] = loglik[j + 1] - loglik[j]
+        vx_hat[i - 1] = o.state[0]
+        # below min_speed_mps no update writes the log-likelihood rows; a flagged sample is not used
+        ok[i - 1] = o.state[0] >= est.mu.min_speed_mps and not o.mismatch
+    rows = np.minimum(np.searchsorted(df.t_s.to_numpy(), t[1:] - 1e-9), len(df) - 1)
+    x = d[ok & M.scored_samples(run, t[1:], vx_hat, df.vx_mps.to_numpy()[rows])]
     tau = integrated_autocorrelation_time(x, dt, max_lag=400)
     if tau is None:
         return None
-    return {"run": k, "maneuver": run["maneuver"], "n_samples": int(len(x)), "variance": float(np.var(x)),
+    return {"run": run["run"], "maneuver": run["maneuver"], "n_samples": int(len(x)), "variance": float(np.var(x)),
             "iat_s": tau, "hypotheses": [float(hyps[j]), float(hyps[j + 1])], "mu": float(run["road"])}
+
+
+def measure_run(k: int, seed: int) -> tuple[list[dict[str, Any]], dict[str, Any] | None]:
+    """Run k of the calibration grid (seed), simulated once: (its force-error series rows, its
+    evidence row); ([], None) unless matched."""
+    sim = simulate_matched(k, seed)
+    if sim is None:
+        return [], None
+    return run_series(*sim), run_evidence(*sim)
 
 
 def evidence_tau(rows: list[dict[str, Any]], n_boot: int = 2000) -> dict[str, float]:
@@ -204,11 +204,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         from concurrent.futures import ProcessPoolExecutor
 
         with ProcessPoolExecutor(a.workers) as pool:
-            parts = list(pool.map(run_series, range(a.runs), [a.seed] * a.runs))
-            ev = list(pool.map(run_evidence, range(a.runs), [a.seed] * a.runs))
+            measured = list(pool.map(measure_run, range(a.runs), [a.seed] * a.runs))
     else:
-        parts = [run_series(k, a.seed) for k in range(a.runs)]
-        ev = [run_evidence(k, a.seed) for k in range(a.runs)]
+        measured = [measure_run(k, a.seed) for k in range(a.runs)]
+    parts = [m[0] for m in measured]
+    ev = [m[1] for m in measured]
     rows = [r for p in parts for r in p]
     ev_rows = [r for r in ev if r is not None]
     res = summarise(rows)

@@ -74,16 +74,15 @@ def test_evidence_tau_weights_runs_by_their_evidence_variance():
 
 def test_the_diagnostic_measures_a_matched_calibration_run():
     from benchmarks import mu_calibration as M
-    from benchmarks.diagnostics.force_error_correlation import run_evidence, run_series
+    from benchmarks.diagnostics.force_error_correlation import measure_run
 
     runs = [M.draw_run(k, 0) for k in range(80)]
     k = next(r["run"] for r in runs if r["mismatch"] == "none" and r["maneuver"] == "locked")
-    ev = run_evidence(k, 0)
+    rows, ev = measure_run(k, 0)
     assert ev is not None and ev["n_samples"] >= 40 and ev["variance"] > 0.0
     assert 0.025 <= ev["iat_s"] < 1.0  # at least one 40 Hz sample, well below the old 0.25 s guess x 4
     lo, hi = ev["hypotheses"]
     assert lo <= ev["mu"] <= hi and hi - lo == pytest.approx(0.05)
-    rows = run_series(k, 0)
     assert rows and all(r["iat_s"] >= 0.025 and r["component"] in ("wheel_fx", "axle_fx_pooled", "car_fx_pooled",
                                                                     "axle_fy") for r in rows)
-    assert run_evidence(next(r["run"] for r in runs if r["mismatch"] != "none"), 0) is None
+    assert measure_run(next(r["run"] for r in runs if r["mismatch"] != "none"), 0) == ([], None)
