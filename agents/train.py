@@ -4,12 +4,20 @@ task's native vector env and save it with everything needed to run it again.
     python -m agents.train braking --algo ppo --obs-mode estimated --timesteps 300000 --seed 0 \\
         --out out/policies/braking-ppo-estimated --set action_mode=slip_setpoint
 
-Writes into ``--out``: ``model.zip`` (the SB3 model that scored best on the held-back evaluation,
-checked every ``--eval-every`` steps and at the end), ``normalize.npz`` (its observation
-normalisation: running mean / variance, clip, as VecNormalize kept them at that point),
-``metadata.json`` (task, env config, algorithm and hyperparameters, seed, library versions, wall
-time, steps/s, the observation layout's hash, the evaluation curve and the final evaluation) and
-``curve.png`` (the learning curve on the held-back evaluation set).
+Writes into ``--out`` a policy folder that loads without unpickling (``agents.learned.load``;
+docs/learned-policies.md, "Policy folders"): ``policy.pth`` (the weights of the SB3 policy that
+scored best on the held-back evaluation, checked every ``--eval-every`` steps and at the end),
+``normalize.npz`` (its observation normalisation: running mean / variance, clip, as VecNormalize
+kept them at that point), ``metadata.json`` (task, env keys as JSON data, env config, algorithm and
+hyperparameters, the network's description, seed, library versions, wall time, steps/s, the
+observation layout's hash, the evaluation curve and the final evaluation) and ``curve.png`` (the
+learning curve on the held-back evaluation set).
+
+``--timesteps N``: PPO and A2C update after ``n_steps`` x ``--num-envs`` steps (SAC / TD3 after
+``train_freq`` x ``--num-envs``), so training runs N rounded up to a multiple of that; when it
+differs from N, the rounding is printed on stderr before training starts and recorded
+(``timesteps_requested``, ``timesteps_per_rollout``, ``timesteps_note``; ``timesteps`` is what ran).
+Training sets torch to one thread (on a small MLP more threads only contend).
 
 Training distribution (overridable with ``--set``): braking — a random library surface or plain
 mu per episode (``RandomSurfaceRoad``), 15-35 m/s, slip set-point actions, a lock penalty of 0.002
@@ -28,6 +36,7 @@ import ast
 import json
 import pathlib
 import platform
+import sys
 import time
 from typing import Any
 
@@ -36,7 +45,7 @@ import numpy as np
 from friction_env._validate import ConfigError
 
 TASKS = {"braking": "friction_env/Braking-v0", "following": "friction_env/Following-v0"}
-ALGOS = ("ppo", "sac", "td3")
+ALGOS = ("ppo", "sac", "td3", "a2c")
 MPH55 = 55 * 0.44704
 EVAL_SEED0 = 10_000
 #: the config keys that give a policy's actions their meaning: a policy refuses an env that differs
@@ -76,16 +85,23 @@ def eval_cases(task: str) -> list[tuple[str, dict[str, Any], list[int]]]:
 
 def parse_set(items: list[str]) -> dict[str, Any]:
     """``KEY=VALUE`` pairs; a VALUE that parses as a Python literal (number, tuple, ...) is taken as
-    that, otherwise as a string."""
+    that, otherwise as a string; an object with a ``"type"`` is a typed value in the form of a policy
+    folder's metadata (``agents.learned.decode_value``), e.g.
+    ``road={"type": "RandomSurfaceRoad", "surfaces": ["snow", 0.3]}``."""
+    from agents.learned import decode_value
+
     out: dict[str, Any] = {}
     for it in items:
         if "=" not in it:
             raise ConfigError(f"--set {it!r}: expected KEY=VALUE")
         k, v = it.split("=", 1)
         try:
-            out[k.strip()] = ast.literal_eval(v)
-        except (ValueError, SyntaxError, TypeError):
-            out[k.strip()] = v
+            val = ast.literal_eval(v)
+        except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
+            val = v
+        if isinstance(val, dict) and "type" in val:
+            val = decode_value(json.loads(json.dumps(val)), f"--set {k.strip()}")
+        out[k.strip()] = val
     return out
 
 
@@ -157,39 +173,83 @@ def _versions() -> dict[str, str]:
             "gymnasium": gymnasium.__version__}
 
 
-def train(task: str, algo: str = "ppo", obs_mode: str = "estimated", timesteps: int = 100_000, seed: int = 0,
-          out: str | pathlib.Path = "out/policy", num_envs: int = 16, eval_every: int = 50_000,
-          normalize: bool = True, env_overrides: dict[str, Any] | None = None,
-          algo_kwargs: dict[str, Any] | None = None, progress: bool = True) -> dict[str, Any]:
-    """Train and save (see the module docstring); returns the metadata."""
+def rollout_plan(model: Any, timesteps: int, algo: str, name: str = "--timesteps") -> dict[str, Any]:
+    """What ``model.learn(total_timesteps)`` runs: SB3 completes the rollout in progress, so an
+    on-policy algorithm runs ``timesteps`` rounded up to a multiple of ``n_steps x n_envs`` (an
+    off-policy one of ``train_freq x n_envs``, or whole episodes with an episodic ``train_freq``).
+    ``planned`` (None: not known in advance), ``per_rollout``, ``note`` (None when ``planned`` is
+    ``timesteps``: the statement printed before training)."""
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+    from stable_baselines3.common.type_aliases import TrainFrequencyUnit
+
+    n_envs = int(model.n_envs)
+    per: int | None
+    if isinstance(model, OnPolicyAlgorithm):
+        per = int(model.n_steps) * n_envs
+        how = f"{algo.upper()} updates after n_steps x n_envs = {model.n_steps} x {n_envs} = {per} steps"
+        exact = f"n_steps x n_envs dividing {timesteps} trains exactly {timesteps}"
+    elif model.train_freq.unit == TrainFrequencyUnit.STEP:
+        per = int(model.train_freq.frequency) * n_envs
+        how = f"{algo.upper()} collects train_freq x n_envs = {model.train_freq.frequency} x {n_envs} = {per} steps"
+        exact = f"train_freq x n_envs dividing {timesteps} trains exactly {timesteps}"
+    else:
+        per = None
+    if per is None:
+        return {"requested": timesteps, "planned": None, "per_rollout": None,
+                "note": (f"{name} {timesteps}: {algo.upper()} collects whole episodes (train_freq "
+                         f"{model.train_freq.frequency} episode(s)), so training runs at least {timesteps} steps, to "
+                         "the end of the episodes then in progress (the steps run are recorded)")}
+    planned = -(-timesteps // per) * per
+    note = None if planned == timesteps else (
+        f"{name} {timesteps}: {how} per rollout, so training runs {planned} steps (the next multiple of {per}; "
+        f"{exact})")
+    return {"requested": timesteps, "planned": planned, "per_rollout": per, "note": note}
+
+
+class Run:
+    """A model set up by :func:`fit`, trained by :meth:`learn`."""
+
+    def __init__(self, model: Any, venv: Any, raw_venv: Any, plan: dict[str, Any]):
+        self.model, self.venv, self.raw_venv, self.plan = model, venv, raw_venv, plan
+        self.t0 = 0.0
+
+    def learn(self, callback: Any = None, progress: bool = True) -> float:
+        """Train for the planned steps (SB3's progress bar with ``progress``); returns the wall time."""
+        total = self.plan["planned"] or self.plan["requested"]
+        self.t0 = time.perf_counter()
+        self.model.learn(total_timesteps=total, callback=callback, progress_bar=progress)
+        return time.perf_counter() - self.t0
+
+
+def fit(task: str, algo: str, env_kw: dict[str, Any], timesteps: int, seed: int = 0, num_envs: int = 16,
+        normalize: bool = True, algo_kwargs: dict[str, Any] | None = None, torch_threads: int | None = 1,
+        name: str = "--timesteps") -> Run:
+    """The one training path (``python -m agents.train`` and ``agents.learned.train_braking``): the
+    task's native vector env with exactly ``env_kw`` (VecNormalize with ``normalize``), the SB3
+    model, torch set to ``torch_threads`` threads (None: left as it is), and the timesteps plan —
+    its rounding printed on stderr now, before training starts (:func:`rollout_plan`)."""
     if task not in TASKS:
         raise ConfigError(f"task = {task!r}; allowed: {list(TASKS)}")
     if algo not in ALGOS:
         raise ConfigError(f"algo = {algo!r}; allowed: {list(ALGOS)}")
-    if not isinstance(timesteps, int) or timesteps < 1:
-        raise ConfigError(f"timesteps = {timesteps!r} must be a positive integer")
-    if not isinstance(num_envs, int) or not 1 <= num_envs <= 1024:
+    if not isinstance(timesteps, int) or isinstance(timesteps, bool) or timesteps < 1:
+        raise ConfigError(f"{name.lstrip('-')} = {timesteps!r} must be a positive integer")
+    if not isinstance(num_envs, int) or isinstance(num_envs, bool) or not 1 <= num_envs <= 1024:
         raise ConfigError(f"num_envs = {num_envs!r} must be an integer in [1, 1024]")
-    if not isinstance(eval_every, int) or eval_every < 1:
-        raise ConfigError(f"eval_every = {eval_every!r} must be a positive integer (timesteps)")
+    if torch_threads is not None and (not isinstance(torch_threads, int) or isinstance(torch_threads, bool)
+                                      or torch_threads < 1):
+        raise ConfigError(f"torch_threads = {torch_threads!r} must be a positive integer or None")
     import stable_baselines3 as sb3
     import torch
-    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecNormalize
 
     from agents.learned import quiet_logger
     from friction_env.envs.sb3 import make_sb3_vec_env
 
-    torch.set_num_threads(1)
-    env_kw = {**training_defaults(task), "obs_mode": obs_mode, **(env_overrides or {})}
-    venv: Any = make_sb3_vec_env(TASKS[task], num_envs=num_envs, seed=seed, **env_kw)
-    layout_hash = venv.venv.obs_layout.hash()
-    config_repr = repr(venv.venv.config)
-    action_config = {k: getattr(venv.venv.config, k) for k in ACTION_KEYS if hasattr(venv.venv.config, k)}
-    out = pathlib.Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    if normalize:
-        venv = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=0.99)
+    if torch_threads is not None:
+        torch.set_num_threads(torch_threads)
+    raw: Any = make_sb3_vec_env(TASKS[task], num_envs=num_envs, seed=seed, **env_kw)
+    venv = VecNormalize(raw, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=0.99) if normalize else raw
     kw: dict[str, Any] = {"seed": seed, "verbose": 0, "device": "cpu"}
     kw.update(algo_kwargs or {})
     try:
@@ -197,6 +257,43 @@ def train(task: str, algo: str = "ppo", obs_mode: str = "estimated", timesteps: 
     except TypeError as e:  # an SB3 keyword the algorithm does not take
         raise ConfigError(f"algo_kwargs {sorted(algo_kwargs or {})}: {e}") from None
     model.set_logger(quiet_logger())  # no empty /tmp/SB3-<date> folder per run (SB3's default with verbose=0)
+    plan = rollout_plan(model, timesteps, algo, name)
+    if plan["note"]:
+        print(plan["note"], file=sys.stderr, flush=True)
+    return Run(model, venv, raw, plan)
+
+
+def train(task: str, algo: str = "ppo", obs_mode: str = "estimated", timesteps: int = 100_000, seed: int = 0,
+          out: str | pathlib.Path = "out/policy", num_envs: int = 16, eval_every: int = 50_000,
+          normalize: bool = True, env_overrides: dict[str, Any] | None = None,
+          algo_kwargs: dict[str, Any] | None = None, progress: bool = True,
+          torch_threads: int | None = 1) -> dict[str, Any]:
+    """Train and save (see the module docstring); returns the metadata."""
+    if task not in TASKS:
+        raise ConfigError(f"task = {task!r}; allowed: {list(TASKS)}")
+    if algo not in ALGOS:
+        raise ConfigError(f"algo = {algo!r}; allowed: {list(ALGOS)}")
+    if not isinstance(timesteps, int) or isinstance(timesteps, bool) or timesteps < 1:
+        raise ConfigError(f"timesteps = {timesteps!r} must be a positive integer")
+    if not isinstance(eval_every, int) or isinstance(eval_every, bool) or eval_every < 1:
+        raise ConfigError(f"eval_every = {eval_every!r} must be a positive integer (timesteps)")
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from agents import learned
+
+    env_kw = {**training_defaults(task), "obs_mode": obs_mode, **(env_overrides or {})}
+    env_json = learned.encode_env_kwargs(env_kw)  # a value metadata.json cannot hold: refused before training
+    out = pathlib.Path(out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out}: exists and is not a folder; name a folder")
+    run = fit(task, algo, env_kw, timesteps, seed, num_envs, normalize, algo_kwargs, torch_threads)
+    model, venv = run.model, run.venv
+    spec = learned.model_spec(model, algo)  # a network the loader could not rebuild: refused before training
+    layout_hash = run.raw_venv.venv.obs_layout.hash()
+    config_repr = repr(run.raw_venv.venv.config)
+    action_config = {k: getattr(run.raw_venv.venv.config, k) for k in ACTION_KEYS
+                     if hasattr(run.raw_venv.venv.config, k)}
+    out.mkdir(parents=True, exist_ok=True)
     curve: list[dict[str, Any]] = []
 
     def policy_fn(obs: np.ndarray) -> np.ndarray:
@@ -208,17 +305,19 @@ def train(task: str, algo: str = "ppo", obs_mode: str = "estimated", timesteps: 
     best: dict[str, Any] = {"metric": None, "timesteps": None, "eval": None}
 
     def save(ev: dict[str, Any]) -> None:
-        """Keep the model (and its normalisation) that scored best on the held-back evaluation."""
+        """Keep the policy (and its normalisation) that scored best on the held-back evaluation."""
         if best["metric"] is not None and not better(ev["metric"], best["metric"]):
             return
         best.update(metric=ev["metric"], timesteps=int(model.num_timesteps), eval=ev)
-        model.save(out / "model.zip")
+        learned.save_weights(model.policy, out)
+        if (out / "model.zip").exists():  # an earlier version's file in the same folder: not this policy
+            (out / "model.zip").unlink()
         if normalize:
             rms = venv.obs_rms
-            np.savez(out / "normalize.npz", mean=rms.mean, var=rms.var, clip=np.float64(venv.clip_obs),
+            np.savez(out / learned.NORMALIZE_FILE, mean=rms.mean, var=rms.var, clip=np.float64(venv.clip_obs),
                      epsilon=np.float64(venv.epsilon))
-        elif (out / "normalize.npz").exists():  # a previous run's file in the same folder must not apply
-            (out / "normalize.npz").unlink()
+        elif (out / learned.NORMALIZE_FILE).exists():  # a previous run's file in the same folder must not apply
+            (out / learned.NORMALIZE_FILE).unlink()
 
     class EvalCallback(BaseCallback):
         def __init__(self) -> None:
@@ -230,13 +329,11 @@ def train(task: str, algo: str = "ppo", obs_mode: str = "estimated", timesteps: 
                 self.next_eval += eval_every
                 ev = evaluate(task, env_kw, policy_fn)
                 curve.append({"timesteps": int(self.num_timesteps), "metric": ev["metric"],
-                              "wall_s": time.perf_counter() - t0})
+                              "wall_s": time.perf_counter() - run.t0})
                 save(ev)
             return True
 
-    t0 = time.perf_counter()
-    model.learn(total_timesteps=timesteps, callback=EvalCallback(), progress_bar=progress)
-    wall = time.perf_counter() - t0
+    wall = run.learn(EvalCallback(), progress=progress)
     final = evaluate(task, env_kw, policy_fn)
     if curve and curve[-1]["timesteps"] == int(model.num_timesteps):
         # the callback scored the model before the last update at the same step count: it stays on the
@@ -244,13 +341,15 @@ def train(task: str, algo: str = "ppo", obs_mode: str = "estimated", timesteps: 
         curve[-1]["before_last_update"] = True
     curve.append({"timesteps": int(model.num_timesteps), "metric": final["metric"], "wall_s": wall})
     save(final)
+    kw = {"seed": seed, "verbose": 0, "device": "cpu", **(algo_kwargs or {})}
     hyper = {k: (v if isinstance(v, (int, float, str, bool, type(None))) else repr(v))
              for k, v in {**kw, **{"n_envs": num_envs}}.items()}
-    meta = {"task": task, "env_id": TASKS[task], "algo": algo, "obs_mode": obs_mode, "seed": seed,
-            "timesteps": int(model.num_timesteps), "env_kwargs": {k: repr(v) for k, v in env_kw.items()},
-            "env_config": config_repr, "hyperparameters": hyper, "normalize": normalize,
-            "layout_hash": layout_hash, "action_config": action_config, "versions": _versions(),
-            "machine": platform.platform(), "wall_s": wall,
+    meta = {"format": learned.FORMAT, "task": task, "env_id": TASKS[task], "algo": algo, "obs_mode": obs_mode,
+            "seed": seed, "timesteps": int(model.num_timesteps), "timesteps_requested": timesteps,
+            "timesteps_per_rollout": run.plan["per_rollout"], "timesteps_note": run.plan["note"],
+            "env_kwargs": env_json, "env_config": config_repr, "hyperparameters": hyper, "policy": spec,
+            "normalize": normalize, "layout_hash": layout_hash, "action_config": action_config,
+            "versions": _versions(), "machine": platform.platform(), "wall_s": wall,
             "steps_per_s": model.num_timesteps / wall,  # evaluations included
             "curve": curve, "final_eval": final,
             "saved": {"timesteps": best["timesteps"], "eval": best["eval"],
@@ -284,7 +383,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("task", choices=list(TASKS))
     ap.add_argument("--algo", default="ppo", choices=list(ALGOS))
     ap.add_argument("--obs-mode", default="estimated", help="the env's obs_mode (estimated, oracle, ...)")
-    ap.add_argument("--timesteps", type=int, default=100_000)
+    ap.add_argument("--timesteps", type=int, default=100_000,
+                    help="steps to train (rounded up to a multiple of what one update collects, PPO n_steps x "
+                         "--num-envs: stated before training starts and recorded in metadata.json)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", required=True, help="output folder")
     ap.add_argument("--num-envs", type=int, default=16)
@@ -300,10 +401,9 @@ def main(argv: list[str] | None = None) -> int:
         meta = train(a.task, a.algo, a.obs_mode, a.timesteps, a.seed, a.out, a.num_envs, a.eval_every,
                      not a.no_normalize, parse_set(a.set), parse_set(a.algo_kw), progress=not a.no_progress)
     except ConfigError as e:
-        print(f"error: {e}")
+        print(f"error: {e}", file=sys.stderr)
         return 2
     import shlex
-    import sys
 
     meta["command"] = "python -m agents.train " + shlex.join(argv if argv is not None else sys.argv[1:])
     p = pathlib.Path(a.out) / "metadata.json"

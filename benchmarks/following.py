@@ -401,17 +401,18 @@ def grid(args: argparse.Namespace) -> dict[str, Any]:
 
 
 @functools.cache
-def _learned(path: str) -> Any:
+def _learned(path: str, trust_pickle: bool = False) -> Any:
     from agents.learned import load
 
-    return load(path)
+    return load(path, trust_pickle=trust_pickle)
 
 
 def cell_task(scenario: str, surface: str, agent: str, obs_mode: str, seeds: list[int],
-              policy: str | None = None) -> list[dict[str, Any]]:
+              policy: str | None = None, trust_pickle: bool = False) -> list[dict[str, Any]]:
     """The runner's task: one cell's records (``policy``: a learned policy's name or folder, run
     under the record name ``agent``)."""
-    recs, _ = rollout(scenario, surface, agent, obs_mode, seeds, agent=_learned(policy) if policy else None)
+    pol = _learned(policy, trust_pickle) if policy else None
+    recs, _ = rollout(scenario, surface, agent, obs_mode, seeds, agent=pol)
     return recs
 
 
@@ -433,6 +434,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         if bad:  # before any episode runs
             raise SystemExit(f"{dim}: unknown {bad}; allowed: {list(allowed)} (scenarios may take @<VUT km/h>)")
     policies = list(getattr(args, "policy", None) or [])
+    trust = bool(getattr(args, "trust_pickle", False))
     learned: dict[str, str] = {}
     if policies:
         import pathlib
@@ -440,7 +442,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         # a bad name fails here, before any rollout; records name a folder by its last component
         learned = {pathlib.Path(name).name: name for name in policies}
         for name in policies:
-            _learned(name)
+            _learned(name, trust)
         policies = list(learned)
     pol_modes = (getattr(args, "policy_obs_modes", None) or "").split(",") if getattr(args, "policy_obs_modes", None) \
         else modes
@@ -453,6 +455,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 params: dict[str, Any] = {"scenario": sc, "surface": sf, "agent": ag, "obs_mode": m, "seeds": seeds}
                 if path is not None:
                     params["policy"] = path
+                    if trust:
+                        params["trust_pickle"] = True
                 tasks.append(Task("benchmarks.following:cell_task", params,
                                   (("scenario", sc), ("surface", sf), ("agent", ag), ("obs_mode", m))))
     df = run_tasks(tasks, backend=getattr(args, "backend", "local"), workers=getattr(args, "workers", None),
@@ -470,7 +474,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "feasibility": summarise([r for r in records if r["agent"] == agents[0] and r["obs_mode"] == modes[0]],
                                  ("scenario", "surface")),
         "cost_of_estimation": cost_of_estimation(records), "checks": checks(records),
-        "policies": {name: _learned(path).metadata.get("command") for name, path in learned.items()},
+        "policies": {name: _learned(path, trust).metadata.get("command") for name, path in learned.items()},
         "learned_checks": learned_checks(records, policies) if policies else {},
         "in_distribution": IN_DISTRIBUTION, "grid": {k: list(v) if isinstance(v, tuple) else v for k, v in g.items()},
         "full": bool(getattr(args, "full", False)),
@@ -582,6 +586,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-fig17b", dest="no_fig17b", action="store_true")
     p.add_argument("--policy", action="append", default=[],
                    help="a learned policy (shipped name or agents.train folder) run beside the agents (repeatable)")
+    p.add_argument("--trust-pickle", dest="trust_pickle", action="store_true",
+                   help="let SB3 unpickle a --policy folder's model.zip that cannot be read otherwise (runs any code "
+                        "it holds: only for files you trust; docs/learned-policies.md)")
     p.add_argument("--policy-obs-modes", dest="policy_obs_modes",
                    help="obs modes for the learned policies (default: --obs-modes); a policy trained on one mode "
                         "run on the others measures how much it relies on that observation")

@@ -77,7 +77,7 @@ class ConstantSlip:
 CONSTANT_SLIP = 0.15
 
 
-def _systems(policies: list[str], cross: bool = True) -> list[tuple[str, Any, Any]]:
+def _systems(policies: list[str], cross: bool = True, trust_pickle: bool = False) -> list[tuple[str, Any, Any]]:
     """(name, agent, make_env) — the learned policies in their own envs (and, with ``cross``, each
     also on the other of the estimated / oracle observations: ``name@oracle`` / ``name@estimated``,
     the same layout), and PID/EKF, PID/ideal and the constant set-point baseline in the env of the
@@ -88,7 +88,7 @@ def _systems(policies: list[str], cross: bool = True) -> list[tuple[str, Any, An
     from agents.braking import PIDSlip
     from agents.learned import load
 
-    learned = [(name, load(name)) for name in policies]
+    learned = [(name, load(name, trust_pickle=trust_pickle)) for name in policies]
     slip = [pol for _n, pol in learned if pol.metadata.get("action_config", {}).get("action_mode") == "slip_setpoint"]
     if slip:
         base = slip[0].make_env
@@ -156,7 +156,7 @@ def _policy_stamp(name: str) -> tuple:
     if not (d / "metadata.json").is_file():
         d = POLICY_DIR / name
     out: list[Any] = [str(d.resolve())]
-    for f in ("metadata.json", "model.zip", "normalize.npz"):
+    for f in ("metadata.json", "policy.pth", "model.zip", "normalize.npz"):
         try:
             st = (d / f).stat()
             out.append((f, st.st_mtime_ns, st.st_size))
@@ -165,24 +165,24 @@ def _policy_stamp(name: str) -> tuple:
     return tuple(out)
 
 
-def cached_systems(policies: list[str] | tuple[str, ...]) -> list[tuple[str, Any, Any]]:
+def cached_systems(policies: list[str] | tuple[str, ...], trust_pickle: bool = False) -> list[tuple[str, Any, Any]]:
     """:func:`_systems` of ``policies`` (with the cross-obs-mode rows), loaded once per process.
     The agents keep no state between episodes (``run_episode`` binds them to each env), so the
     episodes of a grid do not depend on which process ran which."""
-    key = tuple((n, _policy_stamp(n)) for n in policies)
+    key = (*((n, _policy_stamp(n)) for n in policies), ("trust_pickle", trust_pickle))
     if key not in _SYSTEMS_CACHE:
         if len(_SYSTEMS_CACHE) >= 4:
             _SYSTEMS_CACHE.clear()
-        _SYSTEMS_CACHE[key] = _systems(list(policies))
+        _SYSTEMS_CACHE[key] = _systems(list(policies), trust_pickle=trust_pickle)
     return _SYSTEMS_CACHE[key]
 
 
 def episode_task(policies: list[str], system: str, figure: str, v0: float, seed: int, mu: float | None = None,
-                 case: str | None = None) -> dict[str, Any]:
+                 case: str | None = None, trust_pickle: bool = False) -> dict[str, Any]:
     """The runner's task: one episode of ``system`` (a name of ``_systems(policies)``) — a Fig. 14
     or sweep cell (``mu``, ``v0``) or the held-out ``case`` of OOD_CASES from ``v0`` — as the
     benchmark's record."""
-    by_name = {n: (a, m) for n, a, m in cached_systems(policies)}
+    by_name = {n: (a, m) for n, a, m in cached_systems(policies, trust_pickle)}
     if system not in by_name:
         raise KeyError(f"system {system!r} is not one of {list(by_name)}")
     agent, make_env = by_name[system]
@@ -201,7 +201,7 @@ def episode_task(policies: list[str], system: str, figure: str, v0: float, seed:
 
 
 def grid_tasks(policies: list[str], names: list[str], seeds: int, grid: dict[str, Any], sweep: bool = True,
-               ood: bool = True) -> list[Any]:
+               ood: bool = True, trust_pickle: bool = False) -> list[Any]:
     """The benchmark's episodes as runner tasks, in the order of its records: the Fig. 14 cells
     (mu x system x seed), the sweep (mu x v0 x system, seed 0), the held-out cases (case x system
     x seed). Key: (figure, case, system, mu, v0_mps, seed)."""
@@ -217,6 +217,8 @@ def grid_tasks(policies: list[str], names: list[str], seeds: int, grid: dict[str
             prm["case"] = case
         else:
             prm["mu"] = mu
+        if trust_pickle:
+            prm["trust_pickle"] = True
         out.append(Task("benchmarks.learned_braking:episode_task", prm, key))
 
     for mu in FIG14_MU:
@@ -262,10 +264,11 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     policies = list(getattr(args, "policy", None) or []) or [p for p in available() if p.startswith("braking-")]
     if not policies:
         raise SystemExit("no braking policy: none shipped (agents/policies/braking-*) and no --policy given")
-    systems = cached_systems(policies)
+    trust = bool(getattr(args, "trust_pickle", False))
+    systems = cached_systems(policies, trust)
     names = [s[0] for s in systems]
     sweep = getattr(args, "sweep", True)
-    tasks = grid_tasks(policies, names, seeds, g, sweep=sweep, ood=getattr(args, "ood", True))
+    tasks = grid_tasks(policies, names, seeds, g, sweep=sweep, ood=getattr(args, "ood", True), trust_pickle=trust)
     df = run_tasks(tasks, backend=getattr(args, "backend", "local"), workers=getattr(args, "workers", None),
                    ray_address=getattr(args, "ray_address", None), progress=getattr(args, "progress", True))
     records = task_records(df, tasks, RECORD_COLUMNS)
@@ -389,6 +392,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="the quick grid (QUICK_GRID: the report's) instead of the full one")
     p.add_argument("--policy", action="append", default=[],
                    help="a policy name or folder (repeatable; default: every shipped braking-* policy)")
+    p.add_argument("--trust-pickle", dest="trust_pickle", action="store_true",
+                   help="let SB3 unpickle a --policy folder's model.zip that cannot be read otherwise (runs any code "
+                        "it holds: only for files you trust; docs/learned-policies.md)")
     p.add_argument("--no-sweep", dest="sweep", action="store_false", help="the Fig. 14 cells only")
     p.add_argument("--no-ood", dest="ood", action="store_false",
                    help="skip the held-out conditions (patch road, grades, headwind)")

@@ -218,6 +218,7 @@ def learned_section(args: argparse.Namespace) -> dict[str, Any] | None:
     # (the report); ``--learned-seeds`` replaces the grid's Fig. 14 seeds
     seeds = getattr(args, "learned_seeds", None)
     ns = argparse.Namespace(seeds=None if seeds is None else int(seeds), policy=policies, sweep=True, ood=True,
+                            trust_pickle=bool(getattr(args, "trust_pickle", False)),
                             full=bool(getattr(args, "full", False)), json=None, plots=getattr(args, "plots", None),
                             backend=getattr(args, "backend", "local"), workers=getattr(args, "workers", None),
                             ray_address=getattr(args, "ray_address", None), progress=getattr(args, "progress", True))
@@ -375,6 +376,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--policy", action="append", default=[],
                    help="a learned braking policy (shipped name or folder; repeatable; default: every shipped "
                         "braking-* policy) compared on the Fig. 14 cells and the sweep")
+    p.add_argument("--trust-pickle", dest="trust_pickle", action="store_true",
+                   help="let SB3 unpickle a --policy folder's model.zip that cannot be read otherwise (runs any code "
+                        "it holds: only for files you trust; docs/learned-policies.md)")
     p.add_argument("--learned-seeds", dest="learned_seeds", type=int, default=None,
                    help="noise seeds per Fig. 14 cell for the learned comparison (default: its grid's, "
                         "10 full / 3 quick: benchmarks.learned_braking FULL_GRID / QUICK_GRID)")

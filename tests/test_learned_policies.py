@@ -24,11 +24,17 @@ def tiny(tmp_path_factory):
     return out
 
 
-def test_training_writes_model_normalisation_metadata_and_curve(tiny):
-    for f in ("model.zip", "normalize.npz", "metadata.json", "curve.png"):
+def test_training_writes_weights_normalisation_metadata_and_curve(tiny):
+    for f in ("policy.pth", "normalize.npz", "metadata.json", "curve.png"):
         assert (tiny / f).is_file()
+    assert not (tiny / "model.zip").exists()  # no pickle in a policy folder
     meta = json.loads((tiny / "metadata.json").read_text())
-    assert meta["timesteps"] >= 1024 and meta["algo"] == "ppo" and meta["obs_mode"] == "estimated"
+    assert meta["format"] == "friction_env-policy/2" and meta["policy"]["policy_class"] == "ActorCriticPolicy"
+    assert meta["env_kwargs"]["road"]["type"] == "RandomSurfaceRoad"  # JSON data, not a repr
+    # 1024 steps = 2 rollouts of n_steps x n_envs = 128 x 4: exactly what was asked, nothing stated
+    assert meta["timesteps"] == meta["timesteps_requested"] == 1024 and meta["timesteps_per_rollout"] == 512
+    assert meta["timesteps_note"] is None
+    assert meta["algo"] == "ppo" and meta["obs_mode"] == "estimated"
     assert meta["command"].startswith("python -m agents.train braking")
     assert "--set action_mode=slip_setpoint" in meta["command"]
     assert len(meta["curve"]) >= 2 and np.isfinite(meta["final_eval"]["metric"])

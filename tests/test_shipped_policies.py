@@ -15,6 +15,11 @@ EXPECTED = {"braking-ppo-estimated", "braking-ppo-oracle", "following-ppo-estima
 
 def test_the_four_policies_are_shipped_as_package_data():
     assert EXPECTED <= set(SHIPPED), sorted(EXPECTED - set(SHIPPED))
+    from agents.learned import POLICY_DIR
+
+    for name in EXPECTED:  # weights, JSON metadata and plain arrays: nothing that needs unpickling
+        assert not (POLICY_DIR / name / "model.zip").exists()
+        assert (POLICY_DIR / name / "policy.pth").is_file()
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED & set(SHIPPED)))

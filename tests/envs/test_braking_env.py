@@ -169,14 +169,19 @@ def test_short_ppo_training_runs(route):
     assert act.shape == (venv.num_envs, 1)
 
 
-def test_learned_agent_trains_and_runs_through_the_agent_interface(tmp_path, monkeypatch):
+def test_learned_agent_trains_and_runs_through_the_agent_interface(tmp_path, monkeypatch, capsys):
+    import torch
+
     from agents.braking import run_episode
     from agents.learned import SB3Agent, train_braking
 
     monkeypatch.setenv("SB3_LOGDIR", str(tmp_path / "sb3"))  # where SB3's default logger would make its folder
-
-    model = train_braking("PPO", total_timesteps=1024, num_envs=4, v0_mps=(10.0, 20.0),
+    torch.set_num_threads(2)
+    # agents.train's path: one torch thread, the steps asked for (1024 = 2 rollouts of 128 x 4)
+    model = train_braking("PPO", total_timesteps=1024, num_envs=4, v0_mps=(10.0, 20.0), progress=False,
                           algo_kwargs=dict(n_steps=128, batch_size=128, n_epochs=1))
+    assert model.num_timesteps == 1024 and torch.get_num_threads() == 1
+    assert capsys.readouterr().err == ""  # nothing to state: no rounding
     env = gym.make("friction_env/Braking-v0", v0_mps=15.0)
     r = run_episode(env, SB3Agent(model), seed=0)
     assert r["terminated"] or r["truncated"]
