@@ -16,7 +16,11 @@ def main(argv: list[str] | None = None) -> int:
     for name in SUBCOMMANDS:
         importlib.import_module(f"benchmarks.{name}").add_parser(sub)
     args = parser.parse_args(argv)
-    args.func(args)
+    try:
+        args.func(args)
+    except KeyboardInterrupt:  # a subcommand that has no line of its own for Ctrl-C: one line, no traceback
+        print(f"python -m benchmarks {args.command}: interrupted (Ctrl-C)", file=sys.stderr, flush=True)
+        raise SystemExit(130) from None
     return 0
 
 

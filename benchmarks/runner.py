@@ -39,14 +39,29 @@ journal merged at start-up is an entry of its own), the key columns and each row
 (``row_columns``: a resumed table's column order is that of an uninterrupted run: key columns,
 the rows' columns in first appearance over the sorted rows, the runner's).
 
+The table's place is checked before any task runs (:func:`check_table`): a folder that is a file
+or cannot be written (a probe file is created and removed there, so the check holds for root and
+read-only file systems too), a table path that is a folder, a file that is not a runner table
+(corrupt, or another program's Parquet) and a journal that cannot be appended to are each a
+:class:`TableError` naming the path and what to do; nothing has run then.
+
+Ctrl-C (KeyboardInterrupt) stops the run: the local pool's workers ignore SIGINT and are
+terminated (their tasks in flight are lost, as after a kill), the rows written so far are merged
+into the table, and :class:`RunInterrupted` (a KeyboardInterrupt) is raised with how many of the
+tasks are done; rerunning the same tasks resumes.
+
 ``stop_after=k`` is the test hook for an interrupted sweep: once k rows of this run are durably
 written, :class:`SweepInterrupted` is raised out of :func:`run_tasks` (the remaining tasks are
 cancelled, in-flight ones lost).
+
+``progress_label(text)`` (a context manager) prefixes the progress bar of every run inside it
+(the report's ``part k of N: name``); :func:`bar_active` tells whether a bar is showing.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import datetime as _dt
 import hashlib
 import importlib
@@ -56,8 +71,10 @@ import math
 import multiprocessing
 import os
 import pathlib
+import signal
 import subprocess
 import sys
+import tempfile
 import time
 import traceback
 import warnings
@@ -92,8 +109,55 @@ class SweepInterrupted(RuntimeError):
     """Raised by :func:`run_tasks` after ``stop_after`` rows were durably written."""
 
 
-class StaleTableError(ValueError):
+class TableError(ValueError):
+    """The table cannot be used: its folder cannot be written, or the file is not a runner table, or it
+    was made by other tasks. The message is one line naming the path and what to do."""
+
+
+class StaleTableError(TableError):
     """The table holds tasks the new task list does not cover (another spec's table)."""
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`run_tasks`; raised after the rows written so far were merged into the table.
+
+    done: tasks of the task list with an "ok" row (this run's and the table's); total: the tasks;
+    errors: tasks of this run that errored; table: the table's path (None without one)."""
+
+    def __init__(self, done: int, total: int, errors: int, table: str | None):
+        self.done, self.total, self.errors, self.table = done, total, errors, table
+        err = f" ({errors} errored; a rerun retries them)" if errors else ""
+        if table is None:
+            msg = (f"interrupted (Ctrl-C): {done} of {total} tasks done{err}; no table was given, so nothing "
+                   "is kept")
+        elif done == 0:
+            msg = f"interrupted (Ctrl-C): 0 of {total} tasks done{err}; rerun the same command to start again"
+        else:
+            msg = (f"interrupted (Ctrl-C): {done} of {total} tasks done{err}, kept in {table}; rerun the same "
+                   f"command to resume (it runs the other {total - done})")
+        super().__init__(msg)
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+_LABELS: list[str] = []
+_ACTIVE_BARS = [0]
+
+
+@contextlib.contextmanager
+def progress_label(text: str) -> Iterator[None]:
+    """Prefix the progress bar of every :func:`run_tasks` inside the block with ``text``."""
+    _LABELS.append(text)
+    try:
+        yield
+    finally:
+        _LABELS.pop()
+
+
+def bar_active() -> bool:
+    """Whether a :func:`run_tasks` progress bar is showing (in this process)."""
+    return _ACTIVE_BARS[0] > 0
 
 
 class RunnerOptionWarning(UserWarning):
@@ -341,6 +405,71 @@ def write_table(path: pathlib.Path, df: pd.DataFrame, meta: dict[str, Any]) -> N
     os.replace(tmp, path)
 
 
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0] if text else ''}".rstrip(": ")
+
+
+def writable_dir(folder: str | os.PathLike, what: str = "the output folder") -> pathlib.Path:
+    """Check that ``folder`` is (or can be made as) a folder this process can write, without creating it:
+    its first existing ancestor must be a folder in which a probe file can be created (and is removed
+    again). Returns that ancestor; a :class:`TableError` (one line: the path, what to do) otherwise."""
+    folder = pathlib.Path(folder)
+    anc = folder
+    while not anc.exists() and anc != anc.parent:
+        if anc.is_symlink():  # a dangling link: mkdir would fail on it
+            raise TableError(f"{anc}: a broken symbolic link in the path of {what} {folder}; remove it or choose "
+                             "another folder")
+        anc = anc.parent
+    if not anc.is_dir():
+        where = "is a file" if anc == folder else f"is a file, so {what} {folder} cannot be made under it"
+        raise TableError(f"{anc}: {where}; {what} must be a folder: choose another path (or move the file away)")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".write-probe-", dir=anc)
+    except OSError as exc:
+        raise TableError(f"{anc}: cannot write there ({exc.strerror or _first_line(exc)}), so {what} {folder} "
+                         "cannot be written; choose another folder or make it writable") from None
+    os.close(fd)
+    os.unlink(probe)
+    return anc
+
+
+def check_table(path: str | os.PathLike) -> None:
+    """Before any task runs: the table's folder can be written and what is already there is usable
+    (the table a runner table, not a folder; the journal a file). A :class:`TableError` otherwise."""
+    path = pathlib.Path(path)
+    writable_dir(path.parent, "the table's folder")
+    journal = path.with_name(path.name + ".journal.jsonl")
+    for p, what in ((path, "table"), (journal, "journal"), (path.with_name(path.name + ".tmp"), "temporary file")):
+        if p.is_dir():
+            raise TableError(f"{p}: a folder where the {what} {p.name} belongs; remove it or choose another "
+                             "output folder")
+    if path.exists() and not os.access(path, os.R_OK):
+        raise TableError(f"{path}: the table exists but cannot be read; make it readable, or delete it (its "
+                         "episodes rerun) or choose another output folder")
+    if journal.exists() and not os.access(journal, os.R_OK | os.W_OK):
+        raise TableError(f"{journal}: the journal of an interrupted run cannot be read and appended to; make it "
+                         "readable and writable, or delete it (its tasks rerun)")
+
+
+def _read_existing(path: pathlib.Path) -> tuple[pd.DataFrame, dict[str, Any]]:
+    """:func:`read_table` of a table already at ``path``, every failure a one-line :class:`TableError`."""
+    import pyarrow.parquet as pq
+
+    what_to_do = "delete it (or move it away) to start afresh (every task then reruns), or choose another output folder"
+    try:
+        schema_meta = pq.read_schema(path).metadata or {}
+    except Exception as exc:  # noqa: BLE001 - any failure to read it: not a usable table
+        raise TableError(f"{path}: not a readable Parquet table ({_first_line(exc)}); {what_to_do}") from None
+    if METADATA_KEY not in schema_meta:
+        raise TableError(f"{path}: a Parquet file without the sweep runner's metadata (key "
+                         f"{METADATA_KEY.decode()!r}): not a table the runner wrote; {what_to_do}")
+    try:
+        return read_table(path)
+    except Exception as exc:  # noqa: BLE001 - a damaged file or metadata: not a usable table
+        raise TableError(f"{path}: a damaged runner table ({_first_line(exc)}); {what_to_do}") from None
+
+
 class _Store:
     """The table: rows by task key, an append-only journal, and the Parquet file."""
 
@@ -355,7 +484,7 @@ class _Store:
             return
         self.journal_path = path.with_name(path.name + ".journal.jsonl")
         if path.exists():
-            df, self.old_meta = read_table(path)
+            df, self.old_meta = _read_existing(path)
             old_keys = self.old_meta.get("key_columns", list(df.columns[:0]))
             recs = _records(df)
             own = self.old_meta.get("row_columns")
@@ -379,13 +508,14 @@ class _Store:
     def _read_journal(self) -> Iterator[list[dict[str, Any]]]:
         """The journal's tasks (each a list of rows); one line holds one task's rows, so a torn last line (a killed run)
         drops exactly the task being written."""
-        with open(self.journal_path) as f:
+        with open(self.journal_path, encoding="utf-8", errors="replace") as f:
             for line in f:
                 try:
                     rows = json.loads(line)
                 except json.JSONDecodeError:
                     continue
-                yield rows
+                if isinstance(rows, list) and rows and all(isinstance(r, dict) for r in rows):
+                    yield rows  # anything else is no task's rows (damage), dropped like a torn line
 
     def _put(self, r: dict[str, Any], key_names: Sequence[str]) -> None:
         k = _key_of([(n, r.get(n)) for n in key_names])
@@ -449,6 +579,27 @@ def _crash_row(exc: BaseException, t0: float, note: str) -> dict[str, Any]:
 _POOL_DIED = "the worker process running this task died (a crash, os._exit or a kill: e.g. the OOM killer)"
 
 
+def _worker_init() -> None:
+    """A pool worker ignores SIGINT: Ctrl-C reaches the whole process group, and the main process
+    alone handles it (it terminates the workers), so no worker prints a KeyboardInterrupt traceback."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _pool(workers: int, ctx: Any) -> cf.ProcessPoolExecutor:
+    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
+
+
+def _terminate(ex: cf.ProcessPoolExecutor) -> None:
+    """Stop a pool's workers now (Ctrl-C: their tasks in flight are lost, as after a kill)."""
+    stop = getattr(ex, "terminate_workers", None)  # Python >= 3.14
+    if stop is not None:
+        stop()
+        return
+    for proc in list((getattr(ex, "_processes", None) or {}).values()):
+        with contextlib.suppress(Exception):
+            proc.terminate()
+
+
 def _iter_local(items: list[tuple[int, Task]], workers: int | None, key_names: list[str]) -> Iterator[Any]:
     """In this process (workers None / 1) or on a spawn-context process pool.
 
@@ -469,7 +620,7 @@ def _iter_local(items: list[tuple[int, Task]], workers: int | None, key_names: l
     window = 2 * workers
     while todo:
         suspects: list[tuple[int, Task, float]] = []
-        ex = cf.ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx)
+        ex = _pool(min(workers, len(todo)), ctx)
         try:
             inflight: dict[cf.Future, tuple[int, Task, float]] = {}
             while todo or inflight:
@@ -489,6 +640,9 @@ def _iter_local(items: list[tuple[int, Task]], workers: int | None, key_names: l
                     except Exception as exc:  # noqa: BLE001 - e.g. params that do not pickle: the task's error
                         res = {"rows": None, "error": _short_traceback(exc), "wall_s": time.perf_counter() - t0}
                     yield i, res
+        except KeyboardInterrupt:
+            _terminate(ex)
+            raise
         finally:
             ex.shutdown(wait=True, cancel_futures=True)
         if len(suspects) == 1:
@@ -508,7 +662,7 @@ def _isolate(suspects: list[tuple[int, Task, float]], ctx: Any) -> Iterator[Any]
     try:
         for i, t, _t0 in suspects:
             if ex is None:
-                ex = cf.ProcessPoolExecutor(max_workers=1, mp_context=ctx)
+                ex = _pool(1, ctx)
             t1 = time.perf_counter()
             try:
                 res = ex.submit(execute, t.fn, t.params).result()
@@ -519,6 +673,10 @@ def _isolate(suspects: list[tuple[int, Task, float]], ctx: Any) -> Iterator[Any]
             except Exception as exc:  # noqa: BLE001
                 res = {"rows": None, "error": _short_traceback(exc), "wall_s": time.perf_counter() - t1}
             yield i, res
+    except KeyboardInterrupt:
+        if ex is not None:
+            _terminate(ex)
+        raise
     finally:
         if ex is not None:
             ex.shutdown(wait=True, cancel_futures=True)
@@ -594,17 +752,19 @@ def run_tasks(tasks: Sequence[Task], *, backend: str = "local", workers: int | N
         json.dumps(t.params)  # params define the task: they must be JSON-able (TypeError names the value)
     meta = {"metadata": metadata or {}, "version": package_version(), "git_commit": git_commit(),
             "run_date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")}
+    if table is not None:
+        check_table(table)
     store = _Store(pathlib.Path(table) if table is not None else None, key_names, meta)
     if store.old_meta.get("key_columns") not in (None, key_names) and store.rows:
-        raise ValueError(f"table {table}: its key columns {store.old_meta['key_columns']} differ from the tasks' "
-                         f"{key_names}")
+        raise TableError(f"table {table}: its key columns {store.old_meta['key_columns']} differ from the tasks' "
+                         f"{key_names}: it was made by other tasks; use another --out (table) or delete {table}")
     todo: list[tuple[int, Task]] = []
     for i, (t, k) in enumerate(zip(tasks, keys)):
         st, tid = store.status(k)
         if st == "ok":
             if tid is not None and tid != task_id(t):
-                raise ValueError(f"table {table}: task {dict(t.key)} is there with other params (task_id {tid} "
-                                 f"!= {task_id(t)}); use another table or remove it")
+                raise TableError(f"table {table}: task {dict(t.key)} is there with other params (task_id {tid} "
+                                 f"!= {task_id(t)}); use another --out (table) or delete {table}")
             continue
         todo.append((i, t))
     wanted = set(keys)
@@ -620,57 +780,82 @@ def run_tasks(tasks: Sequence[Task], *, backend: str = "local", workers: int | N
     if progress and todo:
         from tqdm import tqdm
 
-        bar = tqdm(total=len(todo), desc=f"tasks ({backend})", file=sys.stderr, unit="task",
-                   mininterval=1.0, dynamic_ncols=True)
-    written = 0
+        desc = f"tasks ({backend})" if not _LABELS else f"{_LABELS[-1]}: tasks ({backend})"
+        bar = tqdm(total=len(todo), desc=desc, file=sys.stderr, unit="task", mininterval=1.0, dynamic_ncols=True)
+        _ACTIVE_BARS[0] += 1
+    counts = [0, 0, 0]  # rows written, tasks ok, tasks errored (this run)
     n_ok = n_err = 0
     t_start = time.perf_counter()
     try:
-        it = (_iter_local(todo, workers, key_names) if backend == "local"
-              else _iter_ray(todo, workers, ray_address, key_names))
         try:
-            for i, res in it:
-                t = tasks[i]
-                base = {n: _scalar(n, v) for n, v in t.key}
-                tid = task_id(t)
-                rows: list[dict[str, Any]] = []
-                if res["rows"] is not None:
-                    clash_err = None
-                    for j, r in enumerate(res["rows"]):
-                        for n, v in base.items():
-                            if n in r and _key_of([(n, r[n])]) != _key_of([(n, v)]):
-                                clash_err = f"row {j} column {n!r} = {r[n]!r} differs from the task key's {v!r}"
-                        rows.append({**base, **r, "task_row": j, "status": "ok", "error": None,
-                                     "wall_s": res["wall_s"], "task_id": tid})
-                    if clash_err:
-                        res = {"rows": None, "error": f"ValueError: {clash_err}", "wall_s": res["wall_s"]}
-                if res["rows"] is None:
-                    rows = [{**base, "task_row": 0, "status": "error", "error": res["error"],
-                             "wall_s": res["wall_s"], "task_id": tid}]
-                    n_err += 1
-                else:
-                    n_ok += 1
-                store.add(keys[i], rows)
-                written += len(rows)
-                if bar is not None:
-                    bar.update(1)
-                    if n_err:
-                        bar.set_postfix(errors=n_err, refresh=False)
-                if stop_after is not None and written >= stop_after:
-                    raise SweepInterrupted(f"stop_after = {stop_after}: interrupted after {written} rows "
-                                           f"({n_ok + n_err} tasks) of this run")
+            _run_loop(tasks, todo, keys, store, bar, backend, workers, ray_address, key_names, stop_after, counts)
         finally:
-            close = getattr(it, "close", None)
-            if close is not None:
-                close()
-    finally:
-        if bar is not None:
-            bar.close()
-        store.flush({"run_date": meta["run_date"], "git_commit": meta["git_commit"], "version": meta["version"],
-                     "backend": backend, "workers": workers, "tasks_run": n_ok + n_err, "tasks_failed": n_err,
-                     "tasks_skipped": len(tasks) - len(todo), "wall_s": time.perf_counter() - t_start})
+            n_ok, n_err = counts[1], counts[2]
+            if bar is not None:
+                _ACTIVE_BARS[0] -= 1
+                bar.close()
+            store.flush({"run_date": meta["run_date"], "git_commit": meta["git_commit"], "version": meta["version"],
+                         "backend": backend, "workers": workers, "tasks_run": n_ok + n_err, "tasks_failed": n_err,
+                         "tasks_skipped": len(tasks) - len(todo), "wall_s": time.perf_counter() - t_start})
+    except KeyboardInterrupt as exc:
+        if isinstance(exc, RunInterrupted):
+            raise
+        done = sum(store.status(k)[0] == "ok" for k in wanted)
+        raise RunInterrupted(done, len(tasks), n_err, None if table is None else str(table)) from None
     rows_out = [r for k, rs in store.rows.items() if k in wanted for r in rs]
     return frame(rows_out, key_names)
+
+
+def _run_loop(tasks: Sequence[Task], todo: list[tuple[int, Task]], keys: list[tuple], store: _Store, bar: Any,
+              backend: str, workers: int | None, ray_address: str | None, key_names: list[str],
+              stop_after: int | None, counts: list[int]) -> None:
+    """Run ``todo`` and store each task's rows as it finishes. ``counts`` = [rows written, tasks ok, tasks
+    errored], kept up to date: the caller reads it however the loop ends. On Ctrl-C the backend's
+    generator gets the KeyboardInterrupt too (wherever it was raised), so that a pool is terminated
+    rather than waited for."""
+    it = (_iter_local(todo, workers, key_names) if backend == "local"
+          else _iter_ray(todo, workers, ray_address, key_names))
+    try:
+        for i, res in it:
+            t = tasks[i]
+            base = {n: _scalar(n, v) for n, v in t.key}
+            tid = task_id(t)
+            rows: list[dict[str, Any]] = []
+            if res["rows"] is not None:
+                clash_err = None
+                for j, r in enumerate(res["rows"]):
+                    for n, v in base.items():
+                        if n in r and _key_of([(n, r[n])]) != _key_of([(n, v)]):
+                            clash_err = f"row {j} column {n!r} = {r[n]!r} differs from the task key's {v!r}"
+                    rows.append({**base, **r, "task_row": j, "status": "ok", "error": None,
+                                 "wall_s": res["wall_s"], "task_id": tid})
+                if clash_err:
+                    res = {"rows": None, "error": f"ValueError: {clash_err}", "wall_s": res["wall_s"]}
+            if res["rows"] is None:
+                rows = [{**base, "task_row": 0, "status": "error", "error": res["error"],
+                         "wall_s": res["wall_s"], "task_id": tid}]
+                counts[2] += 1
+            else:
+                counts[1] += 1
+            store.add(keys[i], rows)
+            counts[0] += len(rows)
+            if bar is not None:
+                bar.update(1)
+                if counts[2]:
+                    bar.set_postfix(errors=counts[2], refresh=False)
+            if stop_after is not None and counts[0] >= stop_after:
+                raise SweepInterrupted(f"stop_after = {stop_after}: interrupted after {counts[0]} rows "
+                                       f"({counts[1] + counts[2]} tasks) of this run")
+    except KeyboardInterrupt:
+        throw = getattr(it, "throw", None)
+        if throw is not None:  # raised here, not in the generator: let it stop its pool / cluster
+            with contextlib.suppress(KeyboardInterrupt, StopIteration):
+                throw(KeyboardInterrupt())
+        raise
+    finally:
+        close = getattr(it, "close", None)
+        if close is not None:
+            close()
 
 
 def records(df: pd.DataFrame, columns: Sequence[str] | None = None) -> list[dict[str, Any]]:

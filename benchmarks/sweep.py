@@ -35,14 +35,16 @@ import numpy as np
 
 from .runner import (
     RUNNER_COLUMNS,
+    RunInterrupted,
     RunnerOptionWarning,
-    StaleTableError,
+    TableError,
     Task,
     option_conflicts,
     positive_int_arg,
     resolve,
     run_tasks,
     workers_arg,
+    writable_dir,
 )
 
 
@@ -538,15 +540,44 @@ def scaling(spec: Spec, *, noop_tasks: int = 200, ray_workers: int = 2, with_ray
 
 
 # ---------------------------------------------------------------------------- CLI
+#: the exit status of a sweep stopped by Ctrl-C (128 + SIGINT, as a shell reports it)
+EXIT_INTERRUPTED = 130
+
+
+def _fail(msg: str, code: int = 2) -> SystemExit:
+    """One line on stderr; the SystemExit to raise (status 2: bad input, nothing ran)."""
+    print(msg, file=sys.stderr, flush=True)
+    return SystemExit(code)
+
+
 def run(args: argparse.Namespace) -> Any:
+    """The CLI: bad input (spec, --out, a table already there) is one line on stderr, exit 2, before any
+    episode runs; Ctrl-C is one line (tasks done, how to resume), exit 130."""
+    try:
+        return _run(args)
+    except RunInterrupted as exc:
+        raise _fail(str(exc), EXIT_INTERRUPTED) from None
+    except KeyboardInterrupt:
+        raise _fail("interrupted (Ctrl-C) before any episode ran; nothing was written", EXIT_INTERRUPTED) from None
+
+
+def _run(args: argparse.Namespace) -> Any:
     try:
         spec = load_spec(args.spec)
     except SpecError as exc:
-        raise SystemExit(f"{args.spec}: {exc}") from None
+        raise _fail(f"{args.spec}: {exc}") from None
+    if args.out:
+        try:
+            writable_dir(args.out, "--out")
+        except TableError as exc:
+            raise _fail(str(exc)) from None
     ad = get_adapter(spec.env)
     print(f"{spec.env}: {len(list(_points(spec)))} grid points x {len(spec.agents)} agents x {len(spec.seeds)} seeds "
           f"= {spec.n_episodes()} episodes ({ad.description})", flush=True)
     if args.scaling:
+        if args.out and (pathlib.Path(args.out) / "scaling.json").is_dir():
+            raise _fail(f"{pathlib.Path(args.out) / 'scaling.json'}: a folder where the result file belongs; "
+                        "remove it or choose another --out")
         res = scaling(spec, noop_tasks=args.noop_tasks, ray_workers=args.workers or 2, with_ray=not args.no_ray,
                       repeats=args.repeats)
         if args.out:
@@ -559,7 +590,7 @@ def run(args: argparse.Namespace) -> Any:
             print(f"wrote {p / 'scaling.json'}")
         return res
     if not args.out:
-        raise SystemExit("--out DIR is required (the episode table is DIR/episodes.parquet)")
+        raise _fail("--out DIR is required (the episode table is DIR/episodes.parquet)")
     for msg in option_conflicts(args.backend, args.workers, args.ray_address):
         print(f"warning: {msg}", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
@@ -570,10 +601,10 @@ def run(args: argparse.Namespace) -> Any:
                           ray_address=args.ray_address, progress=not args.no_progress, spec_path=str(args.spec))
     except ImportError as exc:
         if "friction_env[ray]" in str(exc):
-            raise SystemExit(str(exc)) from None
+            raise _fail(str(exc)) from None
         raise
-    except StaleTableError as exc:
-        raise SystemExit(str(exc)) from None
+    except TableError as exc:  # the folder, the table or the journal: checked before any episode ran
+        raise _fail(str(exc)) from None
     wall = time.perf_counter() - t0
     import pandas as pd
 

@@ -71,3 +71,18 @@ def test_tracking_seeds_diagnostic_matches_mu_tracking_on_seed_0_and_names_bad_i
     with pytest.raises(SystemExit):
         main(["--cases", "fig99"])
     assert "fig99" in capsys.readouterr().err
+
+
+def test_ctrl_c_in_a_subcommand_is_one_line_and_exit_130(monkeypatch, capsys):
+    import benchmarks.vehicle_core as vc
+    from benchmarks.__main__ import main
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(vc, "run", interrupted)
+    with pytest.raises(SystemExit) as e:
+        main(["vehicle_core"])
+    err = capsys.readouterr().err
+    assert e.value.code == 130
+    assert err.splitlines() == ["python -m benchmarks vehicle_core: interrupted (Ctrl-C)"]

@@ -211,8 +211,8 @@ def test_failing_task_in_a_process_pool_is_recorded():
     assert df["value"].tolist()[:2] == [0, 10] and pd.isna(df["value"][2])
 
 
-def _bad(tmp_path, spec: dict, monkeypatch) -> str:
-    """Run the CLI on a bad spec: the SystemExit message, after proving no episode ran."""
+def _bad(tmp_path, spec: dict, monkeypatch, capsys) -> str:
+    """Run the CLI on a bad spec: its one stderr line (exit 2), after proving no episode ran."""
     calls = []
     monkeypatch.setattr(sweep, "braking_episode", lambda **kw: calls.append(1))
     monkeypatch.setattr(sweep, "following_episode", lambda **kw: calls.append(1))
@@ -223,7 +223,9 @@ def _bad(tmp_path, spec: dict, monkeypatch) -> str:
     with pytest.raises(SystemExit) as e:
         main(["sweep", str(p), "--out", str(tmp_path / "out")])
     assert calls == [] and not (tmp_path / "out").exists()
-    return str(e.value)
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and len(err.splitlines()) == 1 and "Traceback" not in err, err
+    return err
 
 
 def _with(**sections) -> dict:
@@ -256,8 +258,8 @@ def _with(**sections) -> dict:
     (_with(grid={"max_time_s": [10.0]}), "grid.max_time_s: also in [config]"),
     (_with(extra={"x": 1}), "extra: unknown section"),
 ])
-def test_bad_spec_fails_before_any_episode_naming_the_key(tmp_path, monkeypatch, spec, expected):
-    msg = _bad(tmp_path, spec, monkeypatch)
+def test_bad_spec_fails_before_any_episode_naming_the_key(tmp_path, monkeypatch, capsys, spec, expected):
+    msg = _bad(tmp_path, spec, monkeypatch, capsys)
     assert expected in msg, msg
 
 
@@ -406,16 +408,19 @@ def test_reusing_a_table_with_a_changed_task_list_is_refused(tmp_path):
     assert df["i"].tolist() == list(range(6)) and meta["runs"][-1]["tasks_run"] == 2
 
 
-def test_the_cli_refuses_an_output_folder_of_another_spec(tmp_path):
+def test_the_cli_refuses_an_output_folder_of_another_spec(tmp_path, capsys):
     from benchmarks.__main__ import main
 
     one = _write_spec(tmp_path / "one.toml", _with(grid={"road": [0.3]}, sweep={"agents": ["no_abs"], "seeds": [0]}))
     other = _write_spec(tmp_path / "other.toml", _with(grid={"road": ["snow"]}, sweep={"agents": ["no_abs"],
                                                                                         "seeds": [0]}))
     assert main(["sweep", str(one), "--out", str(tmp_path / "out"), "--no-progress"]) == 0
+    capsys.readouterr()
     with pytest.raises(SystemExit) as e:
         main(["sweep", str(other), "--out", str(tmp_path / "out"), "--no-progress"])
-    assert "1 task key(s) the new tasks do not cover (e.g. {'road': 0.3, 'agent': 'no_abs', 'seed': 0})" in str(e.value)
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and len(err.splitlines()) == 1
+    assert "1 task key(s) the new tasks do not cover (e.g. {'road': 0.3, 'agent': 'no_abs', 'seed': 0})" in err
 
 
 # ---------------------------------------------------------------------------- column order
@@ -528,3 +533,233 @@ def test_every_shipped_spec_loads_and_is_checked():
     for p in specs:
         spec = sweep.load_spec(p)  # every grid point x agent checked against the env's config
         assert spec.name == p.stem
+
+
+# ---------------------------------------------------------------------------- the output folder, checked first
+ONE = _with(grid={"road": [0.3]}, sweep={"agents": ["no_abs"], "seeds": [0]})
+
+
+def _cli_fails_before_any_episode(tmp_path, monkeypatch, capsys, out: pathlib.Path) -> str:
+    """Run the CLI with ``--out out``: exit 2, one stderr line, no episode run; the line."""
+    from benchmarks.__main__ import main
+
+    calls = []
+    monkeypatch.setattr(sweep, "braking_episode", lambda **kw: calls.append(kw) or {})
+    p = _write_spec(tmp_path / "one.toml", ONE)
+    with pytest.raises(SystemExit) as e:
+        main(["sweep", str(p), "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2, err
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert calls == []  # checked before the first episode
+    return err.strip()
+
+
+@pytest.mark.parametrize("where", ["file", "under_a_file"])
+def test_out_that_is_a_file_is_one_line_before_any_episode(tmp_path, monkeypatch, capsys, where):
+    f = tmp_path / "a_file"
+    f.write_text("not a folder")
+    out = f if where == "file" else f / "sub"
+    err = _cli_fails_before_any_episode(tmp_path, monkeypatch, capsys, out)
+    assert err.startswith(f"{f}: is a file") and "--out must be a folder" in err and "choose another" in err
+    if where == "under_a_file":
+        assert str(out) in err
+    assert f.read_text() == "not a folder"
+
+
+def test_read_only_out_is_one_line_before_any_episode(tmp_path, monkeypatch, capsys):
+    """A folder this process cannot write: found by creating a probe file there. Root writes through
+    a chmod, so as root the probe's failure is injected (the folder stays read-only for others)."""
+    import os
+    import tempfile
+
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        if os.geteuid() == 0:
+            real = tempfile.mkstemp
+
+            def refuse(*a, dir=None, **kw):
+                if pathlib.Path(dir) == ro:
+                    raise PermissionError(13, "Permission denied", str(ro))
+                return real(*a, dir=dir, **kw)
+
+            monkeypatch.setattr(tempfile, "mkstemp", refuse)
+        err = _cli_fails_before_any_episode(tmp_path, monkeypatch, capsys, ro / "out")
+    finally:
+        ro.chmod(0o755)
+    assert err == (f"{ro}: cannot write there (Permission denied), so --out {ro / 'out'} cannot be written; choose "
+                   "another folder or make it writable")
+    assert list(ro.iterdir()) == []  # nothing made, no probe left behind
+
+
+def test_the_write_probe_leaves_nothing_behind(tmp_path):
+    from benchmarks.runner import writable_dir
+
+    assert writable_dir(tmp_path / "a" / "b") == tmp_path
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("kind", ["garbage", "truncated", "foreign", "folder"])
+def test_a_corrupt_or_foreign_table_is_one_line_before_any_episode(tmp_path, monkeypatch, capsys, kind):
+    out = tmp_path / "out"
+    table = out / "episodes.parquet"
+    if kind == "truncated":  # a runner table cut short (a copy that did not finish)
+        run_tasks(_probe_tasks(range(3)), table=table, progress=False)
+        table.write_bytes(table.read_bytes()[:200])
+    elif kind == "garbage":
+        out.mkdir()
+        table.write_bytes(b"PAR1 this is not parquet\x00\xff")
+    elif kind == "foreign":  # a valid Parquet file another program wrote
+        out.mkdir()
+        pd.DataFrame({"a": [1, 2]}).to_parquet(table)
+    else:
+        table.mkdir(parents=True)
+    before = table.read_bytes() if table.is_file() else None
+    err = _cli_fails_before_any_episode(tmp_path, monkeypatch, capsys, out)
+    assert err.startswith(f"{table}: "), err
+    expected = {"garbage": "not a readable Parquet table (", "truncated": "not a readable Parquet table (",
+                "foreign": "a Parquet file without the sweep runner's metadata",
+                "folder": "a folder where the table episodes.parquet belongs; remove it"}[kind]
+    assert expected in err
+    assert "delete it" in err or "remove it" in err
+    if before is not None:
+        assert table.read_bytes() == before  # left as it was
+    assert not (out / "episodes.parquet.journal.jsonl").exists()
+
+
+def test_a_damaged_journal_line_is_dropped_like_a_torn_one(tmp_path):
+    """A journal left by a crash with damage after its last good line (bytes that are not UTF-8, lines
+    that are JSON but no task's rows): the good task is recovered, the damage dropped, no traceback."""
+    from benchmarks.runner import task_id
+
+    table = tmp_path / "t.parquet"
+    ts = _probe_tasks(range(3))
+    run_tasks(ts[:1], table=table, progress=False)
+    row1 = {"i": 1, "sub": 0, "value": 10, "half": 5.0, "task_row": 0, "status": "ok", "error": None, "wall_s": 0.0,
+            "task_id": task_id(ts[1])}
+    (tmp_path / "t.parquet.journal.jsonl").write_bytes(json.dumps([row1]).encode() + b"\n\xff\xfe not utf-8\n"
+                                                       b"[1, 2]\n{\"a\": 1}\n[]\n")
+    df = run_tasks(ts, table=table, progress=False)
+    runs = read_table(table)[1]["runs"]
+    assert runs[-2]["tasks_recovered"] == 1 and runs[-1]["tasks_run"] == 1  # task 2 only ran
+    pd.testing.assert_frame_equal(_no_wall(df), _no_wall(run_tasks(ts, progress=False)))
+
+
+# ---------------------------------------------------------------------------- Ctrl-C
+def test_ctrl_c_in_the_run_loop_is_one_line_exit_130_and_the_data_is_kept(small_inprocess, tmp_path, monkeypatch,
+                                                                          capsys):
+    """KeyboardInterrupt inside the third episode: one stderr line (tasks done, rerun resumes), exit
+    130, the two finished episodes in the table; the rerun runs the other six and gives the full table."""
+    from benchmarks.__main__ import main
+
+    spec, full = small_inprocess
+    p = _write_spec(tmp_path / "small.toml", SMALL)
+    out = tmp_path / "out"
+    real = sweep.braking_episode
+    calls = []
+
+    def ctrl_c_on_the_third(**kw):
+        calls.append(kw["seed"])
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(**kw)
+
+    monkeypatch.setattr(sweep, "braking_episode", ctrl_c_on_the_third)
+    with pytest.raises(SystemExit) as e:
+        main(["sweep", str(p), "--out", str(out), "--no-progress"])
+    err = capsys.readouterr().err
+    assert e.value.code == 130
+    assert err.splitlines() == [f"interrupted (Ctrl-C): 2 of 8 tasks done, kept in {out / 'episodes.parquet'}; "
+                                "rerun the same command to resume (it runs the other 6)"]
+    part, meta = read_table(out / "episodes.parquet")
+    assert len(part) == 2 and (part["status"] == "ok").all() and meta["runs"][-1]["tasks_run"] == 2
+    assert not (out / "episodes.parquet.journal.jsonl").exists()  # merged into the table
+    calls.clear()
+    monkeypatch.setattr(sweep, "braking_episode", lambda **kw: calls.append(kw["seed"]) or real(**kw))
+    assert main(["sweep", str(p), "--out", str(out), "--no-progress"]) == 0
+    assert len(calls) == 6
+    pd.testing.assert_frame_equal(_no_wall(read_table(out / "episodes.parquet")[0]), _no_wall(full))
+
+
+@pytest.mark.parametrize("where", ["in the backend's wait", "between tasks"])
+def test_ctrl_c_with_a_pool_stops_its_workers_at_once(tmp_path, monkeypatch, where):
+    """Ctrl-C while a 2-worker pool runs tasks of 60 s: the workers are terminated (not waited for),
+    the finished tasks are in the table, RunInterrupted counts them."""
+    import time
+
+    from benchmarks import runner
+
+    calls = [0]
+    if where == "between tasks":  # raised in run_tasks' loop: the pool is stopped through the generator
+        real_add = runner._Store.add
+
+        def add(self, key, rows):
+            real_add(self, key, rows)
+            calls[0] += 1
+            if calls[0] == 2:
+                raise KeyboardInterrupt
+
+        monkeypatch.setattr(runner._Store, "add", add)
+    else:  # raised where the main process waits for the pool
+        real_wait = runner.cf.wait
+
+        def wait(*a, **kw):
+            if calls[0] >= 2:  # tasks 0 and 1 yielded (and stored): Ctrl-C while the 60 s ones run
+                raise KeyboardInterrupt
+            done = real_wait(*a, **kw)
+            calls[0] += len(done[0])
+            return done
+
+        monkeypatch.setattr(runner.cf, "wait", wait)
+    ts = [Task("benchmarks.runner:probe", {"i": i, "sleep_s": 0.0 if i < 2 else 60.0}, (("i", i),)) for i in range(6)]
+    table = tmp_path / "t.parquet"
+    t0 = time.perf_counter()
+    with pytest.raises(runner.RunInterrupted) as e:
+        run_tasks(ts, table=table, workers=2, progress=False)
+    assert time.perf_counter() - t0 < 45  # the 60 s tasks in flight were not waited for
+    assert (e.value.done, e.value.total, e.value.errors) == (2, 6, 0)
+    assert isinstance(e.value, KeyboardInterrupt) and "2 of 6 tasks done" in str(e.value)
+    df, _ = read_table(table)
+    assert df["i"].tolist() == [0, 1] and (df["status"] == "ok").all()
+
+
+def test_sigint_to_the_process_group_prints_no_worker_traceback(tmp_path):
+    """A real Ctrl-C (SIGINT to the whole process group) during a 2-worker pool run: the workers ignore
+    it, the main process stops them and exits with one line; no KeyboardInterrupt traceback anywhere."""
+    import os
+    import signal
+    import time
+
+    table = tmp_path / "t.parquet"
+    code = ("import sys\n"
+            "from benchmarks.runner import RunInterrupted, Task, run_tasks\n"
+            "ts = [Task('benchmarks.runner:probe', {'i': i, 'sleep_s': 0.0 if i < 2 else 60.0}, (('i', i),))"
+            " for i in range(6)]\n"
+            "try:\n"
+            f"    run_tasks(ts, table={str(table)!r}, workers=2, progress=False)\n"
+            "except RunInterrupted as exc:\n"
+            "    print(exc, file=sys.stderr)\n"
+            "    sys.exit(130)\n")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    journal = tmp_path / "t.parquet.journal.jsonl"
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < 120 and not (journal.exists() and len(journal.read_text().splitlines()) >= 2):
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=45)  # the 60 s tasks are not waited for
+    assert proc.returncode == 130, err
+    assert err.splitlines() == [f"interrupted (Ctrl-C): 2 of 6 tasks done, kept in {table}; rerun the same command "
+                                "to resume (it runs the other 4)"], err
+    assert read_table(table)[0]["i"].tolist() == [0, 1]
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < 20:  # nothing of the process group is left (the workers were stopped)
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.2)
+    else:
+        pytest.fail("processes of the interrupted run are still alive after 20 s")
