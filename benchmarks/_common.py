@@ -13,14 +13,53 @@ from typing import Any
 import numpy as np
 
 
+def cpu_model(cpuinfo: str | os.PathLike = "/proc/cpuinfo") -> str | None:
+    """The CPU's model name: Linux's ``/proc/cpuinfo`` "model name" (distinct names joined by " + ", e.g.
+    two sockets of different CPUs; "Hardware" / "Processor" / "cpu model" where an architecture has no
+    "model name"), macOS's ``sysctl machdep.cpu.brand_string``, else :func:`platform.processor`; None
+    when nothing names it."""
+    try:
+        text = pathlib.Path(cpuinfo).read_text(errors="replace")
+    except OSError:
+        text = ""
+    for field in ("model name", "hardware", "processor", "cpu model"):
+        names: list[str] = []
+        for line in text.splitlines():
+            key, sep, value = line.partition(":")
+            value = value.strip()
+            # "processor" is the core index on x86 (a number), the model on some ARM kernels
+            if sep and key.strip().lower() == field and value and not value.isdigit() and value not in names:
+                names.append(value)
+        if names:
+            return " + ".join(names)
+    if sys.platform == "darwin":
+        import subprocess
+
+        try:
+            r = subprocess.run(["sysctl", "-n", "machdep.cpu.brand_string"], capture_output=True, text=True,
+                               timeout=5)
+            if r.returncode == 0 and r.stdout.strip():
+                return r.stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            pass
+    return platform.processor().strip() or None
+
+
 def machine() -> dict[str, Any]:
     import numba
 
     return {
         "python": sys.version.split()[0], "platform": platform.platform(), "processor": platform.processor(),
-        "cpu_count": os.cpu_count(), "numpy": np.__version__, "numba": numba.__version__,
+        "cpu_model": cpu_model(), "cpu_count": os.cpu_count(), "numpy": np.__version__, "numba": numba.__version__,
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
+
+
+def machine_line(m: dict[str, Any]) -> str:
+    """One line naming the machine: "2 CPUs, AMD EPYC, Linux-..." (the CPU model from ``cpu_model``, or
+    ``processor`` for a machine block written before it, else "CPU model unknown")."""
+    model = m.get("cpu_model") or m.get("processor") or "CPU model unknown"
+    return f"{m.get('cpu_count', '?')} CPUs, {model}, {m.get('platform', '?')}"
 
 
 def _default(o: Any) -> Any:

@@ -4,6 +4,14 @@ and the same content as ``DIR/report.md``: the run (machine, date, commit, wall 
 report's numbers beside ours (:mod:`benchmarks.report_summary`), and one section per part with
 its tables (also as ``DIR/tables/<name>.parquet``), its figures and the command that reproduces it.
 
+While it runs, the console shows ``=== part k of N: name`` with an overall bar and the job's elapsed
+time before each part and its status and wall time after it; a part that runs a grid through
+:func:`benchmarks.runner.run_tasks` shows the runner's progress bar labelled ``part k of N: name``,
+and while no bar shows, a line ``part k of N: name running, <elapsed>`` is printed after
+:data:`HEARTBEAT_FIRST_S` and then every :data:`HEARTBEAT_EVERY_S` (on stderr). A section whose
+rows miss a floor on this machine (the throughput figures) says so in its heading instead of "ok",
+with the measured values; that does not fail the job.
+
 By default each part runs its quick grid (the namespace carries ``full=False``; a part without a
 quick grid of its own gets the report's declared ``Part.quick`` options instead), ``--full`` runs
 the full grids; ``--backend/--workers/--ray-address`` are forwarded to the parts whose CLI accepts
@@ -21,6 +29,7 @@ import pathlib
 import shlex
 import subprocess
 import sys
+import threading
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -28,9 +37,14 @@ from typing import Any
 
 from . import report_render as R
 from . import report_summary as S
+from ._common import machine_line
 
 #: the report's budget for the default (quick) run on the project's 2-core machine [s]
 QUICK_BUDGET_S = 600.0
+#: a running part without a progress bar prints a line after this many seconds, then every HEARTBEAT_EVERY_S
+HEARTBEAT_FIRST_S = 10.0
+HEARTBEAT_EVERY_S = 30.0
+
 
 @dataclass(frozen=True)
 class Part:
@@ -210,14 +224,64 @@ def run_info() -> dict[str, Any]:
             "commit_dirty": bool(dirty), "package_version": pkg}
 
 
+def clock(seconds: float) -> str:
+    """Elapsed time as m:ss (h:mm:ss from an hour)."""
+    s = int(round(seconds))
+    h, rest = divmod(s, 3600)
+    m, sec = divmod(rest, 60)
+    return f"{h}:{m:02d}:{sec:02d}" if h else f"{m}:{sec:02d}"
+
+
+class _Heartbeat:
+    """While a part runs: its label on the sweep runner's progress bar, and while no bar shows a line
+    ``<label> running, m:ss (job m:ss)`` on stderr after HEARTBEAT_FIRST_S, then every HEARTBEAT_EVERY_S."""
+
+    def __init__(self, label: str, job_t0: float):
+        self.label, self.job_t0 = label, job_t0
+        self._stop = threading.Event()
+        self._stream = sys.stderr
+        self._thread = threading.Thread(target=self._beat, name=f"report heartbeat: {label}", daemon=True)
+
+    def _beat(self) -> None:
+        from .runner import bar_active
+
+        t0 = time.perf_counter()
+        wait = HEARTBEAT_FIRST_S
+        while not self._stop.wait(wait):
+            wait = HEARTBEAT_EVERY_S
+            if bar_active():
+                continue
+            now = time.perf_counter()
+            try:
+                print(f"    {self.label} running, {clock(now - t0)} (job {clock(now - self.job_t0)})",
+                      file=self._stream, flush=True)
+            except (OSError, ValueError):  # the stream closed under us: stop beating
+                return
+
+    def __enter__(self) -> _Heartbeat:
+        from .runner import progress_label
+
+        self._label = progress_label(self.label)
+        self._label.__enter__()
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self._stop.set()
+        self._thread.join()
+        self._label.__exit__(None, None, None)
+
+
 def _strict(obj: Any) -> Any:
     from ._common import _default, _finite
 
     return json.loads(json.dumps(_finite(obj), default=_default, allow_nan=False))
 
 
-def run_part(part: Part, args: argparse.Namespace, out: pathlib.Path) -> dict[str, Any]:
-    """Run one part; its manifest entry (status, error, wall time, figures written, command)."""
+def run_part(part: Part, args: argparse.Namespace, out: pathlib.Path, label: str | None = None,
+             job_t0: float | None = None) -> dict[str, Any]:
+    """Run one part; its manifest entry (status, error, wall time, figures written, command). ``label``
+    (e.g. "part 3 of 10: robustness"): the progress bar's label and heartbeat while it runs."""
     figs = out / "figures"
     figs.mkdir(parents=True, exist_ok=True)
     logs = out / "logs"
@@ -237,7 +301,9 @@ def run_part(part: Part, args: argparse.Namespace, out: pathlib.Path) -> dict[st
         entry["grid"] = ("full" if args.full else "quick: the part's own" if "full" in _dests(parser)
                          else "quick: the report's options " + json.dumps(applied) if applied
                          else "the part's defaults (it has no quick grid)")
-        with open(logs / f"{part.name}.log", "w") as log, contextlib.redirect_stdout(_Tee(sys.stdout, log)):
+        beat = (_Heartbeat(label, t0 if job_t0 is None else job_t0) if label is not None
+                else contextlib.nullcontext())
+        with open(logs / f"{part.name}.log", "w") as log, contextlib.redirect_stdout(_Tee(sys.stdout, log)), beat:
             res = mod.run(ns)
         written = jpath.exists() and jpath.stat().st_mtime_ns != j_before
         if not written:  # a part that returned its result without writing it
@@ -272,6 +338,7 @@ def _part_section(part: Part, entry: dict[str, Any], out: pathlib.Path, args: ar
         ctx = R.Ctx(part.name)
         try:
             sec.blocks += (part.render or R.render_generic)(data, ctx)
+            sec.flags = list(ctx.flags)
         except Exception:  # noqa: BLE001 - a renderer that does not fit the JSON: shown, generic fallback
             sec.status = "failed"
             entry["render_error"] = traceback.format_exc()
@@ -290,7 +357,7 @@ def _summary_section(parts: dict[str, dict[str, Any]], failed: set[str], args: a
     meta = {"date_utc": run["machine"]["date_utc"], "commit": run["commit"][:12] + ("+" if run["commit_dirty"]
                                                                                     else ""),
             "grid": "full" if args.full else "quick", "command": report_command(args),
-            "machine": f"{run['machine']['cpu_count']} CPUs, {run['machine']['platform']}"}
+            "machine": machine_line(run["machine"])}
     (out / "reproduction_values.json").write_text(json.dumps({"run": meta, "values": values}, indent=1) + "\n")
     # a row is allowed to be unavailable only because its part is not in this run (--parts)
     ok = not any(v.get("kind") in ("failed", "key") for v in values.values())
@@ -355,6 +422,10 @@ def build_page(manifest: dict[str, Any], out: pathlib.Path, args: argparse.Names
         budget = (f" — quick-run budget {QUICK_BUDGET_S / 60:.0f} min: "
                   f"{'met' if wall <= QUICK_BUDGET_S else 'MISSED'}")
     failed = [s.title for s in sections if s.status != "ok"]
+    flagged = [s.title for s in sections if s.status == "ok" and s.flags]
+    status = "every part ok" if not failed else "FAILED: " + ", ".join(failed)
+    if flagged:
+        status += f"; {R.FLOOR_MISSED} in: " + ", ".join(flagged)
     meta = [
         ("run (UTC)", f"{manifest.get('started_utc', m['date_utc'])} – {manifest.get('finished_utc', '?')}"),
         ("wall time", (f"{wall:.0f} s ({wall / 60:.1f} min){budget}" if wall is not None else "?")),
@@ -362,9 +433,9 @@ def build_page(manifest: dict[str, Any], out: pathlib.Path, args: argparse.Names
         ("grids", "full" if args.full else "quick (the default; `--full` for the full grids)"),
         ("commit", run["commit"] + (" + uncommitted changes in tracked files" if run["commit_dirty"] else "")),
         ("package", f"friction_env {run.get('package_version', '?')}"),
-        ("machine", f"{m.get('cpu_count')} CPUs, {m.get('processor') or '?'}, {m.get('platform')}"),
+        ("machine", machine_line(m)),
         ("software", f"Python {m.get('python')}, numpy {m.get('numpy')}, numba {m.get('numba')}"),
-        ("status", "every part ok" if not failed else "FAILED: " + ", ".join(failed)),
+        ("status", status),
     ]
     if manifest.get("backend"):
         meta.append(("backend", str(manifest["backend"])))
@@ -411,10 +482,23 @@ def run(args: argparse.Namespace, parts: list[Part] | None = None) -> int:
         t0 = time.perf_counter()
         started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
         entries = []
-        for part in parts:
-            print(f"\n=== {part.name} ===", flush=True)
-            e = run_part(part, args, out)
-            print(f"=== {part.name}: {e['status']} in {e['wall_s']:.1f} s", flush=True)
+        n = len(parts)
+        for k, part in enumerate(parts, 1):
+            label = f"part {k} of {n}: {part.name}"
+            print(f"\n=== {label} [{'#' * (k - 1)}{'.' * (n - k + 1)}] {part.title} "
+                  f"(job {clock(time.perf_counter() - t0)})", flush=True)
+            try:
+                e = run_part(part, args, out, label=label, job_t0=t0)
+            except KeyboardInterrupt:
+                rest = ",".join(p.name for p in parts[k - 1:])
+                done = (f"the {k - 1} part{'s' if k > 2 else ''} before it wrote {'their' if k > 2 else 'its'} JSON "
+                        f"in {out}" if k > 1 else "no part finished")
+                print(f"report interrupted (Ctrl-C) in {label} after {clock(time.perf_counter() - t0)}: {done}, "
+                      f"no page was written; rerun the command for the whole page (--parts {rest}: the remaining "
+                      "parts alone)", file=sys.stderr, flush=True)
+                raise SystemExit(130) from None
+            print(f"=== {label}: {e['status']} in {e['wall_s']:.1f} s (job {clock(time.perf_counter() - t0)})",
+                  flush=True)
             entries.append(e)
         manifest = {"run": run_info(), "started_utc": started,
                     "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
@@ -425,6 +509,9 @@ def run(args: argparse.Namespace, parts: list[Part] | None = None) -> int:
     (out / "report.json").write_text(json.dumps(manifest, indent=1, default=str) + "\n")
     write_page(page, out)
     failed = [s.id for s in page.sections if s.status != "ok"]
+    for s in page.sections:
+        if s.status == "ok" and s.flags:
+            print(f"{s.title}: {s.heading_status}", flush=True)
     wall = manifest.get("wall_s")
     print(f"\nreport written to {out / 'index.html'} and {out / 'report.md'} (tables in {out / 'tables'}, figures "
           f"in {out / 'figures'}); wall time {wall:.0f} s" if wall is not None else "")

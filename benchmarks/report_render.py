@@ -92,12 +92,22 @@ Block = Text | Code | Table | Figure | Error
 
 @dataclass
 class Section:
+    """A part's section. ``status`` is whether it ran (ok | failed | not run; a failed section fails the
+    job); ``flags`` are what its rows say against their floors on this machine (e.g. "floor missed on
+    this machine: ..."): shown in the heading in place of "ok", they do not fail the job."""
+
     id: str
     title: str
     status: str = "ok"  # ok | failed | not run
     commands: list[str] = field(default_factory=list)
     blocks: list[Block] = field(default_factory=list)
     wall_s: float | None = None
+    flags: list[str] = field(default_factory=list)
+
+    @property
+    def heading_status(self) -> str:
+        """The status the heading shows: the flags of a section that ran, else its status."""
+        return "; ".join(self.flags) if self.flags and self.status == "ok" else self.status
 
 
 @dataclass
@@ -162,7 +172,7 @@ pre{background:#f3f4f8;border:1px solid #dde;padding:8px;overflow-x:auto;white-s
 pre.error{background:#fff0f0;border-color:#e99;color:#800}
 .status{font-size:0.75em;padding:2px 8px;border-radius:10px;margin-left:8px;vertical-align:middle}
 .ok{background:#d8f2dc;color:#145c24}.failed{background:#f8d7da;color:#842029}
-.notrun{background:#e2e3e5;color:#41464b}
+.notrun{background:#e2e3e5;color:#41464b}.flag{background:#fff3cd;color:#664d03}
 .figs{display:flex;flex-wrap:wrap;gap:12px;align-items:flex-start}
 figure{margin:6px 0 12px 0;max-width:570px}figure img{max-width:100%;border:1px solid #dde}
 .tw{overflow-x:auto;max-width:100%}
@@ -173,6 +183,11 @@ figcaption{font-size:0.85em;color:#555}
 
 def _status_class(status: str) -> str:
     return {"ok": "ok", "failed": "failed"}.get(status, "notrun")
+
+
+def _section_badge(s: Section) -> str:
+    cls = "flag" if s.flags and s.status == "ok" else _status_class(s.status)
+    return f'<span class="status {cls}">{html.escape(s.heading_status)}</span>'
 
 
 def _table_html(t: Table) -> str:
@@ -212,13 +227,11 @@ def _block_html(b: Block) -> str:
 
 def render_html(page: Page) -> str:
     meta = "".join(f"<tr><th>{html.escape(k)}</th><td>{_inline_html(v)}</td></tr>" for k, v in page.meta)
-    toc = "".join(f'<li><a href="#{s.id}">{html.escape(s.title)}</a>'
-                  f'<span class="status {_status_class(s.status)}">{html.escape(s.status)}</span></li>'
+    toc = "".join(f'<li><a href="#{s.id}">{html.escape(s.title)}</a>{_section_badge(s)}</li>'
                   for s in page.sections)
     body = []
     for s in page.sections:
-        parts = [f'<section id="{s.id}"><h2>{html.escape(s.title)}'
-                 f'<span class="status {_status_class(s.status)}">{html.escape(s.status)}</span></h2>']
+        parts = [f'<section id="{s.id}"><h2>{html.escape(s.title)}{_section_badge(s)}</h2>']
         if s.commands:
             parts.append("<p>Reproduce:</p><pre>" + html.escape("\n".join(s.commands)) + "</pre>")
         if s.wall_s is not None:
@@ -278,9 +291,9 @@ def render_markdown(page: Page) -> str:
     out.append("")
     out += [_block_md(b) + "\n" for b in page.intro]
     out += ["## Contents", ""]
-    out += [f"- [{s.title}](#{s.id}) — {s.status}" for s in page.sections]
+    out += [f"- [{s.title}](#{s.id}) — {_md_cell(s.heading_status)}" for s in page.sections]
     for s in page.sections:
-        out += ["", f'<a id="{s.id}"></a>', "", f"## {s.title} — {s.status}", ""]
+        out += ["", f'<a id="{s.id}"></a>', "", f"## {s.title} — {s.heading_status}", ""]
         if s.commands:
             out += ["Reproduce:", "", "```bash", *s.commands, "```", ""]
         if s.wall_s is not None:
@@ -315,6 +328,8 @@ class Ctx:
 
     part: str
     grid: str = "quick"  # quick | full | part defaults
+    #: what the section's heading says instead of "ok" (a renderer adds e.g. a missed floor)
+    flags: list[str] = field(default_factory=list)
 
     def table(self, stem: str, rows: Any, caption: str = "", max_rows: int | None = 60) -> Table:
         df = rows if isinstance(rows, pd.DataFrame) else pd.DataFrame(rows)
@@ -625,9 +640,22 @@ _THROUGHPUT = (
 )
 
 
+#: the heading's prefix of a section with rows below their floor
+FLOOR_MISSED = "floor missed on this machine"
+
+
+def _measured(label: str, value: Any) -> str:
+    """A row's label and value for a heading: "Braking-v0 single env 8123 steps/s"."""
+    m = re.fullmatch(r"\s*(.*?)\s*\[(.+)\]\s*", label)
+    name, unit = (m.group(1), m.group(2)) if m else (label.strip(), "")
+    return f"{name} {fmt(value)}{' ' + unit if unit else ''}"
+
+
 def render_throughput(d: dict[str, Any], ctx: Ctx) -> list[Block]:
     rows = []
     known = set()
+    missed = []
+    parent = ""
     for key, label, fk, gk, up in _THROUGHPUT:
         if key not in d:
             continue
@@ -635,8 +663,21 @@ def render_throughput(d: dict[str, Any], ctx: Ctx) -> list[Block]:
         v, fl, go = d.get(key), d.get(fk) if fk else None, d.get(gk) if gk else None
         met = None if fl is None or v is None else (v >= fl if up else v <= fl)
         rows.append({"metric": label, "key": key, "value": v, "floor": fl, "goal": go, "floor_met": met})
-    blocks: list[Block] = [Text("Throughput on this machine (one core per measurement)."),
-                           ctx.table("figures", rows, "throughput figures")]
+        if not label.startswith(" "):
+            parent = label
+        if met is False:
+            what = _measured(label, v) if not label.startswith(" ") else \
+                f"{_measured(parent, v)} ({label.strip()})"
+            missed.append(f"{what} < floor {fmt(fl)}" if up else f"{what} > floor {fmt(fl)}")
+    if missed:
+        ctx.flags.append(f"{FLOOR_MISSED}: " + "; ".join(missed))
+    intro = "Throughput on this machine (one core per measurement)."
+    if missed:
+        intro += (f" **{len(missed)} of {sum(r['floor'] is not None for r in rows)} figures with a floor miss it "
+                  "here** (`floor_met` no). The floors are set for the project's 2-core machine: on a loaded or "
+                  "slower one a miss alone does not tell a slower machine from slower code; "
+                  "`python -m benchmarks.compare_timing A B` compares two commits on one machine.")
+    blocks: list[Block] = [Text(intro), ctx.table("figures", rows, "throughput figures")]
     rest = {k: v for k, v in d.items() if k not in known and k != "machine"}
     blocks.append(ctx.table("other", [{"key": k, "value": v if isinstance(v, str) else fmt(v)}
                                       for k, v in _flat(rest, depth=2).items()], "every other throughput value",

@@ -41,8 +41,8 @@ def _png(path: pathlib.Path) -> None:
 
 # ---------------------------------------------------------------- synthetic part outputs
 
-MACHINE = {"python": "3.11", "platform": "Linux-test", "processor": "", "cpu_count": 2, "numpy": "2", "numba": "0",
-           "date_utc": "2026-12-15T00:00:00Z"}
+MACHINE = {"python": "3.11", "platform": "Linux-test", "processor": "", "cpu_model": "Test CPU 9000", "cpu_count": 2,
+           "numpy": "2", "numba": "0", "date_utc": "2026-12-15T00:00:00Z"}
 
 
 def _est_rec(case, mode, mu, mu_hat, settle, slip, corr=None):
@@ -485,3 +485,172 @@ def test_the_default_report_end_to_end(tmp_path):
     page = (tmp_path / "rep" / "index.html").read_text()
     assert "every part ok" in page
     assert wall <= rep.QUICK_BUDGET_S * 1.2
+
+
+# ---------------------------------------------------------------- progress, floors, the machine row
+
+
+def _run_fake(tmp_path, parts, **kw) -> tuple[str, str]:
+    """The synthetic report (all parts ok) with run_info's machine block replaced by MACHINE."""
+    out = tmp_path / "rep"
+    assert rep.run(_args(out, **kw), parts=[p for p in parts if p.name != "broken"]) == 0
+    return (out / "index.html").read_text(), (out / "report.md").read_text()
+
+
+def _slow_throughput(data: dict) -> dict:
+    """The synthetic throughput JSON with four figures on the wrong side of their floors."""
+    d = copy.deepcopy(data)
+    d.update({"braking_env_steps_per_s": 8123.0, "estimator_us_per_sample": 52.5, "vector_env_steps_per_s": 12000.0,
+              "floor_vector_env_steps_per_s": 16000.0, "highway_friction_over_highway_fast": 0.85,
+              "highway_friction_over_highway_fast_lo90": 0.74, "floor_highway_friction_over_highway_fast": 0.8})
+    return d
+
+
+def test_throughput_heading_names_the_missed_floors_with_the_measured_values():
+    ok = synthetic_parts()["throughput"]
+    ctx = R.Ctx("throughput")
+    R.render_throughput(ok, ctx)
+    assert ctx.flags == []  # every floor met: nothing in the heading
+    ctx = R.Ctx("throughput")
+    blocks = R.render_throughput(_slow_throughput(ok), ctx)
+    assert ctx.flags == ["floor missed on this machine: estimator sample (EKF + 13 hypotheses) 52.5 us > floor 40; "
+                         "Braking-v0 single env 8123 steps/s < floor 10000; Braking-v0 native vector env N=256 "
+                         "12000 steps/s < floor 16000; Highway-v0 / highway-fast-v0 (interleaved) 0.74 (its 90 % "
+                         "interval: lower end (floor met with confidence?)) < floor 0.8"]
+    fig = next(b for b in blocks if isinstance(b, R.Table) and b.name == "throughput__figures").df
+    # the heading's rows are exactly the table's floor_met "no" rows
+    assert sorted(fig.loc[fig["floor_met"] == False, "key"]) == sorted(  # noqa: E712
+        ["estimator_us_per_sample", "braking_env_steps_per_s", "vector_env_steps_per_s",
+         "highway_friction_over_highway_fast_lo90"])
+    assert "4 of 5 figures with a floor miss it here" in blocks[0].text
+
+
+def test_the_report_heading_says_floor_missed_and_the_job_still_passes(tmp_path, fake_parts, monkeypatch, capsys):
+    parts, mods = fake_parts
+    slow = _slow_throughput(synthetic_parts()["throughput"])
+    fake = _module("_fake_report.throughput_slow", slow)
+    monkeypatch.setitem(sys.modules, "_fake_report.throughput_slow", fake)
+    parts = [dataclasses.replace(p, module="_fake_report.throughput_slow") if p.name == "throughput" else p
+             for p in parts]
+    page, md = _run_fake(tmp_path, parts)  # exit 0: a missed floor is not a failed part
+    heading = next(line for line in md.splitlines() if line.startswith("## Throughput"))
+    assert heading.startswith("## Throughput — floor missed on this machine: estimator sample (EKF + 13 hypotheses) "
+                              "52.5 us > floor 40; Braking-v0 single env 8123 steps/s < floor 10000;")
+    assert "## Throughput — ok" not in md
+    sec = page[page.index('<section id="throughput">'):]
+    h2 = sec[:sec.index("</h2>")]
+    assert 'class="status flag">floor missed on this machine: ' in h2 and "8123 steps/s &lt; floor 10000" in h2
+    assert "every part ok; floor missed on this machine in: Throughput" in page
+    # the other sections still read ok; the console names the missed floors after the run
+    assert "## Decision parameters: Fig. 17 — ok" in md
+    assert "Throughput: floor missed on this machine: " in capsys.readouterr().out
+    # the part's record is what the part wrote: the heading is the page's, not the JSON's
+    assert json.loads((tmp_path / "rep" / "throughput.json").read_text()) == slow
+
+
+def test_the_console_shows_part_k_of_n_elapsed_and_each_parts_progress(tmp_path, monkeypatch, capsys):
+    """'=== part k of N' before and after every part with the job's elapsed time; a grid part's runner
+    bar is labelled with its part; a part without a bar prints a heartbeat line while it runs."""
+    import time
+
+    monkeypatch.setattr(rep, "HEARTBEAT_FIRST_S", 0.2)
+    monkeypatch.setattr(rep, "HEARTBEAT_EVERY_S", 0.2)
+    quick = _module("_fake_prog.quick", {"x": 1})
+    slow = _module("_fake_prog.slow", {"x": 2})
+    real_run = slow.run
+
+    def slow_run(args):
+        time.sleep(1.0)
+        return real_run(args)
+
+    slow.run = slow_run
+    grid = types.ModuleType("_fake_prog.grid")
+    grid.add_parser = _module("_fake_prog.g", {}).add_parser
+
+    def grid_run(args):
+        from benchmarks.runner import Task, run_tasks
+
+        run_tasks([Task("benchmarks.runner:probe", {"i": i}, (("i", i),)) for i in range(3)], progress=True)
+        pathlib.Path(args.json).write_text(json.dumps({"x": 3}))
+
+    grid.run = grid_run
+    for m in (quick, slow, grid):
+        monkeypatch.setitem(sys.modules, m.__name__, m)
+    parts = [rep.Part("quick", "Q", module="_fake_prog.quick"), rep.Part("slow", "S", module="_fake_prog.slow"),
+             rep.Part("grid", "G", module="_fake_prog.grid")]
+    assert rep.run(_args(tmp_path / "rep"), parts=parts) == 0
+    cap = capsys.readouterr()
+    starts = re.findall(r"^=== part (\d) of 3: (\w+) \[([#.]+)\] (\w) \(job (\d+:\d\d)\)$", cap.out, re.M)
+    assert [s[:4] for s in starts] == [("1", "quick", "...", "Q"), ("2", "slow", "#..", "S"),
+                                        ("3", "grid", "##.", "G")]
+    ends = re.findall(r"^=== part (\d) of 3: (\w+): ok in (\d+\.\d) s \(job (\d+:\d\d)\)$", cap.out, re.M)
+    assert [e[:2] for e in ends] == [("1", "quick"), ("2", "slow"), ("3", "grid")]
+    assert float(ends[1][2]) >= 1.0
+    beats = re.findall(r"^    part 2 of 3: slow running, \d+:\d\d \(job \d+:\d\d\)$", cap.err, re.M)
+    assert 2 <= len(beats) <= 6  # every 0.2 s of the 1 s part
+    assert "part 3 of 3: grid: tasks (local)" in cap.err  # the runner's bar, labelled
+    assert rep.clock(5) == "0:05" and rep.clock(125.4) == "2:05" and rep.clock(3725) == "1:02:05"
+
+
+def test_the_machine_row_names_the_cpu_model(tmp_path, fake_parts, monkeypatch):
+    from benchmarks import _common
+
+    parts, _ = fake_parts
+    monkeypatch.setattr(_common, "machine", lambda: dict(MACHINE))
+    page, md = _run_fake(tmp_path, parts)
+    assert "| machine | 2 CPUs, Test CPU 9000, Linux-test |" in md
+    assert "<th>machine</th><td>2 CPUs, Test CPU 9000, Linux-test</td>" in page
+    vals = json.loads((tmp_path / "rep" / "reproduction_values.json").read_text())
+    assert vals["run"]["machine"] == "2 CPUs, Test CPU 9000, Linux-test"
+    # a machine block from before cpu_model: processor, else says it is unknown (never a bare "?")
+    assert _common.machine_line({"cpu_count": 4, "processor": "i386", "platform": "Darwin"}) == "4 CPUs, i386, Darwin"
+    assert _common.machine_line({"cpu_count": 2, "processor": "", "platform": "Linux"}) == \
+        "2 CPUs, CPU model unknown, Linux"
+
+
+def test_cpu_model_from_proc_cpuinfo_and_its_fallback(tmp_path, monkeypatch):
+    import platform
+
+    from benchmarks import _common
+
+    x86 = tmp_path / "x86"
+    x86.write_text("processor\t: 0\nvendor_id\t: AuthenticAMD\nmodel name\t: AMD EPYC 7B13 64-Core Processor\n\n"
+                   "processor\t: 1\nmodel name\t: AMD EPYC 7B13 64-Core Processor\n")
+    assert _common.cpu_model(x86) == "AMD EPYC 7B13 64-Core Processor"
+    hybrid = tmp_path / "hybrid"
+    hybrid.write_text("processor : 0\nmodel name : Big Core\n\nprocessor : 1\nmodel name : Little Core\n")
+    assert _common.cpu_model(hybrid) == "Big Core + Little Core"
+    arm = tmp_path / "arm"
+    arm.write_text("processor\t: 0\nBogoMIPS\t: 108.00\nCPU part\t: 0xd08\n\nHardware\t: BCM2835\n")
+    assert _common.cpu_model(arm) == "BCM2835"
+    monkeypatch.setattr(platform, "processor", lambda: "x86_64 Family 6")
+    monkeypatch.setattr(_common.sys, "platform", "linux")
+    assert _common.cpu_model(tmp_path / "missing") == "x86_64 Family 6"
+    monkeypatch.setattr(platform, "processor", lambda: "")
+    assert _common.cpu_model(tmp_path / "missing") is None
+    # this machine's block names a model when Linux's cpuinfo has one
+    real = pathlib.Path("/proc/cpuinfo")
+    if real.exists() and "model name" in real.read_text():
+        assert _common.machine()["cpu_model"]
+
+
+def test_ctrl_c_in_a_part_is_one_line_naming_the_part_and_the_rest(tmp_path, monkeypatch, capsys):
+    first = _module("_fake_int.first", {"x": 1})
+    second = _module("_fake_int.second", {"x": 2})
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    second.run = interrupted
+    for m in (first, second, _module("_fake_int.third", {"x": 3})):
+        monkeypatch.setitem(sys.modules, m.__name__, m)
+    parts = [rep.Part(n, n, module=f"_fake_int.{n}") for n in ("first", "second", "third")]
+    out = tmp_path / "rep"
+    with pytest.raises(SystemExit) as e:
+        rep.run(_args(out), parts=parts)
+    err = capsys.readouterr().err.splitlines()
+    assert e.value.code == 130 and len(err) == 1, err
+    assert err[0].startswith("report interrupted (Ctrl-C) in part 2 of 3: second after ")
+    assert f"the 1 part before it wrote its JSON in {out}, no page was written" in err[0]
+    assert err[0].endswith("(--parts second,third: the remaining parts alone)")
+    assert (out / "first.json").exists() and not (out / "index.html").exists()
