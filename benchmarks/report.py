@@ -468,7 +468,14 @@ def _select(parts: list[Part], only: str | None) -> list[Part]:
 
 
 def run(args: argparse.Namespace, parts: list[Part] | None = None) -> int:
+    from .runner import TableError, writable_dir
+
     out = pathlib.Path(args.out)
+    try:  # before any part runs: --out a file, under a file, or not writable is one line, exit 2
+        writable_dir(out, "--out")
+    except TableError as exc:
+        print(f"report: {exc}", file=sys.stderr, flush=True)
+        raise SystemExit(2) from None
     out.mkdir(parents=True, exist_ok=True)
     parts = _select(PARTS if parts is None else parts, getattr(args, "parts", None))
     if getattr(args, "render_only", False):

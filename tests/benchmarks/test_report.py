@@ -654,3 +654,16 @@ def test_ctrl_c_in_a_part_is_one_line_naming_the_part_and_the_rest(tmp_path, mon
     assert f"the 1 part before it wrote its JSON in {out}, no page was written" in err[0]
     assert err[0].endswith("(--parts second,third: the remaining parts alone)")
     assert (out / "first.json").exists() and not (out / "index.html").exists()
+
+
+def test_an_out_that_is_a_file_is_one_line_before_any_part(tmp_path, monkeypatch, capsys):
+    ran = _module("_fake_out.part", {"x": 1})
+    monkeypatch.setitem(sys.modules, "_fake_out.part", ran)
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    with pytest.raises(SystemExit) as e:
+        rep.run(_args(f / "rep"), parts=[rep.Part("part", "p", module="_fake_out.part")])
+    err = capsys.readouterr().err.splitlines()
+    assert e.value.code == 2 and err == [f"report: {f}: is a file, so --out {f / 'rep'} cannot be made under it; "
+                                         "--out must be a folder: choose another path (or move the file away)"]
+    assert ran.calls == []
