@@ -50,14 +50,16 @@ VEHICLE = "taurus-1994-field"
 #: library, and the free-rolling speed reference; "after_holdout": the same without the truth's own
 #: surface curve in the shape set (a curve the estimator has never seen)
 ESTIMATORS = ("before", "robust_tyre", "after", "after_holdout")
+#: the records' description of a column where it is not its keywords
+ESTIMATOR_LABELS = {"before": "report: eqs. 4-7, 13 hypotheses 0.25-0.85"}
 
 
 def estimator_kw(name: str) -> dict[str, Any]:
-    """MuIdConfig keywords of an estimator column (ENV_MU_DEFAULTS for "after")."""
-    from friction_env.estimation import ENV_MU_DEFAULTS
+    """MuIdConfig keywords of an estimator column (REPORT_MU for "before", ENV_MU_DEFAULTS for "after")."""
+    from friction_env.estimation import ENV_MU_DEFAULTS, REPORT_MU
 
-    return {"before": {}, "robust_tyre": {"robust": True, "hypotheses": "wide", "mode": "excitation",
-                                                    "evidence_corr_time_s": 0.25},
+    return {"before": dict(REPORT_MU), "robust_tyre": {"robust": True, "hypotheses": "wide", "mode": "excitation",
+                                                       "shapes": "tyre", "evidence_corr_time_s": 0.25},
             "after": dict(ENV_MU_DEFAULTS), "after_holdout": {**ENV_MU_DEFAULTS, "shapes": "holdout"}}[name]
 
 
@@ -135,13 +137,29 @@ def scored_samples(run: dict[str, Any], t: np.ndarray, vx_hat: np.ndarray, vx_tr
     return (np.asarray(t) >= run["onset_s"] + 1.0) & (np.asarray(vx_hat) >= 2.0) & (np.asarray(vx_true) >= 2.0)
 
 
-def score_run(run: dict[str, Any], df: Any, log: Any, est_kw: dict[str, Any]) -> dict[str, Any]:
+#: how the calibration's estimator starts: "truth" (the benchmark: the true initial state, as the
+#: report) or "measurement" (from the first measurement, as the offline CLI and the envs start)
+STARTS = ("truth", "measurement")
+
+
+def estimate_run(run: dict[str, Any], log: Any, est_kw: dict[str, Any], start: str = "truth") -> Any:
+    """The calibration estimator's output frame for a run's sensor log, started as ``start`` says."""
+    if start not in STARTS:
+        raise ValueError(f"start = {start!r}; allowed: {list(STARTS)}")
+    est, x0 = run_estimator(run, est_kw)
+    return est.run_log(log, x0_truth=x0 if start == "truth" else None)
+
+
+def score_run(run: dict[str, Any], df: Any, log: Any, est_kw: dict[str, Any], start: str = "truth",
+              estimates: Any = None) -> dict[str, Any]:
+    """A run's scored record: the calibration estimator (:func:`estimate_run`, started as ``start``
+    says) or ``estimates`` (an output frame of the same columns, e.g. the offline CLI's) against the
+    truth ``df``."""
     from friction_env import dynamics as D
     from friction_env.surfaces import NAMES, SURFACES
     from friction_env.tires import peak_slip
 
-    est, x0 = run_estimator(run, est_kw)
-    r = est.run_log(log, x0_truth=x0)
+    r = estimate_run(run, log, est_kw, start) if estimates is None else estimates
     rows = np.searchsorted(df.t_s.to_numpy(), r.t_s.to_numpy() - 1e-9)
     rows = np.minimum(rows, len(df) - 1)
     tr = df.iloc[rows]
@@ -255,8 +273,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
             rec[f] = (None if v is None else json.loads(v)) if f in _JSON_FIELDS else v
         records[row["estimator"]].append(rec)
     res: dict[str, Any] = {"machine": machine(), "n_runs": nr, "seed": seed, "vehicle": VEHICLE,
-                           "estimators": {k: estimator_kw(k) or "report: eqs. 4-7, 13 hypotheses 0.25-0.85"
-                                          for k in ESTIMATORS}, "goals": {k: f"{a} {b}" for k, (a, b) in GOALS.items()}}
+                           "estimators": {k: ESTIMATOR_LABELS.get(k, estimator_kw(k)) for k in ESTIMATORS},
+                           "goals": {k: f"{a} {b}" for k, (a, b) in GOALS.items()}}
     for name in ESTIMATORS:
         s = summarise(records[name])
         res[name] = s

@@ -53,8 +53,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 mu_cfg = MuIdConfig(weights=c["weights"], **ENV_MU_DEFAULTS)
             elif mode == "robust_tyre":  # the same, told that the tyre model is right (no curve-shape hypotheses)
                 mu_cfg = MuIdConfig(weights=c["weights"], **{**ENV_MU_DEFAULTS, "shapes": "tyre"})
-            else:
-                mu_cfg = MuIdConfig(weights=c["weights"], mode=mode)
+            else:  # the report's eqs. 4-7 (fixed P) and its excitation-aware variant
+                mu_cfg = MuIdConfig.report(weights=c["weights"], mode=mode)
             df, tr = run_case(truth, {"mu": mu_cfg})
             rec = metrics(c["case"], df, tr, {"figure": c["figure"], "mode": mode, "weights": c["weights"]})
             records.append(rec)

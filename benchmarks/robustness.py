@@ -24,13 +24,16 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     truth = fe.simulate(road=fe.FIG2_ROAD, brake_torque_Nm=3000.0, steer_rad=0.15, duration_s=3.0)
     plots = plots_dir(args)
     plt = pyplot() if plots is not None else None
-    variants = [
-        ("matched", {}, "simulation"),
-        ("mismatch_no_load_sensor", {"vehicle": TAURUS_1990_SIM_FULL_LOAD, "tire": "sti-p185-70r13"}, "simulation"),
-        ("mismatch_static_load_sensor", {"vehicle": TAURUS_1990_SIM_FULL_LOAD, "tire": "sti-p185-70r13",
-                                         "static_load_N": None}, SensorConfig(static_load_sensor=True)),
-    ]
     from friction_env.estimation import ENV_MU_DEFAULTS, MuIdConfig
+
+    report = MuIdConfig.report()  # the report's eqs. 4-7 (Figs. 11-12)
+    variants: list[tuple[str, dict[str, Any], Any]] = [
+        ("matched", {"mu": report}, "simulation"),
+        ("mismatch_no_load_sensor", {"vehicle": TAURUS_1990_SIM_FULL_LOAD, "tire": "sti-p185-70r13", "mu": report},
+         "simulation"),
+        ("mismatch_static_load_sensor", {"vehicle": TAURUS_1990_SIM_FULL_LOAD, "tire": "sti-p185-70r13",
+                                         "static_load_N": None, "mu": report}, SensorConfig(static_load_sensor=True)),
+    ]
 
     # the same three with the robust identification the envs use (ENV_MU_DEFAULTS)
     robust = MuIdConfig(weights="braking", **ENV_MU_DEFAULTS)

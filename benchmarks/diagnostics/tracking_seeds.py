@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         for seed in range(a.seeds):
             for mode in err:
                 cfg = (MuIdConfig(weights=c["weights"], **ENV_MU_DEFAULTS) if mode == "robust"
-                       else MuIdConfig(weights=c["weights"], mode="fixed"))
+                       else MuIdConfig.report(weights=c["weights"], mode="fixed"))
                 df, tr = run_case(truth, {"mu": cfg}, seed=seed)
                 err[mode].append(float(metrics(c["case"], df, tr)["abs_error_final"]))
         f, r = np.array(err["fixed"]), np.array(err["robust"])

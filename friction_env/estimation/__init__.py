@@ -5,6 +5,7 @@ from .estimator import (
     DEFAULT_HYPOTHESES,
     ENV_MU_DEFAULTS,
     FIELD_HYPOTHESES,
+    REPORT_MU,
     WEIGHT_PRESETS,
     EKFConfig,
     Estimator,
@@ -14,5 +15,5 @@ from .estimator import (
     results_frame,
 )
 
-__all__ = ["DEFAULT_HYPOTHESES", "ENV_MU_DEFAULTS", "FIELD_HYPOTHESES", "WEIGHT_PRESETS", "EKFConfig", "Estimator",
-           "EstimatorOutput", "MuIdConfig", "hypothesis_grid", "results_frame"]
+__all__ = ["DEFAULT_HYPOTHESES", "ENV_MU_DEFAULTS", "FIELD_HYPOTHESES", "REPORT_MU", "WEIGHT_PRESETS", "EKFConfig",
+           "Estimator", "EstimatorOutput", "MuIdConfig", "hypothesis_grid", "results_frame"]

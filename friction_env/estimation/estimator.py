@@ -8,15 +8,14 @@ and the benchmarks use; every sample goes through the compiled
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from .. import dynamics as D
-from .._validate import ConfigError, check_positive, check_range, reject_unknown_keys
+from .._validate import ConfigError, check_finite, check_positive, check_range, reject_unknown_keys
 from ..params import G_MPS2, VehicleParams, get_vehicle
 from ..sensors import SensorConfig, get_sensor_config
 from ..surfaces import NAMES as SURFACE_NAMES
@@ -24,6 +23,9 @@ from ..tires import TireParams, get_tire
 from . import core as C
 from .ekf_core import E_FD, E_FX, E_W, N_E
 from .mu_core import MODE_EXCITATION, MODE_FIXED, MODE_INTERVAL, SHAPE_TYRE
+
+if TYPE_CHECKING:  # pandas is imported where a frame is made (the offline CLI does not need it)
+    import pandas as pd
 
 #: weight matrices P (diagonal) of eq. (5). ``braking`` is the report's; the others are ours.
 WEIGHT_PRESETS: dict[str, tuple[float, ...]] = {
@@ -106,35 +108,46 @@ class EKFConfig:
         return s**2
 
 
-#: the robust identification the envs use by default (StackConfig's mu_* defaults, the offline CLI's
-#: ``--robust``, the benchmarks' "robust"/"after" columns): one source for all of them
+#: the robust identification: the default of :class:`MuIdConfig` (so of ``Estimator(...)``), of the envs
+#: (StackConfig's mu_* defaults), of the offline CLI and of the benchmarks' "robust"/"after" columns —
+#: one source for all of them
 ENV_MU_DEFAULTS: dict[str, Any] = {"robust": True, "mode": "interval", "hypotheses": "fine", "shapes": "library"}
+#: the report's eqs. 4-7 (fixed P, the report's grid for the vehicle, the tyre's curve family, no
+#: robust parts): :meth:`MuIdConfig.report`, the offline CLI's ``--report``; the reproduction
+#: benchmarks pin it
+REPORT_MU: dict[str, Any] = {"robust": False, "mode": "fixed", "hypotheses": None, "shapes": "tyre"}
 
 
 @dataclass(frozen=True)
 class MuIdConfig:
-    """Bayesian hypothesis selection (eqs. 4-7)."""
+    """Bayesian hypothesis selection (eqs. 4-7, with the robust identification by default).
 
-    #: None: 0.25-0.85 (0.25-0.90 for the field car); or a preset name ("report", "field", "wide")
-    hypotheses: tuple[float, ...] | str | None = None
+    The defaults are the envs' identification (:data:`ENV_MU_DEFAULTS`); the report's eqs. 4-7 are
+    ``MuIdConfig.report()`` (:data:`REPORT_MU`; keywords override either).
+    """
+
+    #: a preset name ("report", "field", "wide", "fine": 0.05-1.20 every 0.05), a strictly increasing
+    #: tuple, or None: the report's grid for the vehicle (0.25-0.85; 0.25-0.90 for the field car)
+    hypotheses: tuple[float, ...] | str | None = ENV_MU_DEFAULTS["hypotheses"]
     weights: str | tuple[float, ...] = "braking"  #: a WEIGHT_PRESETS name or the diagonal of P
     eps: float = 1e-5
     #: "fixed" (the report), "excitation" (excitation-aware: slip uncertainty linearised into the
     #: variance) or "interval" (each wheel's Fx compared with the curve's range over its slip interval)
-    mode: str = "fixed"
+    mode: str = ENV_MU_DEFAULTS["mode"]
     bad_wheels: tuple[str, ...] = ()  #: wheels whose speed sensor is known bad: left out
     #: below this estimated speed the posterior is held (no update): near standstill slip is
     #: noise over the regularising speed and the forces carry no friction information
     min_speed_mps: float = 2.0
     #: robust identification (beyond the report): observability-aware components for locked
     #: wheels, mismatch detection (the flag and fit figure are output either way), widening
-    #: towards the prior while mismatched. False: the report's eqs. 4-7 (reproduction default)
-    robust: bool = False
+    #: towards the prior while mismatched, the free-rolling speed reference, tempered evidence.
+    #: False: the report's eqs. 4-7
+    robust: bool = ENV_MU_DEFAULTS["robust"]
     #: curve families of the hypotheses (beyond the report): "tyre" — the configured tyre at each
     #: mu (the report's family); "library" — the tyre plus every library surface's Burckhardt curve
     #: scaled to each mu (joint (mu, shape) hypotheses, the mu marginal reported); or a tuple of
     #: names, "tyre" and/or surface names (friction_env.surfaces.NAMES)
-    shapes: str | tuple[str, ...] = "tyre"
+    shapes: str | tuple[str, ...] = ENV_MU_DEFAULTS["shapes"]
     #: prior probability of the configured tyre's family when other shapes are listed, in (0, 1);
     #: the rest is shared equally by the surface shapes (unused when "tyre" is not listed: the
     #: listed surfaces then share the prior equally)
@@ -202,6 +215,12 @@ class MuIdConfig:
         check_range("shape_prior_tyre", self.shape_prior_tyre, 0.0, 1.0, lo_open=True, hi_open=True)
         check_range("evidence_corr_time_s", self.evidence_corr_time_s, 0.0, 10.0, lo_open=True, unit="s")
 
+    @classmethod
+    def report(cls, **overrides: Any) -> MuIdConfig:
+        """The report's eqs. 4-7 (:data:`REPORT_MU`: fixed P, the report's grid for the vehicle, the
+        configured tyre's curve family, no robust parts); ``overrides`` are further MuIdConfig fields."""
+        return cls(**{**REPORT_MU, **overrides})
+
     def shape_names(self) -> tuple[str, ...]:
         """The curve families in the compiled order ("tyre" first when listed)."""
         if self.shapes == "tyre":
@@ -260,6 +279,59 @@ class EstimatorOutput:
     fit: float  #: the best hypothesis's mean squared normalised force residual per component
 
 
+#: a gap in time longer than this (s) starts a new segment: the estimator restarts from the first
+#: measurement after it (:meth:`Estimator.run_arrays`, the offline CLI's ``--max-gap-s``); shorter gaps
+#: are bridged by propagation without update
+DEFAULT_MAX_GAP_S = 2.0
+#: the largest allowed ``max_gap_s``: bridging costs one propagation step per sample time of the gap
+MAX_GAP_LIMIT_S = 60.0
+#: rows per compiled call (and per block of a bridged gap): bounds the scratch memory of long gaps
+BRIDGE_ROWS = 20_000
+#: static_load_N (a static load sensor's reading of m_s g) as a multiple of the model's sprung weight
+STATIC_LOAD_RANGE = (0.5, 2.0)
+
+
+@dataclass(frozen=True)
+class LogFrame:
+    """How :meth:`Estimator.run_arrays` walks a log's time stamps (:func:`frame_log`).
+
+    dts: per row, the last propagation interval before its update (0 at a segment start);
+    segment_starts: rows where the estimator (re)starts (row 0 and every row after a gap longer
+    than max_gap_s); bridged: rows after a gap longer than max_gap_factor sample times but at most
+    max_gap_s (propagated without update in sample-time steps first); n_extra: per bridged row,
+    floor(gap / sample time) (n_extra - 1 propagation-only steps, then the row's own)."""
+
+    sample_dt_s: float
+    dts: np.ndarray
+    segment_starts: np.ndarray
+    bridged: np.ndarray
+    n_extra: np.ndarray
+
+
+def frame_log(t: np.ndarray, sample_dt_s: float, max_gap_factor: float = 1.5,
+              max_gap_s: float | None = DEFAULT_MAX_GAP_S) -> LogFrame:
+    """Segments and bridged gaps of strictly increasing time stamps ``t`` (vectorised)."""
+    t = np.asarray(t, dtype=float)
+    if len(t) == 0:
+        raise ConfigError("the log has no rows")
+    ts = float(sample_dt_s)
+    if max_gap_s is not None:
+        check_range("max_gap_s", max_gap_s, max_gap_factor * ts, MAX_GAP_LIMIT_S, lo_open=True, unit="s")
+    d = np.diff(t)
+    dts = np.empty(len(t))
+    dts[0] = 0.0
+    dts[1:] = d
+    new_seg = d > max_gap_s if max_gap_s is not None else np.zeros(len(d), dtype=bool)
+    starts = np.concatenate([[0], np.nonzero(new_seg)[0] + 1]).astype(np.int64)
+    dts[starts] = 0.0
+    gap = (d > max_gap_factor * ts) & ~new_seg
+    bridged = (np.nonzero(gap)[0] + 1).astype(np.int64)
+    n_extra = np.floor(d[bridged - 1] / ts - 1e-9).astype(np.int64)
+    # the row's own step starts where the last propagation-only step ended
+    dts[bridged] = t[bridged] - (t[bridged - 1] + (n_extra - 1) * ts)
+    return LogFrame(ts, dts, starts, bridged, n_extra)
+
+
 class Estimator:
     """EKF + mu identification for one vehicle.
 
@@ -268,9 +340,14 @@ class Estimator:
     vehicle: the estimation model's vehicle (name, file or VehicleParams).
     tire: the identification tyre model (``sti`` by default).
     sensors: the sensor config whose Table 4 variances form R (and whose faults mark bad wheels).
-    ekf, mu: :class:`EKFConfig`, :class:`MuIdConfig` (or mappings with their field names).
-    static_load_N: a static load sensor reading of m_s g; normal forces then use it instead of
-        the model's sprung mass (report, Fig. 12).
+    ekf, mu: :class:`EKFConfig`, :class:`MuIdConfig` (or mappings with their field names); the
+        default ``mu`` is the envs' identification (:data:`ENV_MU_DEFAULTS`), ``MuIdConfig.report()``
+        the report's eqs. 4-7.
+    static_load_N: a static load sensor reading of m_s g [N], within STATIC_LOAD_RANGE x the model's
+        sprung weight; normal forces then use it instead of the model's sprung mass (report, Fig. 12).
+
+    :meth:`run_log` / :meth:`run_arrays` initialise themselves; before :meth:`step`, call
+    :meth:`reset` with the first measurement (``z0``, ``u0``) or a true state (``x0_truth``).
     """
 
     def __init__(self, vehicle: str | VehicleParams = "taurus-1990-sim", tire: str | TireParams = "sti",
@@ -287,8 +364,20 @@ class Estimator:
         self.hypotheses = np.asarray(hyps, dtype=float)
         self.p_model = self.vehicle.to_array()
         if static_load_N is not None:
-            ms = check_positive("static_load_N", static_load_N, "N") / G_MPS2
-            self.p_fz = self.vehicle.replace(mass_sprung_kg=ms).to_array()
+            ms_g = self.vehicle.mass_sprung_kg * G_MPS2
+            lo, hi = STATIC_LOAD_RANGE
+            load = check_finite("static_load_N", static_load_N)
+            if not lo * ms_g <= load <= hi * ms_g:
+                raise ConfigError(f"static_load_N = {load:g} N is outside the allowed range [{lo * ms_g:.0f}, "
+                                  f"{hi * ms_g:.0f}] N ({lo:g}-{hi:g} x the sprung weight m_s g = {ms_g:.0f} N of "
+                                  f"the model {self.vehicle.name!r}); it is the static load sensor's reading of m_s g "
+                                  "in N")
+            ms = load / G_MPS2
+            try:
+                self.p_fz = self.vehicle.replace(mass_sprung_kg=ms).to_array()
+            except ConfigError as e:
+                raise ConfigError(f"static_load_N = {load:g} N: the model {self.vehicle.name!r} with that sprung "
+                                  f"mass is invalid ({e})") from None
         else:
             self.p_fz = self.p_model
         self.q = self.ekf.q_diag()
@@ -313,7 +402,8 @@ class Estimator:
     def reset(self, z0: np.ndarray | None = None, u0: np.ndarray | None = None,
               x0_truth: np.ndarray | None = None) -> None:
         """Initialise: from a true 9-state (report: "initialised with the true state") when
-        given, else from the first measurement z0 (8,) and inputs u0 (6,)."""
+        given, else from the first measurement z0 (8,) and inputs u0 (6,). With neither the
+        estimator is not initialised and :meth:`step` raises."""
         self.xa = np.zeros(N_E)
         self.P = np.diag(self.p0)
         if x0_truth is not None:
@@ -322,6 +412,7 @@ class Estimator:
             self.xa[E_W:E_W + 4] = x[D.X_W:D.X_W + 4]
         elif z0 is not None:  # the same start-up as the compiled re-initialisation
             C.reinit_from_measurement(self.xa, self.P, np.asarray(z0, dtype=float), self.p_model, self.p0)
+        self.initialised = x0_truth is not None or z0 is not None
         self.prob = np.full(len(self.hypotheses), 1.0 / len(self.hypotheses))
         self.health = np.zeros(C.health_size(len(self.hypotheses), self.n_shapes))
         self.u_prev = np.zeros(D.N_U) if u0 is None else self._u6(u0)
@@ -338,7 +429,12 @@ class Estimator:
     def step(self, z: np.ndarray, u: np.ndarray, valid: np.ndarray | None = None,
              dt_s: float | None = None, update: bool = True) -> EstimatorOutput:
         """Advance one sample: propagate over dt_s (default the sample time) with the previous
-        inputs, update with z (8,) where valid, identify mu."""
+        inputs, update with z (8,) where valid, identify mu. Needs an initialised estimator
+        (:meth:`reset` with ``z0``/``u0`` or ``x0_truth``)."""
+        if not self.initialised:
+            raise ConfigError("Estimator.step: the estimator is not initialised; call reset(z0=first measurement "
+                              "(8,), u0=its inputs (5,) or (6,)) or reset(x0_truth=true state) first (run_log and "
+                              "run_arrays initialise themselves)")
         u6 = self._u6(u)
         zz = np.asarray(z, dtype=float)
         vv = np.ones(8, dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
@@ -355,85 +451,143 @@ class Estimator:
                                float(o[C.O_MU_LO90]), float(o[C.O_MU_HI90]), bool(o[C.O_MISMATCH]), float(o[C.O_FIT]))
 
     # ------------------------------------------------------------------ whole logs
-    def run_arrays(self, t: np.ndarray, Z: np.ndarray, Uin: np.ndarray, valid: np.ndarray | None = None,
-                   x0_truth: np.ndarray | None = None, max_gap_factor: float = 1.5, progress: Any = None,
-                   chunk: int | None = None, sample_dt_s: float | None = None) -> dict[str, np.ndarray]:
-        """Process a whole log in compiled loops (``chunk`` rows each; ``progress`` a tqdm bar).
-        A gap (dt > max_gap_factor x the sample time) is bridged by propagating without update
-        in sample-time steps. The sample time defaults to the EKF config's."""
+    def _write_start(self, i: int, X: np.ndarray, P: np.ndarray, PR: np.ndarray, O: np.ndarray) -> None:
+        """Row i of the output buffers: the estimator as (re)initialised (the prior's moments)."""
+        X[i] = self.xa
+        P[i] = np.diag(self.P)
+        PR[i] = self.prob
+        O[i] = 0.0
+        O[i, C.O_MU_HAT] = float(self.prob @ self.hypotheses)
+        O[i, C.O_MU_STD] = float(np.sqrt(self.prob @ (self.hypotheses - O[i, C.O_MU_HAT]) ** 2))
+        O[i, C.O_MU_LO90], O[i, C.O_MU_HI90] = C.credible_set(self.prob, self.hypotheses, 0.9)
+        O[i, C.O_NIS] = np.nan
+
+    def _bridge(self, k: int, t: np.ndarray, U6: np.ndarray, Z: np.ndarray, V: np.ndarray, ts: float,
+                n_extra: int) -> None:
+        """The n_extra - 1 propagation-only steps (held inputs, no update) from row k-1 towards row k,
+        at t[k-1] + j ts, in blocks of at most BRIDGE_ROWS rows (outputs discarded)."""
+        j0 = 0
+        while j0 < n_extra - 1:
+            j1 = min(n_extra - 1, j0 + BRIDGE_ROWS)
+            m = j1 - j0 + 1
+            tt = t[k - 1] + np.arange(j0, j1 + 1) * ts
+            dts = np.concatenate([[0.0], np.diff(tt)])
+            C.estimate_log(self.xa, self.P, self.prob, self.health, np.repeat(U6[k - 1:k], m, axis=0),
+                           np.repeat(Z[k - 1:k], m, axis=0), np.repeat(V[k - 1:k], m, axis=0), dts,
+                           np.zeros(m, dtype=bool), self.model, self._ws, np.zeros((m, N_E)), np.zeros((m, N_E)),
+                           np.zeros((m, len(self.hypotheses))), np.zeros((m, C.N_OUT)))
+            j0 = j1
+
+    def iter_arrays(self, t: np.ndarray, Z: np.ndarray, Uin: np.ndarray, valid: np.ndarray | None = None,
+                    x0_truth: np.ndarray | None = None, max_gap_factor: float = 1.5, chunk: int | None = None,
+                    sample_dt_s: float | None = None, max_gap_s: float | None = DEFAULT_MAX_GAP_S,
+                    frame: LogFrame | None = None) -> Iterator[dict[str, np.ndarray]]:
+        """:meth:`run_arrays` chunk by chunk: yields the results of ``chunk`` rows at a time (all
+        rows at once for None) — the same keys as :meth:`run_arrays`, for rows ``rows[0]..rows[1]-1``
+        (key ``rows``). The arrays of a chunk are fresh (they may be kept)."""
         t = np.asarray(t, dtype=float)
         Z = np.asarray(Z, dtype=float)
         U6 = np.column_stack([Uin, np.zeros(len(Uin))]) if Uin.shape[1] == 5 else np.asarray(Uin, dtype=float)
         V = np.ones(Z.shape, dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
-        # expand gaps into propagation-only rows
-        ts = self.ekf.sample_dt_s if sample_dt_s is None else float(sample_dt_s)
-        rows = [0]
-        upd = [True]
-        tt = [t[0]]
-        for k in range(1, len(t)):
-            gap = t[k] - t[k - 1]
-            if gap > max_gap_factor * ts:
-                n_extra = int(np.floor(gap / ts - 1e-9))
-                for j in range(1, n_extra):
-                    rows.append(k - 1)
-                    upd.append(False)
-                    tt.append(t[k - 1] + j * ts)
-            rows.append(k)
-            upd.append(True)
-            tt.append(t[k])
-        idx = np.asarray(rows)
-        tt_a = np.asarray(tt)
-        dts = np.concatenate([[0.0], np.diff(tt_a)])
-        Ze, Ue, Ve = Z[idx], U6[idx], V[idx]
-        self.reset(z0=Z[0], u0=U6[0], x0_truth=x0_truth)
-        n = len(idx)
+        n = len(t)
+        if frame is None:
+            ts = self.ekf.sample_dt_s if sample_dt_s is None else float(sample_dt_s)
+            frame = frame_log(t, ts, max_gap_factor, max_gap_s)
+        ts = frame.sample_dt_s
+        upd = np.ones(n, dtype=bool)
+        J = len(self.hypotheses)
+        # rows where a compiled run must stop: segment starts (reset) and bridged rows (gap first)
+        starts = set(frame.segment_starts.tolist())
+        extra = dict(zip(frame.bridged.tolist(), frame.n_extra.tolist()))
+        breaks = np.union1d(frame.segment_starts, frame.bridged)
+        step = n if chunk is None else max(int(chunk), 1)
+        for c0 in range(0, n, step):
+            c1 = min(n, c0 + step)
+            m = c1 - c0
+            # buffers hold rows c0-1 .. c1-1; row c0-1 (index 0) is only the compiled loop's previous row
+            X = np.zeros((m + 1, N_E))
+            Pd = np.zeros((m + 1, N_E))
+            PR = np.zeros((m + 1, J))
+            O = np.zeros((m + 1, C.N_OUT))
+            cuts = breaks[(breaks >= c0) & (breaks < c1)].tolist()
+            a = c0
+            for b in [*cuts, c1]:
+                # rows a .. b-1 carry no break except possibly at a (handled before the run)
+                if a < b:
+                    lo = a
+                    if a in starts:
+                        self.reset(z0=Z[a], u0=U6[a], x0_truth=x0_truth if a == 0 else None)
+                        self._write_start(a - c0 + 1, X, Pd, PR, O)
+                        lo = a + 1
+                    elif a in extra:
+                        self._bridge(a, t, U6, Z, V, ts, extra[a])
+                    if lo < b:
+                        sl = slice(lo - 1, b)
+                        ob = slice(lo - 1 - c0 + 1, b - c0 + 1)
+                        C.estimate_log(self.xa, self.P, self.prob, self.health, U6[sl], Z[sl], V[sl],
+                                       frame.dts[sl], upd[sl], self.model, self._ws, X[ob], Pd[ob], PR[ob], O[ob])
+                a = b
+            self.u_prev = U6[c1 - 1].copy()
+            yield {"t_s": t[c0:c1], "x": X[1:], "P_diag": Pd[1:], "prob": PR[1:], "out": O[1:],
+                   "source_row": np.arange(c0, c1), "rows": np.array([c0, c1])}
+
+    def run_arrays(self, t: np.ndarray, Z: np.ndarray, Uin: np.ndarray, valid: np.ndarray | None = None,
+                   x0_truth: np.ndarray | None = None, max_gap_factor: float = 1.5, progress: Any = None,
+                   chunk: int | None = None, sample_dt_s: float | None = None,
+                   max_gap_s: float | None = DEFAULT_MAX_GAP_S) -> dict[str, np.ndarray]:
+        """Process a whole log in compiled loops (``chunk`` rows each; ``progress`` a tqdm bar).
+
+        The estimator starts from ``x0_truth`` when given, else from the first measurement. A gap
+        (dt > max_gap_factor x the sample time) up to ``max_gap_s`` is bridged by propagating with
+        the held inputs, without update, in sample-time steps; a longer gap starts a new segment:
+        the estimator restarts from the first measurement after it (None: every gap is bridged,
+        at one propagation step per sample time of the gap). The sample time defaults to the EKF
+        config's. Memory: the outputs, plus at most BRIDGE_ROWS rows of scratch for a gap."""
+        t = np.asarray(t, dtype=float)
+        n = len(t)
         X_out = np.zeros((n, N_E))
         P_out = np.zeros((n, N_E))
         PR = np.zeros((n, len(self.hypotheses)))
         O = np.zeros((n, C.N_OUT))
-        X_out[0] = self.xa
-        P_out[0] = np.diag(self.P)
-        PR[0] = self.prob
-        O[0, C.O_MU_HAT] = float(self.prob @ self.hypotheses)
-        O[0, C.O_MU_STD] = float(np.sqrt(self.prob @ (self.hypotheses - O[0, C.O_MU_HAT]) ** 2))
-        O[0, C.O_MU_LO90], O[0, C.O_MU_HI90] = C.credible_set(self.prob, self.hypotheses, 0.9)
-        O[0, C.O_NIS] = np.nan
-        upd_a = np.asarray(upd)
-        step = n if chunk is None else max(int(chunk), 1)
-        for a in range(1, n, step):
-            b = min(n, a + step)
-            sl = slice(a - 1, b)
-            C.estimate_log(self.xa, self.P, self.prob, self.health, Ue[sl], Ze[sl], Ve[sl], dts[sl], upd_a[sl],
-                           self.model, self._ws, X_out[sl], P_out[sl], PR[sl], O[sl])
+        ts = self.ekf.sample_dt_s if sample_dt_s is None else float(sample_dt_s)
+        frame = frame_log(t, ts, max_gap_factor, max_gap_s)
+        for r in self.iter_arrays(t, Z, Uin, valid, x0_truth=x0_truth, chunk=chunk, frame=frame):
+            a, b = (int(v) for v in r["rows"])
+            X_out[a:b], P_out[a:b], PR[a:b], O[a:b] = r["x"], r["P_diag"], r["prob"], r["out"]
             if progress is not None:
                 progress.update(b - a)
-        self.u_prev = Ue[-1].copy()
-        keep = np.asarray(upd)
-        return {"t_s": tt_a[keep], "x": X_out[keep], "P_diag": P_out[keep], "prob": PR[keep], "out": O[keep],
-                "source_row": idx[keep]}
+        return {"t_s": t, "x": X_out, "P_diag": P_out, "prob": PR, "out": O, "source_row": np.arange(n),
+                "segment_starts": frame.segment_starts}
 
-    def run_log(self, log: pd.DataFrame, x0_truth: np.ndarray | None = None) -> pd.DataFrame:
+    def run_log(self, log: pd.DataFrame, x0_truth: np.ndarray | None = None,
+                max_gap_s: float | None = DEFAULT_MAX_GAP_S) -> pd.DataFrame:
         """Estimates for a sensor-log DataFrame (:data:`friction_env.sensors.LOG_COLUMNS`)."""
         t, Z, valid, Uin = log_arrays(log)
-        return results_frame(self.run_arrays(t, Z, Uin, valid, x0_truth=x0_truth), self.hypotheses)
+        return results_frame(self.run_arrays(t, Z, Uin, valid, x0_truth=x0_truth, max_gap_s=max_gap_s),
+                             self.hypotheses)
 
 
-def log_arrays(log: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(t, z, valid, inputs) from a sensor-log frame. A channel is invalid at a sample where it
-    is NaN or its ``valid_omega_<w>`` flag is 0; NaN samples are zeroed (never used)."""
+def log_arrays(log: pd.DataFrame | Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(t, z, valid, inputs) from a sensor-log frame (or a mapping of column arrays). A channel is
+    invalid at a sample where it is not finite or its ``valid_omega_<w>`` flag is 0; such samples
+    are zeroed (never used)."""
     from ..sensors import INPUT_NAMES, Z_NAMES
 
-    Z = log[list(Z_NAMES)].to_numpy(dtype=float)
+    def col(c: str, dtype: Any = float) -> np.ndarray:
+        v = log[c]
+        return v.to_numpy(dtype=dtype) if hasattr(v, "to_numpy") else np.asarray(v, dtype=dtype)
+
+    Z = np.column_stack([col(c) for c in Z_NAMES])
     valid = np.isfinite(Z)
     Z = np.where(valid, Z, 0.0)
     for i, w in enumerate(D.WHEELS):
         c = f"valid_omega_{w}"
-        if c in log.columns:
-            valid[:, 2 + i] &= log[c].to_numpy(dtype=bool)
-    Uin = log[list(INPUT_NAMES)].to_numpy(dtype=float)
-    if "drive_torque_Nm" in log.columns:
-        Uin = np.column_stack([Uin, log["drive_torque_Nm"].to_numpy(dtype=float)])
-    return log["t_s"].to_numpy(dtype=float), Z, valid, Uin
+        if c in log:
+            valid[:, 2 + i] &= col(c, bool)
+    Uin = np.column_stack([col(c) for c in INPUT_NAMES])
+    if "drive_torque_Nm" in log:
+        Uin = np.column_stack([Uin, col("drive_torque_Nm")])
+    return col("t_s"), Z, valid, Uin
 
 
 STATE_COLUMNS = ["vx_hat_mps", "vy_hat_mps", "r_hat_radps", "p_hat_radps", "phi_hat_rad"] + \
@@ -445,29 +599,46 @@ def prob_column(mu: float) -> str:
     return f"prob_mu_{mu:.2f}"
 
 
-def results_frame(res: dict[str, np.ndarray], hyps: Sequence[float] | np.ndarray) -> pd.DataFrame:
-    """Documented output columns of the offline estimator (see docs/estimation.md)."""
+def results_columns(hyps: Sequence[float] | np.ndarray) -> list[str]:
+    """The output column names of the offline estimator, in order (see docs/estimation.md)."""
+    cols = ["t_s", *STATE_COLUMNS]
+    for w in D.WHEELS:
+        cols += [f"slip_{w}_hat", f"alpha_{w}_hat_rad", f"v_{w}_hat_mps", f"Fz_{w}_hat_N"]
+    cols += ["mu_hat", "mu_std", "mu_lo90", "mu_hi90", "mismatch", "fit_quality"]
+    cols += [prob_column(h) for h in hyps]
+    return cols + ["nis", "nis_dof", "diverged"]
+
+
+def results_arrays(res: Mapping[str, np.ndarray], hyps: Sequence[float] | np.ndarray,
+                   columns: Sequence[str] | None = None) -> dict[str, np.ndarray]:
+    """The output columns (:func:`results_columns`, or ``columns`` of them, in their order) as 1-D
+    arrays (views where possible) of a :meth:`Estimator.run_arrays` / ``iter_arrays`` result."""
     O = res["out"]
-    data: dict[str, Any] = {"t_s": res["t_s"]}
+    src: dict[str, Any] = {"t_s": lambda: res["t_s"]}
     for j, c in enumerate(STATE_COLUMNS):
-        data[c] = res["x"][:, j]
+        src[c] = lambda j=j: res["x"][:, j]
     for i, w in enumerate(D.WHEELS):
-        data[f"slip_{w}_hat"] = O[:, C.O_S + i]
-        data[f"alpha_{w}_hat_rad"] = O[:, C.O_ALPHA + i]
-        data[f"v_{w}_hat_mps"] = O[:, C.O_V + i]
-        data[f"Fz_{w}_hat_N"] = O[:, C.O_FZ + i]
-    data["mu_hat"] = O[:, C.O_MU_HAT]
-    data["mu_std"] = O[:, C.O_MU_STD]
-    data["mu_lo90"] = O[:, C.O_MU_LO90]
-    data["mu_hi90"] = O[:, C.O_MU_HI90]
-    data["mismatch"] = O[:, C.O_MISMATCH].astype(bool)
-    data["fit_quality"] = O[:, C.O_FIT]
+        src[f"slip_{w}_hat"] = lambda i=i: O[:, C.O_S + i]
+        src[f"alpha_{w}_hat_rad"] = lambda i=i: O[:, C.O_ALPHA + i]
+        src[f"v_{w}_hat_mps"] = lambda i=i: O[:, C.O_V + i]
+        src[f"Fz_{w}_hat_N"] = lambda i=i: O[:, C.O_FZ + i]
+    src["mu_hat"] = lambda: O[:, C.O_MU_HAT]
+    src["mu_std"] = lambda: O[:, C.O_MU_STD]
+    src["mu_lo90"] = lambda: O[:, C.O_MU_LO90]
+    src["mu_hi90"] = lambda: O[:, C.O_MU_HI90]
+    src["mismatch"] = lambda: O[:, C.O_MISMATCH].astype(bool)
+    src["fit_quality"] = lambda: O[:, C.O_FIT]
     for j, h in enumerate(hyps):
-        data[prob_column(h)] = res["prob"][:, j]
-    data["nis"] = O[:, C.O_NIS]
-    data["nis_dof"] = O[:, C.O_NIS_DOF]
-    data["diverged"] = O[:, C.O_DIVERGED].astype(bool)
-    return pd.DataFrame(data)
+        src[prob_column(h)] = lambda j=j: res["prob"][:, j]
+    src["nis"] = lambda: O[:, C.O_NIS]
+    src["nis_dof"] = lambda: O[:, C.O_NIS_DOF]
+    src["diverged"] = lambda: O[:, C.O_DIVERGED].astype(bool)
+    names = list(src) if columns is None else list(columns)
+    return {c: src[c]() for c in names}
 
 
+def results_frame(res: Mapping[str, np.ndarray], hyps: Sequence[float] | np.ndarray) -> pd.DataFrame:
+    """Documented output columns of the offline estimator (see docs/estimation.md)."""
+    import pandas as pd
 
+    return pd.DataFrame(results_arrays(res, hyps))

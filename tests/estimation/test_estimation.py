@@ -8,7 +8,7 @@ from scipy.stats import chi2
 
 import friction_env as fe
 from friction_env.estimate import LogError, main, process_log, validate_log
-from friction_env.estimation import EKFConfig, Estimator, MuIdConfig
+from friction_env.estimation import ENV_MU_DEFAULTS, REPORT_MU, EKFConfig, Estimator, MuIdConfig
 from friction_env.estimation import decision as dec
 from friction_env.estimation import ekf_core as K
 from friction_env.estimation import mu_core as MC
@@ -18,6 +18,7 @@ from friction_env.tires import STI_TAURUS, peak_slip
 X0 = np.zeros(22)
 X0[0] = 24.6
 X0[5:9] = 24.6 / 0.32
+REPORT = MuIdConfig.report()  # the report's eqs. 4-7: what the EKF and Fig. 2 checks below reproduce
 
 
 def _dense(rows, cols, vals, n, shape):
@@ -178,7 +179,7 @@ def test_nis_consistent_on_simulated_data():
     cfg = EKFConfig(q_omega=0.01, q_force=1e2, q_force_rate=1e5, q_r=1e-6, q_p=5e-6)
     nis = []
     for seed in range(4):
-        df = Estimator(ekf=cfg).run_log(sensor_log(truth, "simulation", seed=seed), x0_truth=X0)
+        df = Estimator(ekf=cfg, mu=REPORT).run_log(sensor_log(truth, "simulation", seed=seed), x0_truth=X0)
         nis += list(df.nis[40:])
     nis = np.asarray(nis)
     lo, hi = chi2.ppf([0.025, 0.975], 8)
@@ -189,7 +190,7 @@ def test_nis_consistent_on_simulated_data():
 
 def test_fig2_ekf_tracks_and_mu_follows_steps():
     truth = fe.simulate(road=fe.FIG2_ROAD, brake_torque_Nm=3000.0, steer_rad=0.15, duration_s=3.0)
-    df = Estimator().run_log(sensor_log(truth, "simulation", seed=0), x0_truth=X0)
+    df = Estimator(mu=REPORT).run_log(sensor_log(truth, "simulation", seed=0), x0_truth=X0)
     idx = np.searchsorted(truth.t_s, df.t_s)
     tr = truth.iloc[idx].reset_index(drop=True)
     assert np.corrcoef(df.Fy_f_hat_N, tr.Fy_fl_N + tr.Fy_fr_N)[0, 1] > 0.9
@@ -256,7 +257,7 @@ def test_offline_cli_equals_in_process(tmp_path, log_and_truth):
     log.to_csv(p, index=False)
     assert main([str(p), "--vehicle", "taurus-1990-sim", "--out", str(out), "--no-progress"]) == 0
     cli = pd.read_csv(out)
-    ref = Estimator("taurus-1990-sim").run_log(pd.read_csv(p))
+    ref = Estimator("taurus-1990-sim").run_log(pd.read_csv(p))  # both the envs' identification
     assert list(cli.columns) == list(ref.columns)
     np.testing.assert_allclose(cli.drop(columns=["diverged"]).to_numpy(dtype=float),
                                ref.drop(columns=["diverged"]).to_numpy(dtype=float), rtol=1e-9, atol=1e-9,
@@ -319,14 +320,14 @@ def test_sample_time_up_to_0p1s_and_divergence_is_flagged_not_nan():
     sens = SIMULATION.replace(sample_dt_s=0.1)
     cfg = EKFConfig(sample_dt_s=0.1)
     assert cfg.n_substeps == 4
-    df = Estimator(sensors=sens, ekf=cfg).run_log(sensor_log(truth, sens, seed=0), x0_truth=X0)
+    df = Estimator(sensors=sens, ekf=cfg, mu=REPORT).run_log(sensor_log(truth, sens, seed=0), x0_truth=X0)
     for t_end, mu in [(0.5, 0.3), (1.5, 0.85), (2.25, 0.3), (3.0, 0.5)]:
         k = np.searchsorted(df.t_s, t_end - 1e-9) - 1
         assert abs(df.mu_hat[k] - mu) <= 0.05
     assert not df.diverged.any()
     # one RK4 step per 0.1 s sample is not enough: the filter diverges, is re-initialised from
     # the measurement and flags it, and nothing non-finite comes out
-    bad = Estimator(sensors=sens, ekf=EKFConfig(sample_dt_s=0.1, n_substeps=1)).run_log(
+    bad = Estimator(sensors=sens, ekf=EKFConfig(sample_dt_s=0.1, n_substeps=1), mu=REPORT).run_log(
         sensor_log(truth, sens, seed=0), x0_truth=X0)
     assert bad.diverged.any()
     assert np.isfinite(bad.drop(columns=["nis"]).to_numpy(dtype=float)).all()
@@ -340,3 +341,90 @@ def test_stopping_distance_prediction_matches_controlled_stop():
     assert sim["stopped"] and sim["stable"]
     pred = dec.stopping_distance(v0, 0.5).value
     assert abs(pred - sim["distance_x_m"]) <= 0.93  # the report's maximum prediction error
+
+
+# ----------------------------------------------------------------- defaults, initialisation, gaps
+def test_the_default_identification_is_the_envs_and_the_report_is_one_call_away():
+    from friction_env.stack.vehicle import StackConfig
+
+    assert MuIdConfig() == MuIdConfig(**ENV_MU_DEFAULTS)
+    sc = StackConfig()
+    assert MuIdConfig(weights=sc.mu_weights, mode=sc.mu_mode, hypotheses=sc.mu_hypotheses, robust=sc.mu_robust,
+                      min_speed_mps=sc.mu_min_speed_mps, shapes=sc.mu_shapes) == MuIdConfig()
+    est = Estimator()
+    assert est.mu == MuIdConfig() and len(est.hypotheses) == 24 and est.n_shapes == 8 and est.mu.robust
+    rep = MuIdConfig.report()
+    assert (rep.robust, rep.mode, rep.hypotheses, rep.shapes) == (False, "fixed", None, "tyre")
+    assert MuIdConfig.report(mode="excitation").mode == "excitation" and not MuIdConfig.report(mode="excitation").robust
+    assert len(Estimator(mu=rep).hypotheses) == 13 and len(Estimator("taurus-1994-field", mu=rep).hypotheses) == 14
+    assert MuIdConfig(**REPORT_MU) == rep
+
+
+def test_step_before_initialisation_raises_naming_reset():
+    est = Estimator()
+    with pytest.raises(fe.ConfigError, match=r"not initialised; call reset\(z0="):
+        est.step(np.zeros(8), np.zeros(5))
+    est.reset(x0_truth=X0)
+    est.step(np.r_[0.0, 0.0, X0[5:9], 0.0, 0.0], np.zeros(5))
+    est.reset()
+    with pytest.raises(fe.ConfigError, match="x0_truth"):
+        est.step(np.zeros(8), np.zeros(5))
+
+
+def test_static_load_out_of_range_names_static_load_n():
+    with pytest.raises(fe.ConfigError, match=r"static_load_N = 1e\+308 N is outside the allowed range"):
+        Estimator(static_load_N=1e308)
+    with pytest.raises(fe.ConfigError, match="static_load_N"):
+        Estimator(static_load_N=float("nan"))
+    with pytest.raises(fe.ConfigError, match="static_load_N"):
+        Estimator(static_load_N=-1.0)
+    Estimator(static_load_N=fe.TAURUS_1990_SIM.mass_sprung_kg * 9.80665)
+
+
+def test_a_bridged_gap_is_propagation_without_update_step_by_step(log_and_truth):
+    """run_arrays across gaps equals the step API walking the same propagation-only steps."""
+    log, _ = log_and_truth
+    from friction_env.sensors import INPUT_NAMES, Z_NAMES
+
+    keep = np.r_[0:40, 52:70, 72:len(log)]  # two gaps: 13 and 3 sample times
+    g = log.iloc[keep].reset_index(drop=True)
+    ref = Estimator().run_log(g)
+    est = Estimator()
+    Z = g[list(Z_NAMES)].to_numpy()
+    U = g[list(INPUT_NAMES)].to_numpy()
+    t = g.t_s.to_numpy()
+    ts = est.ekf.sample_dt_s
+    est.reset(z0=Z[0], u0=U[0])
+    mus = []
+    for k in range(1, len(g)):
+        prev = t[k - 1]
+        gap = t[k] - t[k - 1]
+        if gap > 1.5 * ts:
+            for j in range(1, int(np.floor(gap / ts - 1e-9))):
+                tj = t[k - 1] + j * ts
+                est.step(Z[k - 1], U[k - 1], dt_s=tj - prev, update=False)
+                prev = tj
+        mus.append(est.step(Z[k], U[k], dt_s=t[k] - prev).mu_hat)
+    np.testing.assert_allclose(mus, ref.mu_hat[1:], rtol=1e-12)
+
+
+def test_a_gap_longer_than_max_gap_s_restarts_the_estimator(log_and_truth):
+    log, _ = log_and_truth
+    g = log.copy()
+    g.loc[80:, "t_s"] += 10.0
+    r = Estimator().run_arrays(*_arrays(g))
+    assert list(r["segment_starts"]) == [0, 80]
+    tail = Estimator().run_log(g.iloc[80:].reset_index(drop=True))
+    np.testing.assert_allclose(r["out"][80:, 0], tail.mu_hat, rtol=1e-12)
+    # without the limit the same gap is bridged (400 propagation steps) and the state carries over
+    r2 = Estimator().run_arrays(*_arrays(g), max_gap_s=None)
+    assert list(r2["segment_starts"]) == [0] and not np.allclose(r2["out"][80:, 0], tail.mu_hat)
+    with pytest.raises(fe.ConfigError, match="max_gap_s"):
+        Estimator().run_arrays(*_arrays(g), max_gap_s=0.01)
+
+
+def _arrays(log):
+    from friction_env.estimation.estimator import log_arrays
+
+    t, Z, valid, U = log_arrays(log)
+    return t, Z, U, valid

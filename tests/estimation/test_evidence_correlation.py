@@ -9,7 +9,7 @@ import friction_env as fe
 from benchmarks._est import run_case
 from benchmarks.diagnostics.force_error_correlation import evidence_tau, integrated_autocorrelation_time
 from friction_env._validate import ConfigError
-from friction_env.estimation import ENV_MU_DEFAULTS, MuIdConfig
+from friction_env.estimation import ENV_MU_DEFAULTS, REPORT_MU, MuIdConfig
 from friction_env.estimation import core as C
 
 
@@ -45,7 +45,7 @@ def test_the_correlation_time_reaches_the_robust_update_only(fig2_truth):
     assert untempered.mu_std < default.mu_std < slow.mu_std
     assert abs(default.mu_hat - 0.5) < abs(slow.mu_hat - 0.5)
     # the report's estimator does not temper: the value changes nothing there
-    a, b = final(evidence_corr_time_s=1.0), final(evidence_corr_time_s=0.025)
+    a, b = final(**REPORT_MU, evidence_corr_time_s=1.0), final(**REPORT_MU, evidence_corr_time_s=0.025)
     assert a.mu_hat == b.mu_hat and a.mu_std == b.mu_std
 
 

@@ -12,7 +12,7 @@ import pytest
 
 import friction_env as fe
 from friction_env import dynamics as D
-from friction_env.estimation import ENV_MU_DEFAULTS, Estimator, MuIdConfig
+from friction_env.estimation import ENV_MU_DEFAULTS, REPORT_MU, Estimator, MuIdConfig
 from friction_env.sensors import sensor_log
 
 VEH = fe.get_vehicle("taurus-1994-field")
@@ -53,8 +53,8 @@ def test_never_confidently_wrong_on_the_issue_cases(mu, tb, est_vehicle, grade):
 
 
 def test_the_report_estimator_is_confidently_wrong_there_and_the_flag_says_so():
-    # the reproduction default is unchanged: locked wheels on mu 0.5 read ~0.8-0.9, narrowly
-    last = _final(0.5, 6000.0, {})
+    # the report's eqs. 4-7: locked wheels on mu 0.5 read ~0.8-0.9, narrowly
+    last = _final(0.5, 6000.0, REPORT_MU)
     assert last.mu_hat > 0.7 and last.mu_hi90 - last.mu_lo90 < 0.1
     assert bool(last.mismatch)  # but the fit figure and the flag are output either way
     drag = _final(0.8, 3000.0, ROBUST, VEH.replace(drag_area_m2=2 * VEH.drag_area_m2))
@@ -78,7 +78,7 @@ def test_offline_cli_writes_interval_and_mismatch_columns(tmp_path):
     log.to_csv(src, index=False)
     out = tmp_path / "est.csv"
     rc = subprocess.run([sys.executable, "-m", "friction_env.estimate", str(src), "--vehicle", "taurus-1994-field",
-                         "--out", str(out), "--robust", "--hypotheses", "wide", "--no-progress"],
+                         "--out", str(out), "--hypotheses", "wide", "--no-progress"],
                         capture_output=True, text=True)
     assert rc.returncode == 0, rc.stderr
     r = pd.read_csv(out)
