@@ -3,7 +3,8 @@
 An agent is bound to the env it drives (:meth:`Agent.bind`): it takes the control period, the
 actuator limits and the observation layout from the env's public interface
 (``env.unwrapped.obs_layout``, ``control_dt_s``, ``config``), never from duplicated defaults
-or literal indices. :func:`run_episode` binds, resets and rolls out.
+or literal indices. :func:`run_episode` binds, resets, rolls out and returns the env's own episode
+summary (its task's ``episode_summary``).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from friction_env._validate import ConfigError
+from friction_env._validate import ConfigError, check_int
 
 
 @runtime_checkable
@@ -61,31 +62,47 @@ def to_action(value: np.ndarray, max_value: float) -> np.ndarray:
     return np.clip(2.0 * np.asarray(value, float) / max_value - 1.0, -1.0, 1.0).astype(np.float32)
 
 
+def episode_summary_fn(env: Any) -> Any:
+    """The env's episode summary, ``fn(first_info, infos) -> dict`` (its task's
+    :meth:`~friction_env.envs.task.Task.episode_summary`, or the env's own as Highway-v0's), or None."""
+    u = getattr(env, "unwrapped", env)
+    fn = getattr(u, "episode_summary", None)
+    if fn is None:
+        fn = getattr(getattr(u, "task", None), "episode_summary", None)
+    return fn
+
+
 def run_episode(env: Any, agent: Any, seed: int = 0, max_steps: int = 100_000) -> dict[str, Any]:
-    """Bind the agent, roll one episode; returns the trajectory and summary (distance, stability)."""
+    """Bind the agent, roll one episode; returns the rollout and the env's own episode summary.
+
+    Every env: ``obs`` (per step), ``rewards``, ``infos`` (per step), ``terminated``, ``truncated``,
+    ``steps``. Then the summary the env's task defines (``episode_summary``), e.g. Braking-v0:
+    ``stopping_distance_m``, ``distance_x_m``, ``stopped``, ``stable`` and the trajectory ``t_s``,
+    ``x_m``, ``y_m``, ``ax_mps2``, ``ay_mps2``; Following-v0: ``collided``, ``impact_speed_mps``,
+    ``min_ttc_s``, ``ttc_exposure_s``, ``max_drac_mps2``, ``mean_speed_mps``, ... (the safety
+    benchmark's per-episode metrics); Highway-v0: ``crashed``, ``distance_m``, ``min_ttc_s``, ...
+    (the highway benchmark's). An env without one gives the rollout alone."""
+    check_int("max_steps", max_steps, 0)
     if hasattr(agent, "bind"):
         agent.bind(env)
     obs, info = env.reset(seed=seed)
+    first_info = info
     agent.reset()
-    xs, ys, ax, ay, ts = [], [], [], [], []
     extra: list[np.ndarray] = []
+    rewards: list[float] = []
     infos: list[dict[str, Any]] = []
     term = trunc = False
     for _ in range(max_steps):
         a = agent.act(obs, info)
-        obs, _r, term, trunc, info = env.step(a)
-        xs.append(info["position_m"][0])
-        ys.append(info["position_m"][1])
-        ts.append(info["t_s"])
-        ax.append(float(info["ax_mps2"]))
-        ay.append(float(info["ay_mps2"]))
+        obs, r, term, trunc, info = env.step(a)
         extra.append(obs.copy())
+        rewards.append(float(r))
         infos.append(info)
         if term or trunc:
             break
-    return {"x_m": np.array(xs), "y_m": np.array(ys), "t_s": np.array(ts), "ax_mps2": np.array(ax),
-            "ay_mps2": np.array(ay), "obs": np.array(extra), "infos": infos,
-            "stopped": bool(info.get("stopped", False)),  # Braking-v0's flag (other envs: False)
-            "stable": not bool(info["unstable"]), "terminated": bool(term), "truncated": bool(trunc),
-            "stopping_distance_m": float(np.hypot(xs[-1], ys[-1])) if xs else 0.0,
-            "distance_x_m": float(xs[-1]) if xs else 0.0}
+    out: dict[str, Any] = {"obs": np.array(extra), "rewards": np.array(rewards), "infos": infos,
+                           "terminated": bool(term), "truncated": bool(trunc), "steps": len(infos)}
+    fn = episode_summary_fn(env)
+    if fn is not None:
+        out.update(fn(first_info, infos))
+    return out

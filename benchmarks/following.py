@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from agents.following import IDM, BrakeRatioLogic, Gipps, StraightLineStop, TimeGapACC
-from friction_env.envs.following import SCENARIOS, FollowingVectorEnv
+from friction_env.envs.following import SCENARIOS, FollowingEpisodeStats, FollowingVectorEnv
 from friction_env.estimation import decision as dec
 from friction_env.road import DistancePatchRoad
 from friction_env.surfaces import get_surface
@@ -42,7 +42,6 @@ OBS_MODES = ("oracle", "estimated", "assumed", "prior")
 AGENTS = {"brake_ratio_logic": BrakeRatioLogic, "idm": IDM, "gipps": Gipps, "time_gap_acc": TimeGapACC}
 USES_MU = {"brake_ratio_logic": True, "idm": False, "gipps": True, "time_gap_acc": True}
 PATCH_AHEAD_M = 10.0  # the dry -> ice patch starts this far ahead of the lead's initial rear bumper
-TTC_EXPOSURE_S = 1.5
 
 # Euro NCAP CCR scoring by relative impact speed (BeamNG/BeamNG_NCAP_Tests scenarios.py, encoding the
 # AEB C2C protocol v3.0.2 / Safety Assist v9.1): {VUT km/h: (impact thresholds km/h, points)}
@@ -149,15 +148,7 @@ def run_cell(env: FollowingVectorEnv, ag: Any, scenario: str, surface_fields: di
     v0 = info["ego_speed_mps"].copy()
     dt = env.control_dt_s
     done = np.zeros(n, dtype=bool)
-    acc: dict[str, Any] = {k: np.zeros(n) for k in ("ttc_exp", "th_sum", "th_n", "jerk2", "v_sum", "steps", "cost")}
-    min_ttc = np.full(n, np.inf)
-    max_drac = np.zeros(n)
-    min_gap = info["gap_m"].copy()
-    min_mu = info["mu_true"].copy()
-    collided = np.zeros(n, dtype=bool)
-    impact = np.zeros(n)
-    unstable = np.zeros(n, dtype=bool)
-    t_end = np.zeros(n)
+    stats = FollowingEpisodeStats(info, dt)
     series: dict[str, list] = {k: [] for k in ("t_s", "gap_m", "ego_speed_mps", "lead_speed_mps", "mu_true",
                                                "mu_obs", "mu_lo90", "mu_hi90", "brake_ratio", "brake_ratio_lo",
                                                "brake_ratio_hi", "brake_ratio_true", "state")}
@@ -165,23 +156,7 @@ def run_cell(env: FollowingVectorEnv, ag: Any, scenario: str, surface_fields: di
         a = ag.act(obs, info)
         obs, _r, term, trunc, info = env.step(a)
         live = ~done
-        ttc = info["ttc_s"]
-        min_ttc = np.where(live, np.minimum(min_ttc, ttc), min_ttc)
-        acc["ttc_exp"] += np.where(live & (ttc < TTC_EXPOSURE_S), dt, 0.0)
-        max_drac = np.where(live, np.maximum(max_drac, info["drac_mps2"]), max_drac)
-        valid_th = live & info["target_valid"] & (info["ego_speed_mps"] > 1.0)
-        acc["th_sum"] += np.where(valid_th, info["time_headway_s"], 0.0)
-        acc["th_n"] += valid_th
-        acc["jerk2"] += np.where(live, info["jerk_mps3"] ** 2, 0.0)
-        acc["v_sum"] += np.where(live, info["ego_speed_mps"], 0.0)
-        acc["steps"] += live
-        acc["cost"] += np.where(live, info["cost"], 0.0)
-        min_gap = np.where(live, np.minimum(min_gap, info["gap_m"]), min_gap)
-        min_mu = np.where(live, np.minimum(min_mu, info["mu_true"]), min_mu)
-        collided |= live & info["collided"]
-        impact = np.where(live & info["collided"], info["impact_speed_mps"], impact)
-        unstable |= live & info["unstable"]
-        t_end = np.where(live, info["t_s"], t_end)
+        stats.update(info, live)
         if keep_series and live[0]:
             for key in ("t_s", "gap_m", "ego_speed_mps", "lead_speed_mps", "mu_true", "mu_obs", "mu_lo90",
                         "mu_hi90", "brake_ratio", "brake_ratio_true"):
@@ -193,21 +168,14 @@ def run_cell(env: FollowingVectorEnv, ag: Any, scenario: str, surface_fields: di
         done |= term | trunc | _ncap_done(scenario, info, float(info["t_s"][0]))
     recs = []
     for i in range(n):
-        steps = max(acc["steps"][i], 1.0)
+        ep = stats.record(i)
         recs.append({
             "scenario": scenario, **surface_fields,
             # the case's mu: the lowest peak mu the feasibility reference drove on (the same for every agent
             # and obs mode; a dry -> ice patch the reference never reaches counts as dry)
-            "mu": refs[i]["min_mu"], "ego_min_mu": float(min_mu[i]),
-            "agent": agent_name,
-            "obs_mode": obs_mode, "seed": int(seeds[i]), "collided": bool(collided[i]),
-            "impact_speed_mps": float(impact[i]), "min_ttc_s": float(min_ttc[i]),
-            "ttc_exposure_s": float(acc["ttc_exp"][i]), "max_drac_mps2": float(max_drac[i]),
-            "mean_time_headway_s": float(acc["th_sum"][i] / acc["th_n"][i]) if acc["th_n"][i] > 0 else None,
-            "rms_jerk_mps3": float(np.sqrt(acc["jerk2"][i] / steps)), "mean_speed_mps": float(acc["v_sum"][i] / steps),
-            "min_gap_m": float(min_gap[i]), "unstable": bool(unstable[i]), "duration_s": float(t_end[i]),
-            "cost_steps": int(acc["cost"][i]),
-            "ncap_points": ncap_points(scenario, float(v0[i]), float(impact[i]), bool(collided[i])),
+            "mu": refs[i]["min_mu"], "ego_min_mu": ep.pop("ego_min_mu"),
+            "agent": agent_name, "obs_mode": obs_mode, "seed": int(seeds[i]), **ep,
+            "ncap_points": ncap_points(scenario, float(v0[i]), ep["impact_speed_mps"], ep["collided"]),
             "feasible": refs[i]["feasible"], "reference_min_gap_m": refs[i]["min_gap_m"],
         })
     return recs, series

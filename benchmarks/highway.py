@@ -35,7 +35,6 @@ QUICK_SURFACES = ("wet_to_ice", "icy_middle_lane")
 OBS_MODES = ("estimated", "oracle", "assumed")
 AGENTS = ("highway_brake_ratio_logic", "friction_idm", "idm_mobil", "following-ppo-estimated")
 ICE_FROM_M, ICE_TO_M = 400.0, 800.0  # the ego starts near x = 200 m (highway-env's placement)
-TTC_EXPOSURE_S = 1.5
 METRICS = ("crashed", "collided", "unstable", "distance_m", "time_s", "mean_speed_mps", "min_ttc_s",
            "ttc_exposure_s", "lane_changes", "mean_abs_mu_error", "mean_mu_true", "steps", "episode_wall_s",
            "lead_braking", "lead_brake_gap_m")
@@ -86,35 +85,17 @@ def rollout(env: Any, agent: Any, seed: int) -> dict[str, Any]:
     agent.bind(env)
     obs, info = env.reset(seed=seed)
     agent.reset()
-    dt = 1.0 / float(env.unwrapped.config["policy_frequency"])
-    x0, lane = float(info["ego_x_m"]), int(info["lane_index"])
-    speeds, errs, mus = [], [], []
-    min_ttc, exposure, changes, steps = np.inf, 0.0, 0, 0
+    from friction_env.envs.highway import HighwayEpisodeStats
+
+    stats = HighwayEpisodeStats(info, 1.0 / float(env.unwrapped.config["policy_frequency"]))
     term = trunc = False
     while not (term or trunc):
         obs, _r, term, trunc, info = env.step(agent.act(obs, info))
-        steps += 1
-        speeds.append(float(info["speed"]))
-        errs.append(abs(float(info["mu_obs"]) - float(info["mu_true"])))
-        mus.append(float(info["mu_true"]))
-        ttc = float(info["ttc_s"])
-        min_ttc = min(min_ttc, ttc)
-        exposure += dt if ttc < TTC_EXPOSURE_S else 0.0
-        changes += int(info["lane_index"]) != lane
-        lane = int(info["lane_index"])
-    crashed = bool(info["crashed"])
-    unstable = bool(info["unstable"])
-    lead_gap = float(info.get("lead_brake_gap_m", np.inf))
-    return {"crashed": crashed, "collided": crashed and not unstable, "unstable": unstable,
-            "distance_m": float(info["ego_x_m"]) - x0, "time_s": steps * dt,
-            "mean_speed_mps": float(np.mean(speeds)) if speeds else 0.0,
-            "min_ttc_s": float(min_ttc) if np.isfinite(min_ttc) else None, "ttc_exposure_s": exposure,
-            "lane_changes": changes, "mean_abs_mu_error": float(np.mean(errs)) if errs else None,
-            "mean_mu_true": float(np.mean(mus)) if mus else None, "steps": steps,
-            "episode_wall_s": time.perf_counter() - t0,
-            # lead_brake_s: the lead braked before the episode ended (a crash then came after it)
-            "lead_braking": bool(info.get("lead_braking", False)),
-            "lead_brake_gap_m": lead_gap if np.isfinite(lead_gap) else None}
+        stats.update(info)
+    rec = stats.record()
+    lead = {k: rec.pop(k) for k in ("lead_braking", "lead_brake_gap_m")}
+    # lead_brake_s: the lead braked before the episode ended (a crash then came after it)
+    return {**rec, "episode_wall_s": time.perf_counter() - t0, **lead}
 
 
 def episode(surface: str, agent: str, obs_mode: str, seed: int, duration_s: float = 40.0,

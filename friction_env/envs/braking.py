@@ -63,6 +63,7 @@ constrained RL), ``ekf_diverged`` (the EKF health flag), ``t_s``.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -500,6 +501,21 @@ class BrakingTask(Task):
             "ekf_diverged": v[I_DIV] > 0.5, "t_s": v[I_T],
         }
         return v[I_R], v[I_TERM] > 0.5, v[I_TRUNC] > 0.5, info
+
+    def episode_summary(self, first_info: Mapping[str, Any], infos: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+        """Car 0's stop from the scalar env's infos (the reset's, then each step's): the trajectory
+        (``t_s``, ``x_m``, ``y_m``, ``ax_mps2``, ``ay_mps2`` per step), ``stopped`` and ``stable`` at
+        the end, ``stopping_distance_m`` (the straight-line distance from the start, the path's end
+        point) and ``distance_x_m`` (along X)."""
+        xs = [i["position_m"][0] for i in infos]
+        ys = [i["position_m"][1] for i in infos]
+        last = infos[-1] if infos else first_info
+        return {"t_s": np.array([i["t_s"] for i in infos]), "x_m": np.array(xs), "y_m": np.array(ys),
+                "ax_mps2": np.array([float(i["ax_mps2"]) for i in infos]),
+                "ay_mps2": np.array([float(i["ay_mps2"]) for i in infos]),
+                "stopped": bool(last["stopped"]), "stable": not bool(last["unstable"]),
+                "stopping_distance_m": float(np.hypot(xs[-1], ys[-1])) if xs else 0.0,
+                "distance_x_m": float(xs[-1]) if xs else 0.0}
 
 
 def _arguments_table() -> str:

@@ -85,7 +85,7 @@ under the ego's wheels), ``lead_mu`` (peak mu under the lead), ``mu_hat``, ``mu_
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import MISSING, dataclass, field, fields
 from typing import Any
 
@@ -352,7 +352,7 @@ class FollowingConfig(TaskConfig):
     def __post_init__(self) -> None:
         if self.extra:
             raise ConfigError(f"unknown key(s) {sorted(self.extra)}; allowed: {config_keys()}")
-        if self.scenario not in SCENARIOS:
+        if not isinstance(self.scenario, str) or self.scenario not in SCENARIOS:
             raise ConfigError(f"scenario = {self.scenario!r}; allowed: {list(SCENARIOS)}")
         refill = True
         if self.filled_by and self.filled_by[0] != self.scenario:
@@ -384,6 +384,7 @@ class FollowingConfig(TaskConfig):
             raise ConfigError("set either road or road_mu_range, not both")
         if self.road is not None:
             as_road(self.road)
+        self.stack_config()  # the stack's keys (v0_mps among them) before the start below computes with them
         if (self.gap0_m is None) == (self.start_ttc_s is None):
             raise ConfigError("set exactly one of gap0_m and start_ttc_s")
         if self.gap0_m is not None:
@@ -424,7 +425,6 @@ class FollowingConfig(TaskConfig):
         for k in ("w_speed", "w_headway", "w_jerk", "w_collision", "w_impact", "w_unstable"):
             check_range(k, getattr(self, k), 0.0, 1e6)
         _lead_table(self.lead_speed, np.array([0.0, 1.0]))  # validates the profile
-        self.stack_config()
 
     @classmethod
     def keys(cls) -> list[str]:
@@ -502,6 +502,82 @@ _INFO_COLS = np.array([(_SRC[w], c) for _k, w, c, _b in _INFO_TABLE]
 _INFO_KEYS = tuple(k for k, _w, _c, _b in _INFO_TABLE)
 _INFO_BOOL = tuple(k for k, _w, _c, b in _INFO_TABLE if b)
 _N_TAB = len(_INFO_TABLE)
+
+
+# ---------------------------------------------------------------------------- the episode summary
+#: a time to collision below this [s] counts towards ``ttc_exposure_s`` (the safety benchmark's threshold)
+TTC_EXPOSURE_S = 1.5
+#: the keys of :meth:`FollowingEpisodeStats.record`, in its order
+SUMMARY_KEYS = ("ego_min_mu", "collided", "impact_speed_mps", "min_ttc_s", "ttc_exposure_s", "max_drac_mps2",
+                "mean_time_headway_s", "rms_jerk_mps3", "mean_speed_mps", "min_gap_m", "unstable", "duration_s",
+                "cost_steps")
+
+
+class FollowingEpisodeStats:
+    """Following-v0's episode summary of N cars, accumulated step by step from the env's info (the
+    vector env's arrays or the scalar env's values; all from the truth): ``collided`` (a step with
+    gap <= 0), ``impact_speed_mps`` (the closing speed then), ``min_ttc_s``, ``ttc_exposure_s`` (the
+    time with TTC < :data:`TTC_EXPOSURE_S`), ``max_drac_mps2`` (the largest ``drac_mps2``),
+    ``mean_time_headway_s`` (over the steps with a target in range and the ego above 1 m/s; None
+    without any), ``rms_jerk_mps3``, ``mean_speed_mps``, ``min_gap_m`` and ``ego_min_mu`` (from
+    the reset on), ``unstable``, ``duration_s`` (the episode time of the last step) and
+    ``cost_steps``. :func:`agents.base.run_episode` and the safety benchmark summarise an episode
+    with it.
+
+        stats = FollowingEpisodeStats(reset_info, env.control_dt_s)
+        ... stats.update(info, live)   # after each step; live: the cars still in their episode
+        stats.record(i)                # car i's summary
+    """
+
+    def __init__(self, reset_info: Mapping[str, Any], dt: float):
+        gap = np.atleast_1d(np.asarray(reset_info["gap_m"], dtype=float))
+        n = gap.shape[0]
+        self.dt = float(dt)
+        self.acc: dict[str, np.ndarray] = {k: np.zeros(n) for k in ("ttc_exp", "th_sum", "th_n", "jerk2", "v_sum",
+                                                                     "steps", "cost")}
+        self.min_ttc = np.full(n, np.inf)
+        self.max_drac = np.zeros(n)
+        self.min_gap = gap.copy()
+        self.min_mu = np.atleast_1d(np.asarray(reset_info["mu_true"], dtype=float)).copy()
+        self.collided = np.zeros(n, dtype=bool)
+        self.impact = np.zeros(n)
+        self.unstable = np.zeros(n, dtype=bool)
+        self.t_end = np.zeros(n)
+
+    def update(self, info: Mapping[str, Any], live: np.ndarray) -> None:
+        """Add a step's info for the cars where ``live`` (bool (N,)) is True."""
+        acc, dt = self.acc, self.dt
+        ttc = np.asarray(info["ttc_s"])
+        self.min_ttc = np.where(live, np.minimum(self.min_ttc, ttc), self.min_ttc)
+        acc["ttc_exp"] += np.where(live & (ttc < TTC_EXPOSURE_S), dt, 0.0)
+        self.max_drac = np.where(live, np.maximum(self.max_drac, info["drac_mps2"]), self.max_drac)
+        valid_th = live & np.asarray(info["target_valid"]) & (np.asarray(info["ego_speed_mps"]) > 1.0)
+        acc["th_sum"] += np.where(valid_th, info["time_headway_s"], 0.0)
+        acc["th_n"] += valid_th
+        acc["jerk2"] += np.where(live, np.asarray(info["jerk_mps3"]) ** 2, 0.0)
+        acc["v_sum"] += np.where(live, info["ego_speed_mps"], 0.0)
+        acc["steps"] += live
+        acc["cost"] += np.where(live, info["cost"], 0.0)
+        self.min_gap = np.where(live, np.minimum(self.min_gap, info["gap_m"]), self.min_gap)
+        self.min_mu = np.where(live, np.minimum(self.min_mu, info["mu_true"]), self.min_mu)
+        coll = np.asarray(info["collided"])
+        self.collided |= live & coll
+        self.impact = np.where(live & coll, info["impact_speed_mps"], self.impact)
+        self.unstable |= live & np.asarray(info["unstable"])
+        self.t_end = np.where(live, info["t_s"], self.t_end)
+
+    def record(self, i: int = 0) -> dict[str, Any]:
+        """Car i's summary (the keys of :data:`SUMMARY_KEYS`, plain Python values)."""
+        acc = self.acc
+        steps = max(acc["steps"][i], 1.0)
+        return {"ego_min_mu": float(self.min_mu[i]), "collided": bool(self.collided[i]),
+                "impact_speed_mps": float(self.impact[i]), "min_ttc_s": float(self.min_ttc[i]),
+                "ttc_exposure_s": float(acc["ttc_exp"][i]), "max_drac_mps2": float(self.max_drac[i]),
+                "mean_time_headway_s": float(acc["th_sum"][i] / acc["th_n"][i]) if acc["th_n"][i] > 0 else None,
+                "rms_jerk_mps3": float(np.sqrt(acc["jerk2"][i] / steps)),
+                "mean_speed_mps": float(acc["v_sum"][i] / steps), "min_gap_m": float(self.min_gap[i]),
+                "unstable": bool(self.unstable[i]), "duration_s": float(self.t_end[i]),
+                "cost_steps": int(acc["cost"][i])}
 
 
 # ---------------------------------------------------------------------------- the task
@@ -700,6 +776,15 @@ class FollowingTask(Task):
         info["set_speed_mps"] = vals[n + 4]
         return float(self.REW[i]), bool(self.TERM[i]), bool(self.TRUNC[i]), info
 
+    def episode_summary(self, first_info: Mapping[str, Any], infos: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+        """Car 0's episode from the scalar env's infos (the reset's, then each step's): the
+        :class:`FollowingEpisodeStats` record and the steps' times ``t_s``."""
+        stats = FollowingEpisodeStats(first_info, self.stack.dt)
+        live = np.ones(1, dtype=bool)
+        for info in infos:
+            stats.update(info, live)
+        return {**stats.record(0), "t_s": np.array([i["t_s"] for i in infos])}
+
     # ---------------------------------------------------------------- feasibility reference
     def feasibility_reference(self, i: int = 0, delay_s: float = 0.3, efficiency: float = 0.9) -> dict[str, Any]:
         """The physical-feasibility reference for car i's current episode (call right after reset):
@@ -753,5 +838,6 @@ class FollowingVectorEnv(TaskVectorEnv):
         return self.task.feasibility_reference(i, delay_s, efficiency)  # type: ignore[attr-defined]
 
 
-__all__ = ["FollowingConfig", "FollowingEnv", "FollowingVectorEnv", "FollowingTask", "RadarConfig", "SCENARIOS",
-           "Scenario", "StopAndGoLead", "following_layout"]
+__all__ = ["FollowingConfig", "FollowingEnv", "FollowingEpisodeStats", "FollowingVectorEnv", "FollowingTask",
+           "RadarConfig", "SCENARIOS", "SUMMARY_KEYS", "Scenario", "StopAndGoLead", "TTC_EXPOSURE_S",
+           "following_layout"]

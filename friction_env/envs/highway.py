@@ -66,16 +66,18 @@ m/s^2, capped by its friction like all traffic) to a standstill in its lane. hig
 
 from __future__ import annotations
 
+import functools
+import inspect
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Collection, Mapping, Sequence
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 
 from .. import dynamics as D
-from .._validate import ConfigError, check_range
+from .._validate import ConfigError, check_finite, check_int, check_range
 from ..estimation import core as EC
 from ..estimation.decision import stopping_distance_core
 from ..estimation.ekf_core import E_VX
@@ -86,7 +88,8 @@ from ..stack import loops as L
 from ..stack.layout import Feature, ObsLayout
 from ..surfaces import SURFACE_CODE_BASE, SURFACES, surface_peak
 from . import following_core as FC
-from .following import RadarConfig, following_layout, get_radar
+from .following import TTC_EXPOSURE_S, RadarConfig, following_layout, get_radar
+from .task import check_actions
 
 try:  # highway-env is an optional dependency (the ``rl`` and ``dev`` extras)
     from highway_env.envs.common.action import ContinuousAction
@@ -199,8 +202,9 @@ class HighwayFrictionConfig:
                               f"DistancePatchRoad along highway x or a LaneRoad (lane_road); got {type(r).__name__}")
         object.__setattr__(self, "road", r)
         object.__setattr__(self, "radar", get_radar(self.radar))
-        if self.obs_mode not in OBS_MODES:
+        if not isinstance(self.obs_mode, str) or self.obs_mode not in OBS_MODES:
             raise ConfigError(f"obs_mode = {self.obs_mode!r}; allowed: {list(OBS_MODES)}")
+        self.stack_config()  # validates vehicle, tire and control_dt_s
         check_range("assumed_mu", self.assumed_mu, 0.0, 1.5, lo_open=True)
         check_range("traffic_efficiency", self.traffic_efficiency, 0.0, 1.0, lo_open=True)
         check_range("max_sideslip_rad", self.max_sideslip_rad, 0.0, 1.5, lo_open=True, unit="rad")
@@ -209,10 +213,302 @@ class HighwayFrictionConfig:
             check_range("lead_brake_s", self.lead_brake_s, 0.0, 3600.0, lo_open=True, unit="s")
         check_range("lead_brake_mps2", self.lead_brake_mps2, 0.0, 15.0, lo_open=True, unit="m/s^2")
 
+    @classmethod
+    def keys(cls) -> list[str]:
+        return [f.name for f in fields(cls)]
+
+    @classmethod
+    def from_kwargs(cls, kwargs: Mapping[str, Any]) -> HighwayFrictionConfig:
+        """The config of ``gym.make`` keyword arguments; an unknown key is a ConfigError naming it."""
+        unknown = sorted(str(k) for k in kwargs if k not in cls.keys())
+        if unknown:
+            hw = [k for k in unknown if k in FrictionHighwayEnv.default_config()]
+            hint = f" ({hw}: highway-env's, pass them in config={{...}})" if hw else ""
+            raise ConfigError(f"unknown key(s) {unknown} of Highway-v0{hint}; allowed: {cls.keys()}, config and "
+                              "render_mode")
+        return cls(**dict(kwargs))
+
+    def stack_config(self) -> StackConfig:
+        """The ego's stack (the truth starts each episode at highway-env's ego speed)."""
+        return StackConfig(vehicle=self.vehicle, tire=self.tire, road=self.road, v0_mps=25.0,
+                           control_dt_s=self.control_dt_s)
+
+
+# ---------------------------------------------------------------------------- highway-env's config
+#: the observation types Highway-v0 builds its observation on (a Box, flattened before the ego's features)
+OBSERVATION_TYPES = ("Kinematics", "OccupancyGrid", "TimeToCollision", "GrayscaleObservation", "LidarObservation")
+#: the action types and the keys of their config dicts
+ACTION_KEYS: dict[str, tuple[str, ...]] = {
+    "DiscreteMetaAction": ("type", "longitudinal", "lateral", "target_speeds"),
+    "ContinuousAction": ("type", "acceleration_range", "steering_range", "longitudinal", "lateral", "clip",
+                         "dynamical"),
+    "DiscreteAction": ("type", "acceleration_range", "steering_range", "longitudinal", "lateral", "clip",
+                       "dynamical", "actions_per_axis"),
+    "LaneAccelAction": ("type", "acceleration_range"),
+}
+MIN_SIMULATION_HZ = 1.0  # a simulation frame of at most 1 s: the traffic moves and collides frame by frame
+MAX_DURATION_S = 86400.0
+
+
+def _flag(name: str, v: Any) -> None:
+    if not isinstance(v, (bool, np.bool_)):
+        raise ConfigError(f"{name} = {v!r} must be True or False")
+
+
+def _pair(name: str, v: Any, lo: float, hi: float, unit: str = "", increasing: bool = True) -> tuple[float, float]:
+    """Two finite numbers in [lo, hi] (the first below the second when ``increasing``)."""
+    if isinstance(v, (str, bytes)) or not isinstance(v, (Sequence, np.ndarray)) or len(v) != 2:
+        raise ConfigError(f"{name} must be two numbers [a, b] in [{lo:g}, {hi:g}]{' ' + unit if unit else ''}, "
+                          f"got {v!r}")
+    a = check_range(f"{name}[0]", v[0], lo, hi, unit=unit)
+    b = check_range(f"{name}[1]", v[1], lo, hi, unit=unit)
+    if increasing and not a < b:
+        raise ConfigError(f"{name} = {list(v)!r}: the first value must be below the second")
+    return a, b
+
+
+def _sub_keys(name: str, d: Any, allowed: Sequence[str], what: str) -> None:
+    if not isinstance(d, dict):
+        raise ConfigError(f"{name} must be a dict with a 'type' key, got {d!r}")
+    bad = sorted(str(k) for k in d if k not in allowed)
+    if bad:
+        raise ConfigError(f"unknown key(s) {bad} in {name} ({what}); allowed: {list(allowed)}")
+
+
+@functools.cache
+def _observation_keys(obs_type: str) -> tuple[str, ...]:
+    from highway_env.envs.common import observation as O
+
+    cls = {"Kinematics": O.KinematicObservation, "OccupancyGrid": O.OccupancyGridObservation,
+           "TimeToCollision": O.TimeToCollisionObservation, "GrayscaleObservation": O.GrayscaleObservation,
+           "LidarObservation": O.LidarObservation}[obs_type]
+    sig = inspect.signature(cls.__init__)
+    return ("type", *(p for p in sig.parameters if p not in ("self", "env", "kwargs")))
+
+
+def _check_observation(o: Any) -> None:
+    name = "config['observation']"
+    t = o.get("type") if isinstance(o, dict) else None
+    if t not in OBSERVATION_TYPES:
+        raise ConfigError(f"{name}['type'] = {t!r}; allowed: {list(OBSERVATION_TYPES)} (highway-env's observation "
+                          "types whose space is a Box)")
+    _sub_keys(name, o, _observation_keys(t), t)
+    for k, v in o.items():
+        n = f"{name}['{k}']"
+        if k in ("absolute", "normalize", "clip", "see_behind", "observe_intentions", "include_obstacles",
+                 "align_to_vehicle_axes", "as_image"):
+            _flag(n, v)
+        elif k == "vehicles_count":
+            check_int(n, v, 1, 200)
+        elif k == "horizon":
+            check_int(n, v, 1, 100)
+        elif k == "cells":
+            check_int(n, v, 1, 1024)
+        elif k == "stack_size":
+            check_int(n, v, 1, 64)
+        elif k == "maximum_range":
+            check_range(n, v, 0.0, 1e4, lo_open=True, unit="m")
+        elif k == "order" and v not in ("sorted", "shuffled"):
+            raise ConfigError(f"{n} = {v!r}; allowed: ['sorted', 'shuffled']")
+        elif k == "features" and v is not None and (
+                isinstance(v, str) or not isinstance(v, Sequence) or not v or not all(isinstance(x, str) for x in v)):
+            raise ConfigError(f"{n} must be a non-empty list of feature names, got {v!r}")
+        elif k == "features_range" and v is not None:
+            if not isinstance(v, dict):
+                raise ConfigError(f"{n} must be a dict of feature name -> [min, max], got {v!r}")
+            for fk, fv in v.items():
+                _pair(f"{n}['{fk}']", fv, -1e6, 1e6)
+        elif k == "grid_size" and v is not None:
+            if isinstance(v, str) or not isinstance(v, Sequence) or len(v) != 2:
+                raise ConfigError(f"{n} must be [[x_min, x_max], [y_min, y_max]] in m, got {v!r}")
+            _pair(f"{n}[0]", v[0], -1e4, 1e4, "m")
+            _pair(f"{n}[1]", v[1], -1e4, 1e4, "m")
+        elif k == "grid_step" and v is not None:
+            if isinstance(v, str) or not isinstance(v, Sequence) or len(v) != 2:
+                raise ConfigError(f"{n} must be [dx, dy] in m, got {v!r}")
+            check_range(f"{n}[0]", v[0], 0.0, 1e3, lo_open=True, unit="m")
+            check_range(f"{n}[1]", v[1], 0.0, 1e3, lo_open=True, unit="m")
+        elif k == "observation_shape":
+            if isinstance(v, str) or not isinstance(v, Sequence) or len(v) != 2:
+                raise ConfigError(f"{n} must be [width, height] in pixels, got {v!r}")
+            check_int(f"{n}[0]", v[0], 1, 4096)
+            check_int(f"{n}[1]", v[1], 1, 4096)
+        elif k == "weights":
+            if isinstance(v, str) or not isinstance(v, Sequence) or len(v) != 3:
+                raise ConfigError(f"{n} must be three numbers (the R, G, B weights), got {v!r}")
+            for i, x in enumerate(v):
+                check_range(f"{n}[{i}]", x, 0.0, 1.0)
+        elif k == "scaling" and v is not None:
+            check_range(n, v, 0.0, 1e3, lo_open=True)
+        elif k == "centering_position" and v is not None:
+            _pair(n, v, -10.0, 10.0, increasing=False)
+    if t == "GrayscaleObservation":
+        missing = [k for k in ("observation_shape", "stack_size", "weights") if k not in o]
+        if missing:
+            raise ConfigError(f"{name}: GrayscaleObservation needs the key(s) {missing}")
+
+
+def _check_action_config(a: Any) -> None:
+    name = "config['action']"
+    t = a.get("type") if isinstance(a, dict) else None
+    if t not in ACTION_KEYS:
+        raise ConfigError(f"{name}['type'] = {t!r}; allowed: {list(ACTION_KEYS)} (one ego: no MultiAgentAction)")
+    _sub_keys(name, a, ACTION_KEYS[t], t)
+    for k, v in a.items():
+        n = f"{name}['{k}']"
+        if k in ("longitudinal", "lateral"):
+            _flag(n, v)
+        elif k == "clip" and v is not True:
+            raise ConfigError(f"{n} = {v!r}: Highway-v0 actions must lie in [-1, 1] (others are refused, not "
+                              "mapped beyond the range); allowed: True")
+        elif k == "dynamical" and v is not False:
+            raise ConfigError(f"{n} = {v!r}: the ego's dynamics are always the stack's 8-DOF model; allowed: False")
+        elif k == "acceleration_range":
+            lo, hi = _pair(n, v, -20.0, 20.0, "m/s^2")
+            if t == "LaneAccelAction" and not (lo < 0.0 < hi):
+                raise ConfigError(f"{n} = {v!r}: needs lo < 0 < hi")
+        elif k == "steering_range":
+            _pair(n, v, -math.pi / 2, math.pi / 2, "rad")
+        elif k == "actions_per_axis":
+            check_int(n, v, 2, 21)
+        elif k == "target_speeds" and v is not None:
+            s = np.asarray(v, dtype=object).ravel() if isinstance(v, (Sequence, np.ndarray)) else None
+            if s is None or isinstance(v, str) or s.size < 1:
+                raise ConfigError(f"{n} must be a non-empty list of speeds in [0, 70] m/s, got {v!r}")
+            sp = [check_range(f"{n}[{i}]", x, 0.0, 70.0, unit="m/s") for i, x in enumerate(s)]
+            if any(b <= c for c, b in zip(sp, sp[1:])):
+                raise ConfigError(f"{n} = {list(v)!r} must increase strictly")
+    if a.get("longitudinal", True) is False and a.get("lateral", True) is False:
+        raise ConfigError(f"{name}: longitudinal and lateral are both False; at least one must be True")
+
+
+def check_highway_config(cfg: Any, control_dt_s: float, allowed: Collection[str]) -> None:
+    """highway-env's ``config`` dict of Highway-v0: every key known (``allowed``: HighwayEnvFast's),
+    every value of its type and in its range; a ConfigError naming the key otherwise."""
+    if not isinstance(cfg, dict):
+        raise ConfigError(f"config must be a dict of highway-env keys, got {type(cfg).__name__} {cfg!r}")
+    bad = sorted(str(k) for k in cfg if k not in allowed)
+    if bad:
+        ours = [k for k in bad if k in HighwayFrictionConfig.keys()]
+        hint = f" ({ours} are Highway-v0 keys: pass them to gym.make, not in config)" if ours else ""
+        raise ConfigError(f"unknown key(s) {bad} in config (highway-env's){hint}; allowed: {sorted(allowed)}")
+    _check_observation(cfg.get("observation"))
+    _check_action_config(cfg.get("action"))
+    hz_range = f"[{MIN_SIMULATION_HZ:g}, {1.0 / control_dt_s:g}] Hz"
+    hz = check_finite("config['simulation_frequency']", cfg.get("simulation_frequency"), hz_range)
+    per = 1.0 / hz / control_dt_s if hz > 0.0 else math.inf
+    if not MIN_SIMULATION_HZ <= hz or abs(per - round(per)) > 1e-9 or round(per) < 1:
+        raise ConfigError(f"config['simulation_frequency'] = {hz:g} Hz: allowed {hz_range} with 1 / frequency a "
+                          f"whole number of control periods ({control_dt_s:g} s): e.g. 5, 8, 10, 20 or 40 Hz")
+    hz = cfg["simulation_frequency"]
+    pf = cfg.get("policy_frequency")
+    if not (isinstance(pf, (int, float, np.integer, np.floating)) and not isinstance(pf, (bool, np.bool_))
+            and 0 < pf <= hz and abs(hz / pf - round(hz / pf)) < 1e-9):
+        # highway-env divides them as integers: otherwise its clock and the simulation drift apart
+        raise ConfigError(f"config['policy_frequency'] = {pf!r}: must divide simulation_frequency = {hz!r} "
+                          f"(allowed: {[hz // k for k in range(1, int(hz) + 1) if hz % k == 0]})")
+    check_range("config['duration']", cfg.get("duration"), 0.0, MAX_DURATION_S, lo_open=True, unit="s")
+    lanes = check_int("config['lanes_count']", cfg.get("lanes_count"), 1, 20)
+    check_int("config['vehicles_count']", cfg.get("vehicles_count"), 0, 1000)
+    nc = cfg.get("controlled_vehicles")
+    if isinstance(nc, (bool, np.bool_)) or nc != 1:
+        raise ConfigError(f"config['controlled_vehicles'] = {nc!r}: Highway-v0 has one ego (the stack); allowed: 1")
+    lane0 = cfg.get("initial_lane_id")
+    if lane0 is not None:
+        check_int("config['initial_lane_id']", lane0, 0, lanes - 1)
+    check_range("config['ego_spacing']", cfg.get("ego_spacing"), 0.0, 100.0, lo_open=True)
+    check_range("config['vehicles_density']", cfg.get("vehicles_density"), 0.0, 100.0, lo_open=True)
+    rw = {k: check_range(f"config['{k}']", cfg.get(k), -1e6, 1e6)
+          for k in ("collision_reward", "right_lane_reward", "high_speed_reward", "lane_change_reward")}
+    _pair("config['reward_speed_range']", cfg.get("reward_speed_range"), 0.0, 100.0, "m/s")
+    for k in ("normalize_reward", "offroad_terminal", "show_trajectories", "render_agent", "manual_control",
+              "real_time_rendering", "neighbour_vehicles_connected_lanes"):
+        _flag(f"config['{k}']", cfg.get(k))
+    if cfg["normalize_reward"] and rw["collision_reward"] == rw["high_speed_reward"] + rw["right_lane_reward"]:
+        raise ConfigError("config['collision_reward'] equals high_speed_reward + right_lane_reward: the normalised "
+                          "reward divides by their difference; change one or set normalize_reward False")
+    if cfg.get("offscreen_rendering") is not None:
+        _flag("config['offscreen_rendering']", cfg["offscreen_rendering"])
+    for k in ("screen_width", "screen_height"):
+        check_int(f"config['{k}']", cfg.get(k), 1, 10000)
+    check_range("config['scaling']", cfg.get("scaling"), 0.0, 1e3, lo_open=True)
+    _pair("config['centering_position']", cfg.get("centering_position"), -10.0, 10.0, increasing=False)
+    ovt = cfg.get("other_vehicles_type")
+    try:
+        from highway_env import utils as hu
+
+        cls = hu.class_from_path(ovt) if isinstance(ovt, str) and "." in ovt else None
+        ok = isinstance(cls, type) and issubclass(cls, Vehicle)
+    except (ImportError, AttributeError, ValueError):
+        ok = False
+    if not ok:
+        raise ConfigError(f"config['other_vehicles_type'] = {ovt!r}: the dotted path of a highway-env Vehicle "
+                          "class (default: 'friction_env.envs.highway.FrictionIDMVehicle', friction-limited IDM/MOBIL)")
+
 
 def _true_mean_mu(st: VehicleStack) -> float:
     """The true peak mu under car 0's four wheels (their mean)."""
     return float(np.mean(st.DG[0, D.D_MU:D.D_MU + 4]))
+
+
+# ---------------------------------------------------------------------------- the episode summary
+#: the keys of :meth:`HighwayEpisodeStats.record`, in its order
+SUMMARY_KEYS = ("crashed", "collided", "unstable", "distance_m", "time_s", "mean_speed_mps", "min_ttc_s",
+                "ttc_exposure_s", "lane_changes", "mean_abs_mu_error", "mean_mu_true", "steps", "lead_braking",
+                "lead_brake_gap_m")
+
+
+class HighwayEpisodeStats:
+    """Highway-v0's episode summary, accumulated policy step by policy step from the env's info:
+    ``crashed`` (a collision or a loss of stability), ``collided`` (a crash that is not a spin),
+    ``unstable``, ``distance_m`` (along the road from the reset), ``time_s`` (steps x the policy
+    period), ``mean_speed_mps``, ``min_ttc_s`` (to the vehicle ahead in the lane; None while never
+    closing), ``ttc_exposure_s`` (policy steps with TTC < :data:`~friction_env.envs.following.TTC_EXPOSURE_S`,
+    in seconds), ``lane_changes``, ``mean_abs_mu_error`` (|mu of the obs mode - true mu|),
+    ``mean_mu_true``, ``steps``, ``lead_braking`` and ``lead_brake_gap_m`` (``lead_brake_s``: the
+    lead braked before the end, at that gap; None without). :func:`agents.base.run_episode` and the
+    highway benchmark summarise an episode with it.
+
+        stats = HighwayEpisodeStats(reset_info, 1 / env.unwrapped.config["policy_frequency"])
+        ... stats.update(info)   # after each step
+        stats.record()
+    """
+
+    def __init__(self, reset_info: Mapping[str, Any], policy_dt_s: float):
+        self.dt = float(policy_dt_s)
+        self.x0, self.lane = float(reset_info["ego_x_m"]), int(reset_info["lane_index"])
+        self.speeds: list[float] = []
+        self.errs: list[float] = []
+        self.mus: list[float] = []
+        self.min_ttc, self.exposure, self.changes, self.steps = np.inf, 0.0, 0, 0
+        self.last: Mapping[str, Any] = reset_info
+
+    def update(self, info: Mapping[str, Any]) -> None:
+        self.steps += 1
+        self.speeds.append(float(info["speed"]))
+        self.errs.append(abs(float(info["mu_obs"]) - float(info["mu_true"])))
+        self.mus.append(float(info["mu_true"]))
+        ttc = float(info["ttc_s"])
+        self.min_ttc = min(self.min_ttc, ttc)
+        self.exposure += self.dt if ttc < TTC_EXPOSURE_S else 0.0
+        self.changes += int(info["lane_index"]) != self.lane
+        self.lane = int(info["lane_index"])
+        self.last = info
+
+    def record(self) -> dict[str, Any]:
+        info = self.last
+        crashed = bool(info["crashed"])
+        unstable = bool(info["unstable"])
+        lead_gap = float(info.get("lead_brake_gap_m", np.inf))
+        return {"crashed": crashed, "collided": crashed and not unstable, "unstable": unstable,
+                "distance_m": float(info["ego_x_m"]) - self.x0, "time_s": self.steps * self.dt,
+                "mean_speed_mps": float(np.mean(self.speeds)) if self.speeds else 0.0,
+                "min_ttc_s": float(self.min_ttc) if np.isfinite(self.min_ttc) else None,
+                "ttc_exposure_s": self.exposure, "lane_changes": self.changes,
+                "mean_abs_mu_error": float(np.mean(self.errs)) if self.errs else None,
+                "mean_mu_true": float(np.mean(self.mus)) if self.mus else None, "steps": self.steps,
+                "lead_braking": bool(info.get("lead_braking", False)),
+                "lead_brake_gap_m": lead_gap if np.isfinite(lead_gap) else None}
 
 
 class _StackDriven:
@@ -424,20 +720,22 @@ class FrictionHighwayEnv(HighwayEnvFast):
     controlled_vehicles: list
 
     def __init__(self, config: dict | None = None, render_mode: str | None = None, **kwargs: Any):
-        self.friction = HighwayFrictionConfig(**kwargs)
+        self.friction = HighwayFrictionConfig.from_kwargs(kwargs)
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ConfigError(f"render_mode = {render_mode!r}; allowed: None, {self.metadata['render_modes']}")
         f = self.friction
         self.friction_map = FrictionMap(f.road)
-        self.stack = VehicleStack(StackConfig(vehicle=f.vehicle, tire=f.tire, road=f.road, v0_mps=25.0,
-                                              control_dt_s=f.control_dt_s), 1)
+        self.stack = VehicleStack(f.stack_config(), 1)
         self.control_dt_s = float(self.stack.dt)
         self._feat_key: tuple | None = None
+        self._feat_vehicle: Any = None
         self._F = np.zeros(FC.N_F)
         self._H = np.zeros(N_HW)
         self._episode = -1
         self._radar_rng = np.random.default_rng(0)
         self._kx = np.zeros(2)
         self._kp = np.zeros((2, 2))
-        self._target: int | None = None
+        self._target: Any = None  # the radar's target vehicle (its Kalman filter restarts when it changes)
         self._radar_meas = (0.0, 0.0, False, 0.0)  # gap, range rate, valid, the true lead acceleration
         self._truth_ahead = (np.inf, 0.0)  # true gap and range rate to the vehicle ahead in the lane
         self._lead_due = False  # lead_brake_s: the event still to come this episode
@@ -449,6 +747,12 @@ class FrictionHighwayEnv(HighwayEnvFast):
         cfg = super().default_config()
         cfg["other_vehicles_type"] = "friction_env.envs.highway.FrictionIDMVehicle"
         return cfg
+
+    @classmethod
+    @functools.cache
+    def _config_keys(cls) -> frozenset[str]:
+        """The keys of highway-env's config dict (those of ``default_config``)."""
+        return frozenset(cls.default_config())
 
     def define_spaces(self) -> None:
         act_cfg = dict(self.config["action"])
@@ -478,22 +782,51 @@ class FrictionHighwayEnv(HighwayEnvFast):
         return self.obs_layout.structure()
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):  # type: ignore[override]
+        # again at each reset: the dict may have been changed in place since configure
+        check_highway_config(self.config, self.stack.dt, self._config_keys())
         if seed is not None:
             self._episode = -1  # a seeded reset replays: the ego's streams restart with the seed
         return super().reset(seed=seed, options=options)
 
-    def _reset(self) -> None:
-        hz = self.config["simulation_frequency"]
-        per = 1.0 / float(hz) / self.stack.dt
-        if abs(per - round(per)) > 1e-9 or round(per) < 1:
-            raise ConfigError(f"config['simulation_frequency'] = {hz!r}: 1 / frequency must be a whole number of "
-                              f"control periods ({self.stack.dt:g} s): e.g. 5, 8, 10, 20 or 40 Hz")
-        pf = self.config["policy_frequency"]
-        if not (isinstance(pf, (int, float)) and 0 < pf <= hz and abs(hz / pf - round(hz / pf)) < 1e-9):
-            # highway-env divides them as integers: otherwise its clock and the simulation drift apart
-            raise ConfigError(f"config['policy_frequency'] = {pf!r}: must divide simulation_frequency = {hz!r} "
-                              f"(allowed: {[hz // k for k in range(1, int(hz) + 1) if hz % k == 0]})")
-        super()._reset()
+    def configure(self, config: dict | None) -> None:
+        """highway-env's ``configure`` (``gym.make(config=...)``, ``reset(options={"config": ...})``)
+        after :func:`check_highway_config` of the updated dict: a bad key or value leaves the config
+        as it was."""
+        if config:
+            if not isinstance(config, dict):
+                raise ConfigError(f"config must be a dict of highway-env keys, got {type(config).__name__} "
+                                  f"{config!r}")
+            check_highway_config({**self.config, **config}, self.stack.dt, self._config_keys())
+        super().configure(config)
+
+    def step(self, action: Any):  # type: ignore[override]
+        self._check_action(action)
+        return super().step(action)
+
+    def _check_action(self, action: Any) -> None:
+        """Highway-v0's actions as the other envs': of the action space's shape, finite, in [-1, 1]; a
+        discrete action an integer in range (a ConfigError naming the action type otherwise)."""
+        at, sp = self.action_type, self.action_space
+        name = type(at).__name__
+        if isinstance(sp, spaces.Discrete):
+            n = int(sp.n)
+            labels = getattr(at, "actions", None)
+            allowed = f"[0, {n - 1}]" + (f" ({', '.join(f'{k} {v}' for k, v in labels.items())})"
+                                         if isinstance(labels, dict) else "")
+            is_int = (isinstance(action, (int, np.integer)) and not isinstance(action, (bool, np.bool_))) or (
+                isinstance(action, np.ndarray) and action.ndim == 0 and action.dtype.kind in "iu")
+            if not is_int:
+                raise ConfigError(f"{name} action must be an integer in {allowed}, got {type(action).__name__} "
+                                  f"{action!r}")
+            if not 0 <= int(action) < n:
+                raise ConfigError(f"{name} action = {int(action)} is outside {allowed}")
+            return
+        if isinstance(at, LaneAccelAction):
+            what = "[acceleration, lane]"
+        else:
+            what = "[" + ", ".join(k for k, on in (("acceleration", at.longitudinal), ("steering", at.lateral))
+                                   if on) + "]"
+        check_actions(action, tuple(sp.shape), f"{name} action {what}")
 
     def _create_road(self) -> None:
         super()._create_road()
@@ -536,6 +869,14 @@ class FrictionHighwayEnv(HighwayEnvFast):
         self._lead_gap_m = np.inf
         self._on_frame(0.0)
 
+    def episode_summary(self, first_info: Mapping[str, Any], infos: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+        """The episode from its infos (the reset's, then each step's): the :class:`HighwayEpisodeStats`
+        record (what the highway benchmark records per episode) and the steps' times ``t_s``."""
+        stats = HighwayEpisodeStats(first_info, 1.0 / float(self.config["policy_frequency"]))
+        for info in infos:
+            stats.update(info)
+        return {**stats.record(), "t_s": stats.dt * np.arange(1, len(infos) + 1)}
+
     # ------------------------------------------------------------------ radar
     def _front(self, lane_index: Any) -> tuple[Any, Any]:
         ego = self.vehicle
@@ -564,8 +905,8 @@ class FrictionHighwayEnv(HighwayEnvFast):
             al_t = float(front.action.get("acceleration", 0.0)) if isinstance(front.action, dict) else 0.0
         else:
             gap_m, rr_m, al_t = r.max_range_m, 0.0, 0.0
-        tid = id(front) if valid else None
-        if dt <= 0.0 or tid is None or tid != self._target:
+        tid = front if valid else None  # the vehicle itself (not its id(): a copied or unpickled env keeps it)
+        if dt <= 0.0 or tid is None or tid is not self._target:
             self._kx[:] = (rr_m, 0.0)
             self._kp[:] = ((r.range_rate_noise_mps ** 2, 0.0), (0.0, 4.0))
         else:
@@ -636,8 +977,8 @@ class FrictionHighwayEnv(HighwayEnvFast):
         with its spread and quantiles; oracle: the truth, with the radar's truth; assumed: EKF with
         ``assumed_mu``), then the stopping-distance band and the lanes beside the ego."""
         st, f = self.stack, self.friction
-        key = (float(st.t[0]), self._episode, id(self.vehicle))
-        if self._feat_key == key:  # observe, info and render of one step share one evaluation
+        key = (float(st.t[0]), self._episode)
+        if self._feat_key == key and self._feat_vehicle is self.vehicle:  # observe, info, render of a step: once
             return np.concatenate([self._F, self._H])
         gap_m, rr_m, valid, al_t = self._radar_meas
         oracle = f.obs_mode == "oracle"
@@ -672,6 +1013,7 @@ class FrictionHighwayEnv(HighwayEnvFast):
         H[H_SD_HI] = stopping_distance_core(v, F[FC.F_D_LO], tau, cd) if v > 0.1 else 0.0
         self._side_features(H, oracle)
         self._feat_key = key
+        self._feat_vehicle = self.vehicle
         return np.concatenate([F, H])
 
     def _side_features(self, H: np.ndarray, oracle: bool) -> None:
@@ -748,5 +1090,6 @@ class _FrictionObservation:
         return np.concatenate([kin, np.clip(ego, e.obs_layout.low, e.obs_layout.high).astype(np.float32)])
 
 
-__all__ = ["FrictionHighwayEnv", "FrictionIDMVehicle", "FrictionMap", "HighwayFrictionConfig", "LaneAccelAction",
-           "StackLaneVehicle", "StackMDPVehicle", "StackVehicle", "highway_layout", "lane_road"]
+__all__ = ["FrictionHighwayEnv", "FrictionIDMVehicle", "FrictionMap", "HighwayEpisodeStats", "HighwayFrictionConfig",
+           "LaneAccelAction", "SUMMARY_KEYS", "StackLaneVehicle", "StackMDPVehicle", "StackVehicle",
+           "check_highway_config", "highway_layout", "lane_road"]

@@ -9,7 +9,7 @@ plus a registry line (see docs/stack.md).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import fields
 from typing import Any, ClassVar
 
@@ -39,16 +39,22 @@ class TaskConfig:
         raise NotImplementedError
 
 
-def check_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
-    """Float64 actions of the given shape in [-1, 1]; NaN / inf / out of range is a ConfigError."""
-    a = np.asarray(actions, dtype=np.float64)
+def check_actions(actions: Any, shape: tuple[int, ...], what: str = "action") -> np.ndarray:
+    """Float64 actions of the given shape in [-1, 1]; NaN / inf / out of range / another shape is a
+    ConfigError naming ``what``, what was given and what is allowed."""
+    try:
+        a = np.asarray(actions, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{what} must be numbers in [-1, 1] of shape {shape}, got {type(actions).__name__} "
+                          f"{actions!r}") from None
     if a.shape != shape:
-        raise ConfigError(f"action must have shape {shape}, got {a.shape}")
+        raise ConfigError(f"{what} must have shape {shape} (values in [-1, 1]), got shape {a.shape}: "
+                          f"{np.array2string(a, threshold=8)}")
     for x in a.ravel().tolist():
         if not -1.000001 <= x <= 1.000001:  # NaN fails the comparison too
             if not np.all(np.isfinite(a)):
-                raise ConfigError(f"action must be finite, got {a.tolist()}")
-            raise ConfigError(f"action must lie in [-1, 1], got {a.tolist()}")
+                raise ConfigError(f"{what} must be finite (values in [-1, 1]), got {a.tolist()}")
+            raise ConfigError(f"{what} must lie in [-1, 1], got {a.tolist()}")
     return a
 
 
@@ -105,6 +111,13 @@ class Task:
         """Scalar view of car i (the scalar env's path; override for speed)."""
         r, te, tr, info = self.evaluate()
         return float(r[i]), bool(te[i]), bool(tr[i]), {k: _scalar(v[i]) for k, v in info.items()}
+
+    def episode_summary(self, first_info: Mapping[str, Any], infos: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+        """The task's summary of one episode from the scalar env's infos: the reset's and each
+        step's, in order (what :func:`agents.base.run_episode` returns beside the trajectory; e.g.
+        Braking-v0: stopping distance, stopped, stable; Following-v0: collided, impact speed, TTC
+        ...). The base has none."""
+        return {}
 
 
 def _scalar(v: Any) -> Any:
