@@ -9,6 +9,7 @@ import sys
 
 import numpy as np
 import pytest
+import rl_zoo3  # noqa: F401  (declared by the dev extra: a missing rl_zoo3 fails here, it does not skip)
 import yaml
 
 import friction_env  # noqa: F401  (registers the ids)
@@ -20,7 +21,6 @@ CASES = [(algo, env_id) for algo in ("ppo", "sac") for env_id in IDS]
 
 @pytest.mark.parametrize("algo, env_id", CASES)
 def test_the_shipped_file_builds_the_rl_zoo_experiment(algo, env_id, tmp_path):
-    pytest.importorskip("rl_zoo3")
     from rl_zoo3.exp_manager import ExperimentManager
 
     conf = ZOO / f"{algo}.yml"
@@ -45,7 +45,6 @@ def test_the_shipped_file_builds_the_rl_zoo_experiment(algo, env_id, tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("env_id", IDS)
 def test_rl_zoo_trains_both_ids_with_the_shipped_ppo_file(env_id, tmp_path):
-    pytest.importorskip("rl_zoo3")
     rc = subprocess.run([sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", env_id, "--gym-packages",
                          "friction_env", "--conf-file", str(ZOO / "ppo.yml"), "-n", "4096", "--log-folder",
                          str(tmp_path), "--eval-freq", "-1"], capture_output=True, text=True, timeout=600)

@@ -351,7 +351,8 @@ def post_step(idx, mode, advanced, X, DG, XA, OUT, PROB, hyps, prior, prior_prob
         # ---------------- truth metrics, reward, termination
         closing = -rr_t
         ttc = gap_t / closing if (closing > 1e-6 and gap_t > 0.0) else np.inf
-        drac = closing * closing / (2.0 * max(gap_t, 0.01)) if closing > 0.0 else 0.0
+        # DRAC before contact only (0 on the contact step, gap <= 0); the gap floored at 1 cm
+        drac = closing * closing / (2.0 * max(gap_t, 0.01)) if (closing > 0.0 and gap_t > 0.0) else 0.0
         th_t = min(gap_t / max(v_t, 0.1), TH_MAX_S) if gap_t > 0.0 else 0.0
         collided = gap_t <= 0.0
         impact = max(closing, 0.0) if collided else 0.0

@@ -2,12 +2,11 @@
 runner (every metric present, crashes consistent with their split), the summaries' arithmetic on
 hand-made records, and spec errors naming the key before any episode runs."""
 
+import highway_env  # noqa: F401  (declared by the dev extra: a missing highway-env fails here, it does not skip)
 import pytest
 
-pytest.importorskip("highway_env")
-
-from benchmarks import highway as H  # noqa: E402
-from benchmarks import sweep  # noqa: E402
+from benchmarks import highway as H
+from benchmarks import sweep
 
 
 def test_tiny_sweep_through_the_runner_has_every_metric():
