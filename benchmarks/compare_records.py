@@ -159,19 +159,20 @@ def _differs(a: Any, b: Any, rtol: float) -> str | None:
             return f"shape {a.shape} -> {b.shape}"
         if a.dtype.kind in "fc" or b.dtype.kind in "fc":
             fa, fb = a.astype(np.float64), b.astype(np.float64)
-            same_nan = np.isnan(fa) & np.isnan(fb)
-            tol = rtol * np.maximum(np.abs(fa), np.abs(fb))
-            bad = ~same_nan & ~(np.abs(fa - fb) <= tol)
+            same = (fa == fb) | (np.isnan(fa) & np.isnan(fb))  # infinities of one sign compare equal
+            with np.errstate(invalid="ignore", over="ignore"):
+                bad = ~same & ~(np.abs(fa - fb) <= rtol * np.maximum(np.abs(fa), np.abs(fb)))
             if not bad.any():
                 return None
             i = np.argwhere(bad)[0]
             x, y = fa[tuple(i)], fb[tuple(i)]
-            rel = abs(x - y) / max(abs(x), abs(y), 1e-300)
+            with np.errstate(invalid="ignore"):
+                rel = abs(x - y) / max(abs(x), abs(y), 1e-300)
             at = tuple(int(j) for j in i)
             return f"{int(bad.sum())} of {a.size} values differ (first at {at}: {x!r} -> {y!r}, rel {rel:.2e})"
         return None if np.array_equal(a, b) else f"{int((a != b).sum())} of {a.size} values differ"
     if isinstance(a, float) and isinstance(b, float):
-        if (math.isnan(a) and math.isnan(b)) or abs(a - b) <= rtol * max(abs(a), abs(b)):
+        if a == b or (math.isnan(a) and math.isnan(b)) or abs(a - b) <= rtol * max(abs(a), abs(b)):
             return None
         return f"{a!r} -> {b!r} (rel {abs(a - b) / max(abs(a), abs(b), 1e-300):.2e})"
     return None if a == b and type(a) is type(b) else f"{a!r} -> {b!r}"
@@ -203,6 +204,7 @@ def compare(base: pathlib.Path, new: pathlib.Path, rules: list[Rule], rtol: floa
     a, b = leaves(base), leaves(new)
     unexpected, expected = [], []
     for key in sorted(set(a) | set(b)):
+        d: str | None
         if key not in a or key not in b:
             d = "only in the new recording" if key not in a else "missing from the new recording"
         else:

@@ -124,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
             return 1
     rng = np.random.default_rng(0)
     keys = sorted(set.intersection(*(set(f) for f in figures["A"] + figures["B"])))
-    rows = []
+    rows: list[dict[str, Any]] = []
     for key in keys:
         sign = orientation(key, args.metric)
         if sign == 0:

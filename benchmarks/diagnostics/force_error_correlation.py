@@ -89,7 +89,7 @@ def run_series(run: dict[str, Any], df: Any, log: Any) -> list[dict[str, Any]]:
     err = [r[f"Fx_{w}_hat_N"].to_numpy() - tr[f"Fx_{w}_N"].to_numpy() for w in W]
 
     def pooled(ids: tuple[int, ...]) -> np.ndarray:
-        return sum(err[i] for i in ids) / sum(fz[i] for i in ids)
+        return np.asarray(sum(err[i] for i in ids) / sum(fz[i] for i in ids))
 
     series: list[tuple[str, np.ndarray]] = []
     series.append(("car_fx_pooled", pooled((0, 1, 2, 3))[scored & lf & lr]))
