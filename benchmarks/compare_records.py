@@ -63,7 +63,11 @@ VOLATILE = (
     Rule("*:command*", "a command line (paths)"), Rule("*:json*", "an output path"), Rule("*:plots*", "an output path"),
     Rule("*:out*", "an output path"), Rule("*_us*", "a timing"), Rule("*_ms*", "a timing"),
     Rule("*timing*", "a timing"), Rule("*throughput*", "a timing"), Rule("*/budget*", "the run's budget verdict"),
-    Rule("*cpu_s*", "a timing"), Rule("*seconds*", "a timing"),
+    Rule("*cpu_s*", "a timing"), Rule("*seconds*", "a timing"), Rule("*_utc", "a time stamp"),
+    Rule("*machine*", "the machine"),
+    # highway-env's reset info carries action=self.action_space.sample(), an unseeded draw; the steps'
+    # actions are the recorder's seeded ones (tests/envs/test_env_goldens.py compares those rows)
+    Rule("goldens/highway.npz:*/info/action", "highway-env's reset info action is an unseeded draw"),
 )
 
 
@@ -107,7 +111,8 @@ def record(rev: str | None, out: pathlib.Path, parts: list[str], goldens: list[s
         for g in goldens:
             _run([sys.executable, str(ROOT / "tests" / "tools" / f"make_{g}_golden.py"),
                   str(out / "goldens" / f"{g}.npz")], src)
-    (out / "recorded.json").write_text(json.dumps({"rev": rev or "working tree", "parts": parts,
+    head = subprocess.run(["git", "rev-parse", rev or "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    (out / "recorded.json").write_text(json.dumps({"rev": rev or "working tree", "commit": head, "parts": parts,
                                                    "goldens": goldens}, indent=1) + "\n")
 
 
@@ -130,20 +135,29 @@ def _json_leaves(obj: Any, prefix: str) -> Iterator[tuple[str, Any]]:
 def leaves(root: pathlib.Path) -> dict[str, Any]:
     """Every comparable value of a recording, keyed ``relative/file:key/key``."""
     out: dict[str, Any] = {}
+    here = str(root.resolve())
+
+    def norm(v: Any) -> Any:  # a path into the recording reads the same in both
+        return v.replace(here, "<recording>") if isinstance(v, str) else v
+
     for p in sorted(root.rglob("*")):
         rel = p.relative_to(root).as_posix()
         if p.suffix == ".json" and p.name != "recorded.json":
             for k, v in _json_leaves(json.loads(p.read_text()), ""):
-                out[f"{rel}:{k}"] = v
+                out[f"{rel}:{k}"] = norm(v)
         elif p.suffix == ".parquet":
             import pandas as pd
 
             df = pd.read_parquet(p)
             out[f"{rel}:__columns__"] = list(map(str, df.columns))
+            if list(df.columns) == ["key", "value"]:  # a values table: one leaf per key
+                for k, v in zip(df["key"], df["value"]):
+                    out[f"{rel}:{k}"] = norm(v)
+                continue
             for c in df.columns:
                 col = df[c]
                 out[f"{rel}:{c}"] = (col.to_numpy(dtype=float) if pd.api.types.is_numeric_dtype(col)
-                                     and not pd.api.types.is_bool_dtype(col) else [str(v) for v in col])
+                                     and not pd.api.types.is_bool_dtype(col) else [norm(str(v)) for v in col])
         elif p.suffix == ".npz":
             with np.load(p) as z:
                 for k in z.files:
