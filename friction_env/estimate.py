@@ -31,6 +31,7 @@ import contextlib
 import csv
 import json
 import os
+import pathlib
 import queue
 import re
 import sys
@@ -690,9 +691,22 @@ def _main(a: argparse.Namespace) -> int:
     if a.timing:
         total = [time.perf_counter() - w0, time.process_time() - c0]
         _say("timing: " + json.dumps({"rows": int(len(t)), "total_wall_s": total[0], "total_cpu_s": total[1],
+                                      "peak_rss_mb": _peak_rss_mb(),
                                       **{f"{k}_wall_s": v[0] for k, v in phases.items()},
                                       **{f"{k}_cpu_s": v[1] for k, v in phases.items()}}))
     return 0
+
+
+def _peak_rss_mb() -> float | None:
+    """This process's peak resident memory [MB] (``VmHWM``, Linux; None elsewhere). Not
+    ``getrusage``'s ``ru_maxrss``: on Linux that carries the parent's size at fork over exec."""
+    try:
+        for line in pathlib.Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return None
 
 
 def results_index(name: str) -> int:

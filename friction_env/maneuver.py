@@ -5,10 +5,9 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from . import dynamics as D
 from . import params as P
@@ -17,6 +16,9 @@ from .params import VehicleParams, get_vehicle
 from .profiles import ProfileSpec, sample
 from .road import RandomConstantRoad, RandomSurfaceRoad, Road, resolve_road
 from .tires import TireParams, get_tire
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 TRUTH_DT_S = 1e-3  #: production truth step: RK4 at 1 kHz (see docs/integration.md)
 MAX_TOTAL_BRAKE_TORQUE_NM = 20_000.0
@@ -230,6 +232,8 @@ def _frame(t: np.ndarray, X: np.ndarray, Dg: np.ndarray, U: np.ndarray, core: Co
         data[f"surface_{w}"] = Dg[:, D.D_SURF + i].astype(np.int64)
         data[f"delta_{w}_rad"] = Dg[:, D.D_DELTA + i]
         data[f"v_{w}_mps"] = Dg[:, D.D_VW + i]
+    import pandas as pd  # here, not at import: the offline CLI and the envs do not need it
+
     df = pd.DataFrame(data, columns=columns())
     df.attrs.update(
         grade=float(np.tan(np.arcsin(core.p[P.P_GRADE_SIN]))), headwind_mps=float(core.p[P.P_WIND]),

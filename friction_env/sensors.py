@@ -14,15 +14,17 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-import pandas as pd
 
 from . import sensor_core as SC
 from ._validate import ConfigError, check_range, reject_unknown_keys
 from .dynamics import WHEELS
 from .params import G_MPS2, VehicleParams, get_vehicle
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 Z_NAMES = ("r_radps", "p_radps", "omega_fl_radps", "omega_fr_radps", "omega_rl_radps", "omega_rr_radps",
            "ax_mps2", "ay_mps2")
@@ -211,6 +213,8 @@ def sensor_log(truth: pd.DataFrame, config: str | SensorConfig = "simulation", s
     Zs, Us, valid = np.empty((n, SC.N_Z)), np.empty((n, SC.N_IN)), np.empty((n, SC.N_Z), dtype=bool)
     SC.measure_series(model._state, np.ascontiguousarray(z_true[idx]), np.ascontiguousarray(u_true[idx]), a.std,
                       a.bias, a.pdrop, a.has_drop, a.steer_std, a.torque_std, Zs, Us, valid)
+    import pandas as pd  # here, not at import: the offline CLI and the envs do not need it
+
     out = pd.DataFrame(np.column_stack([t[idx], Zs, Us]), columns=list(LOG_COLUMNS))
     for i, w in enumerate(WHEELS):
         out[f"valid_omega_{w}"] = valid[:, 2 + i]
