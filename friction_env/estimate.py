@@ -721,5 +721,30 @@ def _short(items: list[tuple[int, float]], n: int = 5) -> str:
     return s + (f", ... ({len(items) - n} more)" if len(items) > n else "")
 
 
+def _pyarrow_without_pandas() -> None:
+    """In the CLI's own process: pyarrow imports pandas on its first array conversion (to recognise
+    pandas objects), about 40 MB of resident memory this CLI never uses. pyarrow tries that import
+    once; let that one attempt fail so that pyarrow works without pandas (an ``import pandas``
+    afterwards still works; only pyarrow's pandas conversions are off in this process)."""
+    if "pandas" in sys.modules:
+        return
+    import importlib.abc
+
+    import pyarrow as pa
+
+    class _NoPandas(importlib.abc.MetaPathFinder):
+        def find_spec(self, name: str, path: Any = None, target: Any = None) -> None:
+            if name == "pandas":
+                raise ImportError("pandas is not imported by the offline CLI")
+
+    finder = _NoPandas()
+    sys.meta_path.insert(0, finder)
+    try:
+        pa.array([0.0])
+    finally:
+        sys.meta_path.remove(finder)
+
+
 if __name__ == "__main__":
+    _pyarrow_without_pandas()
     sys.exit(main())

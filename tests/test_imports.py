@@ -12,3 +12,30 @@ def test_import_friction_env_does_not_import_pandas():
             "df = friction_env.simulate(duration_s=0.05); assert 'pandas' in sys.modules and len(df) > 0")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
+
+
+def test_the_offline_cli_process_runs_without_pandas(tmp_path):
+    """``python -m friction_env.estimate`` reads and writes through pyarrow without pandas (about 40 MB
+    of resident memory), and --timing reports the process's own peak memory."""
+    import json
+
+    import numpy as np
+
+    from benchmarks.estimation_timing import hour_log, write_csv
+
+    cols = hour_log(0.003)
+    write_csv(cols, str(tmp_path / "log.csv"))
+    for out in ("est.csv", "est.parquet"):
+        r = subprocess.run([sys.executable, "-X", "importtime", "-m", "friction_env.estimate", str(tmp_path / "log.csv"),
+                            "--out", str(tmp_path / out), "--no-progress", "--timing"], capture_output=True, text=True,
+                           timeout=900, cwd=tmp_path)
+        assert r.returncode == 0, r.stderr[-2000:]
+        imported = {ln.rsplit("|", 1)[-1].strip() for ln in r.stderr.splitlines() if ln.startswith("import time:")}
+        # (a refused attempt is listed as a bare "pandas"; an import brings its submodules)
+        assert not any(m.startswith("pandas.") for m in imported) and "pyarrow" in imported
+        timing = json.loads(next(ln for ln in r.stderr.splitlines() if ln.startswith("timing: "))[len("timing: "):])
+        assert 50.0 < timing["peak_rss_mb"] < 2000.0 and timing["rows"] == len(cols["t_s"])
+    import pyarrow.parquet as pq
+
+    t = pq.read_table(tmp_path / "est.parquet")
+    assert t.num_rows == len(cols["t_s"]) and np.isfinite(t.column("mu_hat").to_numpy()).all()
