@@ -19,8 +19,7 @@ from typing import Any
 
 import pandas as pd
 
-G = 9.81
-
+from friction_env.params import G_MPS2
 
 # ---------------------------------------------------------------- blocks
 
@@ -499,12 +498,12 @@ def render_stopping_distance(d: dict[str, Any], ctx: Ctx) -> list[Block]:
     if sweep:
         blocks.append(ctx.table("surfaces_sweep", sweep, "stopping distance on the surfaces, mean over the initial "
                                                          "speeds"))
-    f15 = [{"system": k, **v, "peak_ax_g": v["peak_ax_mps2"] / G, "peak_ay_g": v["peak_ay_mps2"] / G}
+    f15 = [{"system": k, **v, "peak_ax_g": v["peak_ax_mps2"] / G_MPS2, "peak_ay_g": v["peak_ay_mps2"] / G_MPS2}
            for k, v in s.get("fig15", {}).items()]
     blocks.append(ctx.table("fig15", f15, "Fig. 15: Tb 4700 N m, steer 0.15 rad, mu 0.85"))
     recs = d.get("records", [])
     f16 = [{k: r[k] for k in ("mu", "system", "setpoint_pct", "mean_ax_mps2", "mean_ay_mps2", "stable")}
-           | {"mean_ax_g": r["mean_ax_mps2"] / G, "mean_ay_g": r["mean_ay_mps2"] / G}
+           | {"mean_ax_g": r["mean_ax_mps2"] / G_MPS2, "mean_ay_g": r["mean_ay_mps2"] / G_MPS2}
            for r in recs if r.get("figure") == "fig16"]
     if f16:
         blocks.append(ctx.table("fig16", f16, "Fig. 16: set-point (% of peak slip) trade-off, mean |a| while "

@@ -24,7 +24,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-G = 9.81
+from friction_env.params import G_MPS2
+
 BEGIN = "<!-- BEGIN GENERATED: python -m benchmarks.report_summary; do not edit by hand -->"
 END = "<!-- END GENERATED -->"
 
@@ -352,8 +353,8 @@ def row_fig14(q: _Q) -> tuple[str, str]:
 def row_fig15(q: _Q) -> tuple[str, str]:
     f = q("fig15")
     pid = [f["pid_ideal"], f["pid_ekf"]]
-    ax = [p["peak_ax_mps2"] / G for p in pid]
-    ay = [p["peak_ay_mps2"] / G for p in pid]
+    ax = [p["peak_ax_mps2"] / G_MPS2 for p in pid]
+    ay = [p["peak_ay_mps2"] / G_MPS2 for p in pid]
     dy = abs(pid[0]["final_y_m"] - pid[1]["final_y_m"])
     target = REFERENCE["fig15"].values["pid_peak_g"]
     claims = {"ABS loses stability": not f["abs"]["stable"],
@@ -362,7 +363,7 @@ def row_fig15(q: _Q) -> tuple[str, str]:
     ours = (f"PID/ideal, PID/EKF peak ax {_r(ax[0])} / {_r(ax[1])} g, ay {_r(ay[0])} / {_r(ay[1])} g, final "
             f"lateral offset {pid[0]['final_y_m']:.1f} / {pid[1]['final_y_m']:.1f} m; ABS "
             f"{'stays stable' if f['abs']['stable'] else 'loses stability'}; no ABS peak ay "
-            f"{_r(f['no_abs']['peak_ay_mps2'] / G)} g")
+            f"{_r(f['no_abs']['peak_ay_mps2'] / G_MPS2)} g")
     n = sum(claims.values())
     status = ("reproduced" if n == len(claims) else "partly" if n else "missed") + \
         " (" + "; ".join(f"{k}: {'yes' if v else 'no'}" for k, v in claims.items()) + ")"
@@ -376,7 +377,7 @@ def row_fig16(q: _Q) -> tuple[str, str]:
             pct = q(f"fig16_{mu}_{sy}_setpoint_pct")
             ax = q(f"fig16_{mu}_{sy}_mean_ax_mps2")
             ay = q(f"fig16_{mu}_{sy}_mean_ay_mps2")
-            cur[(mu, sy)] = {p: (a / G, b / G) for p, a, b in zip(pct, ax, ay)}
+            cur[(mu, sy)] = {p: (a / G_MPS2, b / G_MPS2) for p, a, b in zip(pct, ax, ay)}
     ideal = cur[(0.85, "pid_ideal")]
     lo, hi = min(ideal), max(ideal)
     diffs = [max(abs(cur[(mu, "pid_ekf")][p][0] - cur[(mu, "pid_ideal")][p][0]),

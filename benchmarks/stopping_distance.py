@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from friction_env.params import G_MPS2
+
 from ._common import machine, plots_dir, pyplot, write_json
 from .runner import add_runner_options
 
@@ -314,8 +316,8 @@ def print_summary(s: dict[str, Any]) -> None:
               + f"; shortest first: {d['order_shortest_first']}; all stopped {d['all_stopped']}")
     print("Fig. 15 (Tb 4700 N m, steer 0.15 rad, mu 0.85): report:", REPORT["fig15"])
     for k, v in s["fig15"].items():
-        print(f"  {k:16s} stable {v['stable']!s:5s} peak ax {v['peak_ax_mps2'] / 9.81:.2f} g "
-              f"peak ay {v['peak_ay_mps2'] / 9.81:.2f} g")
+        print(f"  {k:16s} stable {v['stable']!s:5s} peak ax {v['peak_ax_mps2'] / G_MPS2:.2f} g "
+              f"peak ay {v['peak_ay_mps2'] / G_MPS2:.2f} g")
     print(f"Fig. 13: |est - actual| peak slip: {s['fig13']['max_abs_diff_before_last_0.5s']:.4f} before the last "
           f"0.5 s, {s['fig13']['max_abs_diff_last_0.5s']:.4f} in it (report: follows until the last 0.5 s)")
 
