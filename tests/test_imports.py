@@ -26,9 +26,9 @@ def test_the_offline_cli_process_runs_without_pandas(tmp_path):
     cols = hour_log(0.003)
     write_csv(cols, str(tmp_path / "log.csv"))
     for out in ("est.csv", "est.parquet"):
-        r = subprocess.run([sys.executable, "-X", "importtime", "-m", "friction_env.estimate", str(tmp_path / "log.csv"),
-                            "--out", str(tmp_path / out), "--no-progress", "--timing"], capture_output=True, text=True,
-                           timeout=900, cwd=tmp_path)
+        cmd = [sys.executable, "-X", "importtime", "-m", "friction_env.estimate", str(tmp_path / "log.csv"),
+               "--out", str(tmp_path / out), "--no-progress", "--timing"]
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=tmp_path)
         assert r.returncode == 0, r.stderr[-2000:]
         imported = {ln.rsplit("|", 1)[-1].strip() for ln in r.stderr.splitlines() if ln.startswith("import time:")}
         # (a refused attempt is listed as a bare "pandas"; an import brings its submodules)

@@ -28,6 +28,7 @@ from friction_env.envs.highway import lane_road
 from agents.braking import PIDSlip, NoABS, IdealABS, WheelDecelABS, run_episode
 from agents.following import BrakeRatioLogic, IDM
 from agents import learned
+from benchmarks.stopping_distance import MPH55, REPRO, systems
 from benchmarks.runner import run_tasks
 from benchmarks import sweep
 import agents, benchmarks
