@@ -1,0 +1,120 @@
+"""Size limits that keep the code readable (issue 22): no compiled function takes more than
+MAX_PARAMS parameters (named bundles cross the compiled boundary instead), no module of
+friction_env, agents or benchmarks exceeds MAX_LINES lines.
+
+The code does not meet them yet: ``OVER_PARAMS`` and ``OVER_LINES`` list what exceeds them today,
+each at its current size. The test fails when a listed item grows, when anything new exceeds a
+limit, and when a listed item has shrunk (lower its entry, or remove it once it is within the
+limit), so the lists only ever get shorter."""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+import pathlib
+import pkgutil
+
+from numba.core.registry import CPUDispatcher
+
+import agents
+import benchmarks
+import friction_env
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+MAX_PARAMS = 12
+MAX_LINES = 600
+
+OVER_PARAMS = {
+    "friction_env.envs.following_core.post_step": 31,
+    "friction_env.dynamics.body_rhs": 24,
+    "friction_env.estimation.mu_core.mu_update_ws": 23,
+    "friction_env.dynamics._integrate": 22,
+    "friction_env.envs.following_core.decision_features": 22,
+    "friction_env.estimation.mu_core.mu_update": 22,
+    "friction_env.dynamics.advance_car": 21,
+    "friction_env.dynamics.rk4_step": 19,
+    "friction_env.dynamics.rk4_step_stable": 19,
+    "friction_env.envs.following_core.reference_run": 18,
+    "friction_env.stack.actuators.accel_control_from_state": 18,
+    "friction_env.envs.following_core.lead_step": 16,
+    "friction_env.dynamics.integrate": 15,
+    "friction_env.dynamics.step_and_outputs": 15,
+    "friction_env.envs.braking.observe_batch": 15,
+    "friction_env.estimation.core.estimate_log": 15,
+    "friction_env.sensor_core.measure_batch": 15,
+    "friction_env.stack.actuators.accel_control_batch": 15,
+    "friction_env.dynamics.step_batch": 14,
+    "friction_env.envs.braking._assemble": 14,
+    "friction_env.estimation.core.estimator_step_batch": 14,
+    "friction_env.estimation.ekf_core.propagate_covariance": 14,
+    "friction_env.dynamics.truth_rhs": 13,
+    "friction_env.dynamics.outputs_batch": 13,
+    "friction_env.estimation.core.estimator_step": 13,
+    "friction_env.estimation.core.estimator_step_borrowed": 13,
+    "friction_env.estimation.ekf_core.propagate_state": 13,
+    "friction_env.stack.kernels.stack_step": 13,
+}
+
+OVER_LINES = {
+    "agents/learned.py": 943,
+    "benchmarks/report_render.py": 684,
+    "benchmarks/runner.py": 940,
+    "benchmarks/sweep.py": 643,
+    "friction_env/envs/following.py": 843,
+    "friction_env/envs/highway.py": 1095,
+    "friction_env/estimate.py": 750,
+    "friction_env/estimation/estimator.py": 644,
+}
+
+
+def compiled_functions() -> dict[str, int]:
+    """Every numba-compiled function defined in the three packages: its parameter count."""
+    out: dict[str, int] = {}
+    for pkg in (friction_env, agents, benchmarks):
+        for m in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):
+            if m.name.endswith("__main__"):
+                continue
+            mod = importlib.import_module(m.name)
+            for name, obj in vars(mod).items():
+                if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == mod.__name__:
+                    out[f"{mod.__name__}.{name}"] = len(inspect.signature(obj.py_func).parameters)
+    return out
+
+
+def _check(sizes: dict[str, int], allowed: dict[str, int], limit: int, what: str) -> list[str]:
+    bad = []
+    for k, n in sorted(sizes.items()):
+        cap = allowed.get(k, limit)
+        if n > cap:
+            bad.append(f"{k}: {n} {what} (allowed {cap})")
+        elif k in allowed and n < allowed[k]:
+            bad.append(f"{k}: {n} {what}, listed at {allowed[k]}: lower its entry"
+                       + (" or remove it (within the limit)" if n <= limit else ""))
+    gone = sorted(set(allowed) - set(sizes))
+    bad += [f"{k}: listed but not found: remove its entry" for k in gone]
+    return bad
+
+
+def test_the_compiled_boundary_takes_few_parameters():
+    funcs = compiled_functions()
+    assert len(funcs) > 50, "the scan found too few compiled functions: it is broken"
+    bad = _check(funcs, OVER_PARAMS, MAX_PARAMS, "parameters")
+    assert not bad, "\n".join(bad)
+
+
+def test_modules_stay_readable():
+    sizes = {}
+    for pkg in ("friction_env", "agents", "benchmarks"):
+        for p in sorted((ROOT / pkg).rglob("*.py")):
+            sizes[p.relative_to(ROOT).as_posix()] = len(p.read_text().splitlines())
+    assert len(sizes) > 40
+    bad = _check(sizes, OVER_LINES, MAX_LINES, "lines")
+    assert not bad, "\n".join(bad)
+
+
+def test_the_check_catches_growth_and_stale_entries():
+    assert _check({"a": 13}, {}, 12, "p") == ["a: 13 p (allowed 12)"]
+    assert _check({"a": 20}, {"a": 19}, 12, "p") == ["a: 20 p (allowed 19)"]
+    assert "lower its entry or remove it" in _check({"a": 12}, {"a": 19}, 12, "p")[0]
+    assert _check({}, {"a": 19}, 12, "p") == ["a: listed but not found: remove its entry"]
+    assert _check({"a": 19, "b": 3}, {"a": 19}, 12, "p") == []
