@@ -36,6 +36,20 @@ SURFACE_CODE_BASE = 100.0
 C4_S_PER_M = 0.02
 
 
+#: the slips :meth:`Surface.peak` searches (5e-5 apart)
+PEAK_SEARCH_SLIP = np.linspace(0.0, 1.0, 20001)
+
+
+def _curve_peak(s: np.ndarray, m: np.ndarray) -> tuple[float, float]:
+    """(slip, mu) of the largest mu of the curve m(s); on a flat top (no interior peak, ice at rest)
+    the smallest slip within 1e-6 of the maximum."""
+    k = int(np.argmax(m))
+    top = float(m[k])
+    if m[-1] >= top - 1e-9:
+        k = int(np.argmax(m >= top - 1e-6))
+    return float(s[k]), top
+
+
 @dataclass(frozen=True)
 class Surface:
     name: str
@@ -51,13 +65,7 @@ class Surface:
     def peak(self, v_mps: float = 0.0) -> tuple[float, float]:
         """(slip, mu) at the curve's peak at speed v (numerical, 5e-5 in slip); on a flat top
         (ice at rest) the smallest slip within 1e-6 of the maximum."""
-        s = np.linspace(0.0, 1.0, 20001)
-        m = self.mu(s, v_mps)
-        k = int(np.argmax(m))
-        top = float(m[k])
-        if m[-1] >= top - 1e-9:  # no interior peak (ice at rest): the smallest slip within 1e-6 of the top
-            k = int(np.argmax(m >= top - 1e-6))
-        return float(s[k]), top
+        return _curve_peak(PEAK_SEARCH_SLIP, self.mu(PEAK_SEARCH_SLIP, v_mps))
 
     def locked(self, v_mps: float = 0.0) -> float:
         """mu of a locked wheel (s = 1) at speed v."""
@@ -100,8 +108,22 @@ def code_name(code: float) -> str | None:
 COEF = np.array([[s.c1, s.c2, s.c3, s.c4_s_per_m] for s in SURFACES.values()])
 PEAK_DV = 0.5
 PEAK_V = np.arange(0.0, 80.0 + 1e-9, PEAK_DV)
-PEAK_MU = np.array([[s.peak(v)[1] for v in PEAK_V] for s in SURFACES.values()])
-PEAK_SLIP = np.array([[s.peak(v)[0] for v in PEAK_V] for s in SURFACES.values()])
+
+
+def _peak_tables() -> tuple[np.ndarray, np.ndarray]:
+    """(PEAK_MU, PEAK_SLIP): :meth:`Surface.peak` of every surface at every PEAK_V, the curve's
+    speed-independent factor computed once per surface (the same floats as calling ``peak``)."""
+    s = PEAK_SEARCH_SLIP
+    mu = np.empty((len(SURFACES), PEAK_V.size))
+    slip = np.empty_like(mu)
+    for i, srf in enumerate(SURFACES.values()):
+        base = srf.c1 * (1.0 - np.exp(-srf.c2 * s)) - srf.c3 * s  # Surface.mu without its speed factor
+        for j, v in enumerate(PEAK_V):
+            slip[i, j], mu[i, j] = _curve_peak(s, base * np.exp(-srf.c4_s_per_m * s * v))
+    return mu, slip
+
+
+PEAK_MU, PEAK_SLIP = _peak_tables()
 
 
 @jit

@@ -86,3 +86,18 @@ def test_random_surface_road_and_bad_names():
         fe.ConstantRoad("gravel")
     with pytest.raises(fe.ConfigError, match=r"road.mu\[1\]"):
         fe.DistancePatchRoad((10.0,), ("snow", "tarmac"))
+
+
+def test_the_compiled_peak_tables_are_the_curves_own_peaks():
+    """PEAK_MU / PEAK_SLIP (built at import with the speed-independent factor shared) equal
+    Surface.peak at every surface and table speed, bit for bit, and peak is the curve's maximum."""
+    import numpy as np
+
+    from friction_env import surfaces as S
+
+    for i, srf in enumerate(S.SURFACES.values()):
+        for j, v in enumerate(S.PEAK_V[::7]):
+            slip, mu = srf.peak(float(v))
+            assert (S.PEAK_SLIP[i, 7 * j], S.PEAK_MU[i, 7 * j]) == (slip, mu)
+            fine = srf.mu(np.linspace(0.0, 1.0, 200001), float(v))
+            assert mu <= float(fine.max()) + 1e-12 and mu >= float(fine.max()) - 1e-6
