@@ -829,6 +829,11 @@ class LearnedPolicy(SB3Agent):
         if "format" in meta and meta["format"] != FORMAT:
             raise ConfigError(f"{mpath}: format {meta['format']!r}; this version reads {FORMAT!r} (or a folder "
                               "without 'format', written by an earlier agents.train)")
+        from friction_env.envs import ENV_IDS, HIGHWAY_ID
+
+        ids = (*ENV_IDS, HIGHWAY_ID)
+        if meta["env_id"] not in ids:  # gym.make("module:id") would import the module: only our ids
+            raise ConfigError(f"{mpath}: env_id = {meta['env_id']!r}; allowed: {list(ids)}")
         self._env_kwargs = decode_env_kwargs(meta, str(mpath))  # checked before any weights are read
         if meta.get("format") == FORMAT:
             spec = meta.get("policy")

@@ -165,6 +165,25 @@ def test_a_string_in_the_new_format_stays_data(tmp_path):
     assert not marker.exists()
 
 
+@pytest.mark.parametrize("env_id", ["evilmod:friction_env/Following-v0", "friction_env:friction_env/Following-v0",
+                                    "CartPole-v1", 7])
+def test_an_env_id_that_is_not_ours_is_refused_and_imports_nothing(tmp_path, monkeypatch, env_id):
+    # gym.make("module:id") imports the module: a crafted env_id must not get there
+    folder = tmp_path / "pol"
+    shutil.copytree(learned.POLICY_DIR / "following-ppo-oracle", folder)
+    marker = tmp_path / "MARKER"
+    (tmp_path / "evilmod.py").write_text(f"open({str(marker)!r}, 'w').write('ran')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    meta = json.loads((folder / "metadata.json").read_text())
+    meta["env_id"] = env_id
+    (folder / "metadata.json").write_text(json.dumps(meta))
+    with pytest.raises(ConfigError) as e:
+        load(str(folder)).make_env()
+    msg = one_line(e)
+    assert "env_id" in msg and "friction_env/Following-v0" in msg
+    assert not marker.exists()
+
+
 @pytest.mark.parametrize("text", ["__import__('os').getcwd()", "(1).__class__", "[x for x in ()]", "{**{}}",
                                   "RandomSurfaceRoad(surfaces=open('f'))", "lambda: 0", "a.b"])
 def test_parse_literal_refuses_anything_but_literals_and_known_types(text):
