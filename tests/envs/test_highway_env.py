@@ -4,18 +4,15 @@ stack's ego; the API checkers, determinism, the ego's pose from the truth, frict
 import math
 
 import gymnasium as gym
+import highway_env  # noqa: F401  (declared by the dev extra: a missing highway-env fails here, it does not skip)
 import numpy as np
 import pytest
 
-pytest.importorskip("highway_env")
-
-import highway_env  # noqa: E402,F401
-
-import friction_env  # noqa: E402,F401
-from friction_env import dynamics as D  # noqa: E402
-from friction_env._validate import ConfigError  # noqa: E402
-from friction_env.envs.highway import FrictionIDMVehicle, FrictionMap  # noqa: E402
-from friction_env.road import DistancePatchRoad  # noqa: E402
+import friction_env  # noqa: F401
+from friction_env import dynamics as D
+from friction_env._validate import ConfigError
+from friction_env.envs.highway import FrictionIDMVehicle, FrictionMap
+from friction_env.road import DistancePatchRoad
 
 ID = "friction_env/Highway-v0"
 

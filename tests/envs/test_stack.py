@@ -279,7 +279,7 @@ def test_a_new_task_runs_on_the_shared_shells():
     v = CruiseVectorEnv(num_envs=3)
     o, _ = v.reset(seed=0)
     np.testing.assert_array_equal(o[0], CruiseEnv().reset(seed=0)[0])
-    with pytest.raises(fe.ConfigError, match="unknown key"):
+    with pytest.raises(fe.ConfigError, match=r"unknown key.*'sett_speed'"):
         CruiseEnv(sett_speed=3.0)
 
 

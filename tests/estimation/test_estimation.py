@@ -305,7 +305,7 @@ def test_gap_and_nan_samples_are_handled(log_and_truth):
 
 
 def test_unknown_config_keys_rejected():
-    with pytest.raises(fe.ConfigError, match="unknown key"):
+    with pytest.raises(fe.ConfigError, match=r"unknown key.*'q_vxx'"):
         Estimator(ekf={"q_vxx": 1.0})
     with pytest.raises(fe.ConfigError, match="weights"):
         MuIdConfig(weights="bogus")

@@ -114,7 +114,7 @@ def test_bad_sensor_config():
     with pytest.raises(fe.ConfigError, match="wheel"):
         WheelSpeedFault("xx")
     from friction_env.sensors import get_sensor_config
-    with pytest.raises(fe.ConfigError, match="unknown key"):
+    with pytest.raises(fe.ConfigError, match=r"unknown key.*'accel_varianc'"):
         get_sensor_config({"accel_varianc": 0.1})
 
 
