@@ -255,6 +255,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
 
 PEAK_MEMORY_FLOOR_MB = 300.0  #: the CLI's peak resident memory on the 1-hour log should stay at or below this
+GAP_FLOOR = 1.2  #: a log with a 1e6 s gap takes at most this times the CPU time of the log without it
 
 
 def _commit() -> str:
@@ -280,9 +281,14 @@ def write_page(path: str, res: dict[str, Any]) -> None:
         x = r[fmt]
         mem = x["max_rss_mb"]
         rows.append(f"| {fmt} | {x['cpu_s']:.2f} | {x['estimate_cpu_s']:.2f} | {x['own_work_cpu_s']:.2f} | "
-                    f"{x['own_work_cpu_over_estimation_cpu']:.2f} | {x['wall_s']:.2f} | "
+                    f"{x['own_work_cpu_over_estimation_cpu']:.2f} | "
+                    f"{x['own_work_cpu_over_in_process_estimation_cpu']:.2f} | {x['wall_s']:.2f} | "
                     f"{'n/a' if mem is None else f'{mem:.0f}'} | {x['output_mb']:.0f} |")
     mems = [r[f]["max_rss_mb"] for f in ("csv", "parquet") if r[f]["max_rss_mb"] is not None]
+    worst = {f: max(r[f]["own_work_cpu_over_estimation_cpu"], r[f]["own_work_cpu_over_in_process_estimation_cpu"])
+             for f in ("csv", "parquet")}
+    own = "; ".join(f"{f} {'met' if w <= 1.0 else 'missed on this machine'} ({w:.2f}x at worst)"
+                    for f, w in worst.items())
     verdict = ("met" if mems and max(mems) <= PEAK_MEMORY_FLOOR_MB else
                f"missed on this machine ({max(mems):.0f} MB)" if mems else "not measured (no VmHWM)")
     text = "\n".join([
@@ -297,16 +303,21 @@ def write_page(path: str, res: dict[str, Any]) -> None:
         "identification. CPU seconds (all threads); own work = everything but the estimator steps "
         "(interpreter start, imports, reading, checking, framing, writing).",
         "",
-        "| output | CLI CPU s | estimation CPU s | own work CPU s | own work / estimation | CLI wall s | "
-        "peak memory MB | output MB |",
-        "|---|---|---|---|---|---|---|---|",
+        "| output | CLI CPU s | its estimation CPU s | own work CPU s | own work / its estimation | "
+        "own work / in-process estimation | CLI wall s | peak memory MB | output MB |",
+        "|---|---|---|---|---|---|---|---|---|",
         *rows,
+        "",
+        f"In-process estimation of the same log in the same run (Estimator.run_arrays, the same identification): "
+        f"{r['in_process_estimation_cpu_s']:.2f} s CPU.",
+        "",
+        f"Own work no longer than the estimation: {own}.",
         "",
         f"Peak memory (the CLI's own VmHWM) against the {PEAK_MEMORY_FLOOR_MB:.0f} MB floor: {verdict}.",
         "",
         f"A 10^6 s gap in the middle of a {g['minutes']:g}-minute log: {g['gap_1e6_s_cpu_s']:.2f} s CPU against "
         f"{g['no_gap_cpu_s']:.2f} s without it ({g['cpu_ratio']:.3f}x; wall {g['wall_ratio']:.3f}x; best of three "
-        "each).",
+        f"each): {'met' if g['cpu_ratio'] <= GAP_FLOOR else 'missed on this machine'} against {GAP_FLOOR:g}x.",
         "",
     ])
     out = pathlib.Path(path)
