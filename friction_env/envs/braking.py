@@ -34,10 +34,10 @@ The slip PID acts on the EKF slip (the true slip in oracle mode).
 
 ## Rewards
 
-Per step: ``-(distance travelled)/v0`` (so an episode sums to minus the stopping distance over
-v0, in seconds), ``-reward_lock`` per locked wheel (slip > ``lock_slip``, per 25 ms),
-``-reward_sideslip (beta / max_sideslip)^2`` (per 25 ms), ``-reward_unstable`` once on loss of
-stability, ``+reward_stop`` on a stable stop.
+The reward is the sum of these terms, in this order; each is weighted by the config field of
+its name (``reward_lock`` ...) and returned in the info under that name:
+
+{rewards_table}
 
 ## Episode end
 
@@ -45,15 +45,10 @@ Terminated on a stop (vx <= ``stop_speed_mps``) or loss of stability; truncated 
 
 ## Info
 
-``mu_true`` (mean over the four contact points), ``slip_true``, ``Fx_true_N``, ``Fy_true_N``
-(per wheel), ``peak_slip_true`` (front, rear: the tyre model at the true mu and axle loads),
-``ax_mps2``, ``ay_mps2`` (true accelerations), ``position_m`` (X, Y), ``speed_mps``,
-``mu_hat``, ``mu_std``, ``mu_lo90``, ``mu_hi90`` (the smallest hypothesis set holding >= 90 % of
-the posterior, padded by half a grid step), ``mu_mismatch`` (the estimated forces and slips fit
-no hypothesis, sustained: "cannot tell"), ``mu_fit`` (the best hypothesis's mean squared
-normalised force residual), ``distance_m`` (X travelled), ``stopped``, ``unstable``,
-``locked_wheels``, ``cost`` (1 when unstable or any wheel locked, else 0: a safety cost for
-constrained RL), ``ekf_diverged`` (the EKF health flag), ``t_s``.
+The same keys in the scalar env (Python scalars, arrays for the wider keys) and the vector env
+(arrays with a leading car axis):
+
+{info_table}
 
 ## Arguments
 
@@ -62,7 +57,6 @@ constrained RL), ``ekf_diverged`` (the EKF health flag), ``t_s``.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -82,6 +76,7 @@ from ..estimation.estimator import WIDE_HYPOTHESES
 from ..params import G_MPS2
 from ..stack import Feature, ObsLayout, StackConfig
 from ..stack import kernels as K
+from . import braking_core as BC
 from .shell import TaskEnv, TaskVectorEnv
 from .task import Task, TaskConfig
 
@@ -168,8 +163,8 @@ class BrakingConfig(TaskConfig):
         check_range("max_sideslip_rad", self.max_sideslip_rad, 0.0, 1.5, lo_open=True, unit="rad")
         check_range("max_yaw_rate_radps", self.max_yaw_rate_radps, 0.0, 10.0, lo_open=True, unit="rad/s")
         check_range("lock_slip", self.lock_slip, 0.0, 1.0, lo_open=True)
-        for k in ("reward_distance", "reward_lock", "reward_sideslip", "reward_unstable", "reward_stop"):
-            check_range(k, getattr(self, k), 0.0, 1e6)
+        for t in BC.REWARD_TERMS:
+            check_range(t.key, getattr(self, t.key), 0.0, 1e6)
 
     @classmethod
     def keys(cls) -> list[str]:
@@ -317,80 +312,6 @@ def observe_batch(oracle, X, DG, XA, OUT, PROB, hyps, tables, rw, tau, cdrag, g,
         _assemble(state9, slip, alpha, fx, fy, mu, mu_std, prob, sd, psf, psr, off, scale, out[c])
 
 
-@jit(fastmath=False)  # strict IEEE: the same bits whether inlined in the scalar kernel or called alone
-def reward_batch(X, DG, x_start, v0, t, rp, res):
-    """Reward, termination and safety cost of every car (see the env docstring).
-
-    rp: (lock_slip, max_sideslip, max_yaw_rate, stop_speed, max_time, per-25-ms factor, w_distance,
-    w_lock, w_sideslip, w_unstable, w_stop); res: the output arrays (reward, terminated, truncated,
-    cost, locked wheels, stopped, unstable)."""
-    lock_slip, max_beta, max_r, stop_speed, max_time, k, w_dist, w_lock, w_beta, w_unstable, w_stop = rp
-    r, term, trunc, cost, locked, stopped, unstable = res
-    for c in range(X.shape[0]):
-        vx = X[c, D.X_VX]
-        nl = 0
-        for w in range(4):
-            if DG[c, D.D_S + w] > lock_slip:
-                nl += 1
-        beta = math.atan2(X[c, D.X_VY], max(abs(vx), 1.0))
-        un = abs(beta) > max_beta or abs(X[c, D.X_R]) > max_r
-        st = vx <= stop_speed
-        rc = -w_dist * (X[c, D.X_X] - x_start[c]) / max(v0[c], 1e-6)
-        rc -= w_lock * nl * k
-        rc -= w_beta * (beta / max_beta) ** 2 * k
-        if un:
-            rc -= w_unstable
-        if st and not un:
-            rc += w_stop
-        r[c] = rc
-        term[c] = st or un
-        trunc[c] = (not term[c]) and t[c] >= max_time - 1e-9
-        cost[c] = 1.0 if (un or nl > 0) else 0.0
-        locked[c] = nl
-        stopped[c] = st
-        unstable[c] = un
-
-
-# scalar-path info vector (one compiled call fills rewards, flags and info of one car)
-I_MU, I_SLIP, I_FX, I_FY, I_PS, I_AX, I_AY, I_POS, I_V = 0, 1, 5, 9, 13, 15, 16, 17, 19
-I_MU_HAT, I_MU_STD, I_STOP, I_UNST, I_LOCK, I_COST, I_DIV, I_T, I_R, I_TERM, I_TRUNC = range(20, 31)
-I_MU_LO, I_MU_HI, I_MISMATCH, I_FIT = range(31, 35)
-N_INFO = 35
-
-
-@jit(fastmath=False)
-def evaluate_one_kernel(c, X, DG, OUT, HS, x_start, v0, t, rp, tables, res, buf):
-    """Rewards and flags of every car (:func:`reward_batch`), then car c's info into buf (N_INFO)."""
-    reward_batch(X, DG, x_start, v0, t, rp, res)
-    r, term, trunc, cost, locked, stopped, unstable = res
-    buf[I_MU] = 0.25 * (DG[c, D.D_MU] + DG[c, D.D_MU + 1] + DG[c, D.D_MU + 2] + DG[c, D.D_MU + 3])
-    for w in range(4):
-        buf[I_SLIP + w] = DG[c, D.D_S + w]
-        buf[I_FX + w] = DG[c, D.D_FX + w]
-        buf[I_FY + w] = DG[c, D.D_FY + w]
-    _e, buf[I_PS], buf[I_PS + 1], _mu = K.true_decision(DG, c, tables)
-    buf[I_AX] = DG[c, D.D_AX]
-    buf[I_AY] = DG[c, D.D_AY]
-    buf[I_POS] = X[c, D.X_X]
-    buf[I_POS + 1] = X[c, D.X_Y]
-    buf[I_V] = X[c, D.X_VX]
-    buf[I_MU_HAT] = OUT[c, EC.O_MU_HAT]
-    buf[I_MU_STD] = OUT[c, EC.O_MU_STD]
-    buf[I_MU_LO] = OUT[c, EC.O_MU_LO90]
-    buf[I_MU_HI] = OUT[c, EC.O_MU_HI90]
-    buf[I_MISMATCH] = OUT[c, EC.O_MISMATCH]
-    buf[I_FIT] = OUT[c, EC.O_FIT]
-    buf[I_STOP] = 1.0 if stopped[c] else 0.0
-    buf[I_UNST] = 1.0 if unstable[c] else 0.0
-    buf[I_LOCK] = locked[c]
-    buf[I_COST] = cost[c]
-    buf[I_DIV] = 1.0 if HS[c, EC.H_DIVERGED] > 0 else 0.0
-    buf[I_T] = t[c]
-    buf[I_R] = r[c]
-    buf[I_TERM] = 1.0 if term[c] else 0.0
-    buf[I_TRUNC] = 1.0 if trunc[c] else 0.0
-
-
 # ---------------------------------------------------------------------------- the task
 class BrakingTask(Task):
     """Emergency braking on the shared stack."""
@@ -405,18 +326,12 @@ class BrakingTask(Task):
         self.scale = self.obs_layout.scales()
         self._oracle = config.obs_mode == "oracle"
         self._feedback = "true" if self._oracle else "estimated"
-        nn = self.n
-        self._r, self._cost = np.empty(nn), np.empty(nn)
-        self._term, self._trunc = np.empty(nn, dtype=bool), np.empty(nn, dtype=bool)
-        self._locked = np.empty(nn, dtype=np.int64)
-        self._stopped, self._unstable = np.empty(nn, dtype=bool), np.empty(nn, dtype=bool)
-        self._res = (self._r, self._term, self._trunc, self._cost, self._locked, self._stopped, self._unstable)
         self._k = config.control_dt_s / 0.025
         self._tau = st.vehicle.brake_time_constant_s
         c = config
         self._rp = (float(c.lock_slip), float(c.max_sideslip_rad), float(c.max_yaw_rate_radps), float(c.stop_speed_mps),
-                    float(c.max_time_s), float(self._k), float(c.reward_distance), float(c.reward_lock),
-                    float(c.reward_sideslip), float(c.reward_unstable), float(c.reward_stop))
+                    float(c.max_time_s), float(self._k))
+        self._w = np.array([float(getattr(c, t.key)) for t in BC.REWARD_TERMS])
 
     def build_layout(self) -> ObsLayout:
         cfg = self.config
@@ -460,47 +375,21 @@ class BrakingTask(Task):
                       self._tau, st.cdrag, G_MPS2, self.off, self.scale, out)
         return out.astype(np.float32)
 
-    def _rewards(self) -> None:
+    def _evaluate_rows(self) -> np.ndarray:
         st = self.stack
-        rp = self._rp
-        reward_batch(st.X, st.DG, st.x_start, st.v0, st.t, rp, self._res)
+        rows = np.empty((self.n, BC.N_ROW))  # a fresh array: the scalar info holds views of it
+        BC.evaluate_rows(st.X, st.DG, st.OUT, st.HS, st.x_start, st.v0, st.t, st.tables, self._rp, self._w, rows)
+        return rows
 
     def evaluate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-        self._rewards()
-        st = self.stack
-        X, dg = st.X, st.DG
-        ps = np.empty((self.n, 2))
-        K.true_peak_slip_batch(dg, st.tables, ps)
-        info = {
-            "mu_true": dg[:, D.D_MU:D.D_MU + 4].mean(axis=1), "slip_true": dg[:, D.D_S:D.D_S + 4].copy(),
-            "Fx_true_N": dg[:, D.D_FX:D.D_FX + 4].copy(), "Fy_true_N": dg[:, D.D_FY:D.D_FY + 4].copy(),
-            "peak_slip_true": ps, "ax_mps2": dg[:, D.D_AX].copy(), "ay_mps2": dg[:, D.D_AY].copy(),
-            "position_m": X[:, D.X_X:D.X_Y + 1].copy(), "speed_mps": X[:, D.X_VX].copy(),
-            "mu_hat": st.OUT[:, EC.O_MU_HAT].copy(), "mu_std": st.OUT[:, EC.O_MU_STD].copy(),
-            "mu_lo90": st.OUT[:, EC.O_MU_LO90].copy(), "mu_hi90": st.OUT[:, EC.O_MU_HI90].copy(),
-            "mu_mismatch": st.OUT[:, EC.O_MISMATCH] > 0.5, "mu_fit": st.OUT[:, EC.O_FIT].copy(),
-            "distance_m": X[:, D.X_X].copy(), "stopped": self._stopped.copy(), "unstable": self._unstable.copy(),
-            "locked_wheels": self._locked.copy(), "cost": self._cost.copy(),
-            "ekf_diverged": st.HS[:, EC.H_DIVERGED] > 0, "t_s": st.t.copy(),
-        }
-        return self._r.copy(), self._term.copy(), self._trunc.copy(), info
+        rows = self._evaluate_rows()
+        return (rows[:, BC.C_REWARD].copy(), rows[:, BC.C_TERMINATED] > 0.5, rows[:, BC.C_TRUNCATED] > 0.5,
+                BC.info_dict(rows))
 
     def evaluate_one(self, i: int) -> tuple[float, bool, bool, dict[str, Any]]:
-        st = self.stack
-        buf = np.empty(N_INFO)
-        evaluate_one_kernel(i, st.X, st.DG, st.OUT, st.HS, st.x_start, st.v0, st.t, self._rp, st.tables, self._res,
-                            buf)
-        v = buf.tolist()
-        info = {
-            "mu_true": v[I_MU], "slip_true": buf[I_SLIP:I_SLIP + 4], "Fx_true_N": buf[I_FX:I_FX + 4],
-            "Fy_true_N": buf[I_FY:I_FY + 4], "peak_slip_true": buf[I_PS:I_PS + 2], "ax_mps2": v[I_AX],
-            "ay_mps2": v[I_AY], "position_m": buf[I_POS:I_POS + 2], "speed_mps": v[I_V], "mu_hat": v[I_MU_HAT],
-            "mu_std": v[I_MU_STD], "mu_lo90": v[I_MU_LO], "mu_hi90": v[I_MU_HI], "mu_mismatch": v[I_MISMATCH] > 0.5,
-            "mu_fit": v[I_FIT], "distance_m": v[I_POS], "stopped": v[I_STOP] > 0.5,
-            "unstable": v[I_UNST] > 0.5, "locked_wheels": int(v[I_LOCK]), "cost": v[I_COST],
-            "ekf_diverged": v[I_DIV] > 0.5, "t_s": v[I_T],
-        }
-        return v[I_R], v[I_TERM] > 0.5, v[I_TRUNC] > 0.5, info
+        rows = self._evaluate_rows()
+        v = rows[i].tolist()
+        return v[BC.C_REWARD], v[BC.C_TERMINATED] > 0.5, v[BC.C_TRUNCATED] > 0.5, BC.info_dict(rows, i, v)
 
     def episode_summary(self, first_info: Mapping[str, Any], infos: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         """Car 0's stop from the scalar env's infos (the reset's, then each step's): the trajectory
@@ -528,7 +417,8 @@ def _arguments_table() -> str:
 
 
 __doc__ = __doc__.format(estimated_table=estimated_layout(len(WIDE_HYPOTHESES)).table(),
-                         sensors_table=sensors_layout(3000.0, 15.0).table(), arguments_table=_arguments_table())
+                         sensors_table=sensors_layout(3000.0, 15.0).table(), arguments_table=_arguments_table(),
+                         rewards_table=BC.rewards_table(), info_table=BC.info_table())
 
 
 class BrakingEnv(TaskEnv):

@@ -189,3 +189,60 @@ def test_learned_agent_trains_and_runs_through_the_agent_interface(tmp_path, mon
     assert not (tmp_path / "sb3").exists()  # training leaves no empty logger folder behind
     with pytest.raises(fe.ConfigError, match="algo"):
         train_braking("DQN")
+
+
+def _term_sum(info, i=None):
+    from friction_env.envs.braking_core import REWARD_TERMS
+
+    total = 0.0
+    for t in REWARD_TERMS:  # left to right, the kernel's order
+        total += info[t.key] if i is None else info[t.key][i]
+    return total
+
+
+def test_reward_terms_sum_to_the_reward_in_both_envs_and_are_documented():
+    from friction_env.envs.braking import BrakingEnv
+    from friction_env.envs.braking_core import INFO_FIELDS, REWARD_TERMS
+
+    seen = {t.key: False for t in REWARD_TERMS}
+    unstable = dict(steer=0.08, lock_slip=0.05, max_sideslip_rad=0.05)  # locks, sideslip, loss of stability
+    for kw, low in ((unstable, -1.0), (dict(max_time_s=3.0), 0.6)):  # ... and stable stops
+        kw = dict(road_mu_range=(0.2, 0.9), v0_mps=(5.0, 15.0), action_mode="wheel_torque", **kw)
+        env = gym.make("friction_env/Braking-v0", **kw)
+        venv = gym.make_vec("friction_env/Braking-v0", num_envs=3, vectorization_mode="vector_entry_point", **kw)
+        _, info = env.reset(seed=4)
+        _, vinfo = venv.reset(seed=4)
+        assert list(info) == [k for k in vinfo if not k.startswith("_")] == [f.key for f in INFO_FIELDS]
+        rng = np.random.default_rng(1)
+        for _ in range(300):
+            a = rng.uniform(low, 1, venv.action_space.shape)
+            _, r, te, tr, info = env.step(a[0].astype(np.float32))
+            assert r == _term_sum(info) and isinstance(info["reward_distance"], float)
+            _, vr, _, _, vinfo = venv.step(a)
+            for i in range(3):  # a next-step autoreset's reward 0 is its reset state's terms' sum too
+                assert vr[i] == _term_sum(vinfo, i)
+            for t in REWARD_TERMS:
+                seen[t.key] |= bool(info[t.key] != 0.0) or bool(np.any(vinfo[t.key] != 0.0))
+            if te or tr:
+                env.reset()
+    assert all(seen.values()), seen  # every term took part
+    doc = BrakingEnv.__doc__
+    for f in INFO_FIELDS:
+        assert f"``{f.key}``" in doc
+    for t in REWARD_TERMS:
+        assert getattr(env.unwrapped.config, t.key) >= 0.0  # each term's weight is the config field of its key
+
+
+def test_reward_term_weights_scale_their_terms():
+    base = gym.make("friction_env/Braking-v0", road=0.3, v0_mps=20.0, lock_slip=0.05)
+    heavy = gym.make("friction_env/Braking-v0", road=0.3, v0_mps=20.0, lock_slip=0.05, reward_lock=0.5,
+                     reward_distance=2.0)
+    base.reset(seed=0)
+    heavy.reset(seed=0)
+    for _ in range(20):
+        _, r0, *_, i0 = base.step(np.array([1.0], np.float32))
+        _, r1, *_, i1 = heavy.step(np.array([1.0], np.float32))
+    assert i0["locked_wheels"] > 0
+    assert i1["reward_lock"] == pytest.approx(10.0 * i0["reward_lock"], rel=1e-12)
+    assert i1["reward_distance"] == pytest.approx(2.0 * i0["reward_distance"], rel=1e-12)
+    assert i0["reward_lock"] == pytest.approx(-0.05 * i0["locked_wheels"] * base.unwrapped.control_dt_s / 0.025)
