@@ -67,16 +67,11 @@ from gymnasium import spaces
 from .. import dynamics as D
 from .. import maneuver as M
 from .. import sensor_core as SC
-from .._jit import jit
 from .._validate import ConfigError, check_range
-from ..estimation import core as EC
-from ..estimation.decision import interp_tables, stopping_distance_core
-from ..estimation.ekf_core import E_FX, E_FYF, E_FYR, E_P, E_PHI, E_R, E_VX, E_VY, E_W
 from ..estimation.estimator import WIDE_HYPOTHESES
-from ..params import G_MPS2
-from ..stack import Feature, ObsLayout, StackConfig
-from ..stack import kernels as K
+from ..stack import ObsLayout, StackConfig
 from . import braking_core as BC
+from .braking_core import estimated_layout, sensors_layout
 from .shell import TaskEnv, TaskVectorEnv
 from .task import Task, TaskConfig
 
@@ -182,136 +177,6 @@ def make_config(kwargs: Any) -> BrakingConfig:
     return BrakingConfig.from_kwargs(kwargs)
 
 
-# ---------------------------------------------------------------------------- layouts
-def estimated_layout(n_hyp: int) -> ObsLayout:
-    """The estimated/oracle observation layout (J = n_hyp hypotheses)."""
-    wl = ("fl", "fr", "rl", "rr")
-    return ObsLayout([
-        Feature("vx", 1, "m/s", 30.0, "longitudinal speed"),
-        Feature("vy", 1, "m/s", 5.0, "lateral speed"),
-        Feature("yaw_rate", 1, "rad/s", 1.0, "yaw rate r"),
-        Feature("roll_rate", 1, "rad/s", 1.0, "roll rate p"),
-        Feature("roll", 1, "rad", 0.2, "roll angle phi"),
-        Feature("wheel_speed", 4, "m/s", 30.0, "wheel surface speeds omega R_w", labels=wl),
-        Feature("slip", 4, "-", None, "longitudinal slip (braking positive)", "clipped to [-1, 1]", wl),
-        Feature("slip_angle", 4, "rad", 0.3, "slip angles", labels=wl),
-        Feature("Fx", 4, "N", 5000.0, "longitudinal tyre forces (braking positive)", labels=wl),
-        Feature("Fy_axle", 2, "N", 10000.0, "lateral force per axle", labels=("front", "rear")),
-        Feature("mu_hat", 1, "-", 1.0, "mu estimate (oracle: true mean mu)"),
-        Feature("mu_std", 1, "-", 1.0, "mu posterior standard deviation (oracle: 0)"),
-        Feature("mu_prob", n_hyp, "-", 1.0, "Pr[mu_j] over the hypotheses (oracle: the two around mu, linearly)"),
-        Feature("stopping_distance", 1, "m", 100.0, "minimum stopping distance from mu and the current speed"),
-        Feature("peak_slip", 2, "-", 1.0, "peak-slip set-point (tyre model at mu)", labels=("front", "rear")),
-    ])
-
-
-def sensors_layout(max_wheel_torque_Nm: float, max_time_s: float) -> ObsLayout:
-    wl = ("fl", "fr", "rl", "rr")
-    return ObsLayout([
-        Feature("z_yaw_rate", 1, "rad/s", 1.0, "measured yaw rate"),
-        Feature("z_roll_rate", 1, "rad/s", 0.2, "measured roll rate", "x 5"),
-        Feature("z_wheel_speed", 4, "m/s", 30.0, "measured wheel surface speeds omega R_w", labels=wl),
-        Feature("z_accel", 2, "m/s^2", 10.0, "measured accelerations", labels=("ax", "ay")),
-        Feature("u_steer", 1, "rad", 0.5, "measured front steer"),
-        Feature("u_torque", 4, "N m", max_wheel_torque_Nm, "measured brake torques", "/ max_wheel_torque_Nm", wl),
-        Feature("time", 1, "s", max_time_s, "episode time", "/ max_time_s"),
-    ])
-
-
-# ---------------------------------------------------------------------------- kernels
-# feature order of ``estimated_layout`` (its offsets array is indexed with these)
-F_VX, F_VY, F_R, F_P, F_PHI, F_WHEEL, F_SLIP, F_ALPHA, F_FX, F_FY, F_MU, F_MU_STD, F_PROB, F_SD, F_PS = range(15)
-
-
-@jit
-def _assemble(state9, slip, alpha, fx, fy, mu, mu_std, prob, sd, psf, psr, off, scale, out):
-    """Observation vector of ``estimated_layout``: physical values at the feature offsets ``off``,
-    divided by the layout's per-entry ``scale``, clipped to [-10, 10] (slip to [-1, 1] first)."""
-    for k in range(5):  # vx, vy, r, p, phi: features F_VX..F_PHI
-        out[off[F_VX + k]] = state9[k]
-    for k in range(4):
-        out[off[F_WHEEL] + k] = state9[5 + k]
-        out[off[F_SLIP] + k] = min(max(slip[k], -1.0), 1.0)
-        out[off[F_ALPHA] + k] = alpha[k]
-        out[off[F_FX] + k] = fx[k]
-    out[off[F_FY]] = fy[0]
-    out[off[F_FY] + 1] = fy[1]
-    out[off[F_MU]] = mu
-    out[off[F_MU_STD]] = mu_std
-    for j in range(prob.shape[0]):
-        out[off[F_PROB] + j] = prob[j]
-    out[off[F_SD]] = sd
-    out[off[F_PS]] = psf
-    out[off[F_PS] + 1] = psr
-    for k in range(out.shape[0]):
-        out[k] = min(max(out[k] / scale[k], -10.0), 10.0)
-
-
-@jit
-def observe_batch(oracle, X, DG, XA, OUT, PROB, hyps, tables, rw, tau, cdrag, g, off, scale, out):
-    """Observations of every car (estimated or oracle layout) into out (N, layout size)."""
-    eta_tab, ps_tab, mus, fzs = tables
-    n = X.shape[0]
-    J = hyps.shape[0]
-    state9 = np.empty(9)
-    slip = np.empty(4)
-    alpha = np.empty(4)
-    fx = np.empty(4)
-    fy = np.empty(2)
-    prob = np.empty(J)
-    fz = np.empty(4)
-    for c in range(n):
-        if oracle:
-            state9[0] = X[c, D.X_VX]
-            state9[1] = X[c, D.X_VY]
-            state9[2] = X[c, D.X_R]
-            state9[3] = X[c, D.X_P]
-            state9[4] = X[c, D.X_PHI]
-            for k in range(4):
-                state9[5 + k] = X[c, D.X_W + k] * rw
-                slip[k] = DG[c, D.D_S + k]
-                alpha[k] = DG[c, D.D_A + k]
-                fx[k] = DG[c, D.D_FX + k]
-                fz[k] = DG[c, D.D_FZ + k]
-            fy[0] = DG[c, D.D_FY] + DG[c, D.D_FY + 1]
-            fy[1] = DG[c, D.D_FY + 2] + DG[c, D.D_FY + 3]
-            eta, psf, psr, mu = K.true_decision(DG, c, tables)
-            mu_std = 0.0
-            for j in range(J):
-                prob[j] = 0.0
-            j = 1
-            while j < J - 1 and hyps[j] < mu:
-                j += 1
-            w = (mu - hyps[j - 1]) / (hyps[j] - hyps[j - 1])
-            w = min(max(w, 0.0), 1.0)
-            prob[j - 1] = 1.0 - w
-            prob[j] = w
-        else:
-            state9[0] = XA[c, E_VX]
-            state9[1] = XA[c, E_VY]
-            state9[2] = XA[c, E_R]
-            state9[3] = XA[c, E_P]
-            state9[4] = XA[c, E_PHI]
-            for k in range(4):
-                state9[5 + k] = XA[c, E_W + k] * rw
-                slip[k] = OUT[c, EC.O_S + k]
-                alpha[k] = OUT[c, EC.O_ALPHA + k]
-                fx[k] = XA[c, E_FX + k]
-                fz[k] = OUT[c, EC.O_FZ + k]
-            fy[0] = XA[c, E_FYF]
-            fy[1] = XA[c, E_FYR]
-            mu = OUT[c, EC.O_MU_HAT]
-            mu_std = OUT[c, EC.O_MU_STD]
-            for j in range(J):
-                prob[j] = PROB[c, j]
-            eta, psf, psr = interp_tables(eta_tab, ps_tab, mus, fzs, min(max(mu, 0.05), 1.5), 0.5 * (fz[0] + fz[1]),
-                                          0.5 * (fz[2] + fz[3]))
-        v = state9[0]
-        mu_c = min(max(mu, 0.05), 1.5)
-        sd = stopping_distance_core(v, eta * mu_c * g, tau, cdrag) if v > 0.1 else 0.0
-        _assemble(state9, slip, alpha, fx, fy, mu, mu_std, prob, sd, psf, psr, off, scale, out[c])
-
-
 # ---------------------------------------------------------------------------- the task
 class BrakingTask(Task):
     """Emergency braking on the shared stack."""
@@ -321,17 +186,16 @@ class BrakingTask(Task):
 
     def __init__(self, config: BrakingConfig, n: int):
         super().__init__(config, n)
-        st = self.stack
-        self.off = self.obs_layout.offsets()
-        self.scale = self.obs_layout.scales()
-        self._oracle = config.obs_mode == "oracle"
-        self._feedback = "true" if self._oracle else "estimated"
-        self._k = config.control_dt_s / 0.025
-        self._tau = st.vehicle.brake_time_constant_s
-        c = config
-        self._rp = (float(c.lock_slip), float(c.max_sideslip_rad), float(c.max_yaw_rate_radps), float(c.stop_speed_mps),
-                    float(c.max_time_s), float(self._k))
-        self._w = np.array([float(getattr(c, t.key)) for t in BC.REWARD_TERMS])
+        self._feedback = "true" if config.obs_mode == "oracle" else "estimated"
+        self._arrays = BC.CarArrays.of(self.stack)
+        self._params = BC.braking_params(config, self.stack)
+        self._evaluate_fn: Any = None
+        self._observe_fn: Any = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        d = self.__dict__.copy()
+        d["_evaluate_fn"] = d["_observe_fn"] = None  # compiled entry points do not pickle
+        return d
 
     def build_layout(self) -> ObsLayout:
         cfg = self.config
@@ -371,14 +235,18 @@ class BrakingTask(Task):
             o[:, lay.index("time")] = st.t / cfg.max_time_s
             return np.clip(o, -10.0, 10.0).astype(np.float32)
         out = np.empty((self.n, self.obs_layout.size))
-        observe_batch(self._oracle, st.X, st.DG, st.XA, st.OUT, st.PROB, st.hyps, st.tables, st.vehicle.R_w_m,
-                      self._tau, st.cdrag, G_MPS2, self.off, self.scale, out)
+        if self._observe_fn is None:
+            self._observe_fn = BC.compiled_call(BC.observe_batch, self._arrays, self._params, out)
+        else:
+            self._observe_fn(self._arrays, self._params, out)
         return out.astype(np.float32)
 
     def _evaluate_rows(self) -> np.ndarray:
-        st = self.stack
         rows = np.empty((self.n, BC.N_ROW))  # a fresh array: the scalar info holds views of it
-        BC.evaluate_rows(st.X, st.DG, st.OUT, st.HS, st.x_start, st.v0, st.t, st.tables, self._rp, self._w, rows)
+        if self._evaluate_fn is None:
+            self._evaluate_fn = BC.compiled_call(BC.evaluate_rows, self._arrays, self._params, rows)
+        else:
+            self._evaluate_fn(self._arrays, self._params, rows)
         return rows
 
     def evaluate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:

@@ -1,6 +1,13 @@
-"""Reward terms, termination and info of ``friction_env/Braking-v0``: one declaration each, one
-compiled call that fills them for every car, and one function that reads them back as the info
-of the vector env (arrays over the cars) or of the scalar env (car i's values).
+"""Compiled kernels of ``friction_env/Braking-v0`` and the declarations they are built from.
+
+* The observation layouts (:func:`estimated_layout`, :func:`sensors_layout`); the kernels read the
+  estimated layout's offsets by feature name (:class:`ObsOffsets`).
+* Reward terms, termination and info: one declaration each, one compiled call that fills them for
+  every car (:func:`evaluate_rows`), and one function that reads them back as the info of the
+  vector env (arrays over the cars) or of the scalar env (car i's values) (:func:`info_dict`).
+* The kernels take two named bundles: :class:`CarArrays` (the stack's per-car arrays) and
+  :class:`BrakingParams` (the task's constants, built from the frozen config by
+  :func:`braking_params`).
 
 The reward is the sum of the terms of :data:`REWARD_TERMS` (each weighted by the config field
 ``reward_<name>``); every term is also in the info as ``reward_<name>``. The info keys, their
@@ -9,17 +16,68 @@ widths and meanings are :data:`INFO_FIELDS`; the env docstring's tables are made
 
 from __future__ import annotations
 
+import collections
 import math
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
 from .. import dynamics as D
 from .._jit import jit
 from ..estimation import core as EC
+from ..estimation.decision import interp_tables, stopping_distance_core
+from ..estimation.ekf_core import E_FX, E_FYF, E_FYR, E_P, E_PHI, E_R, E_VX, E_VY, E_W
+from ..params import G_MPS2
+from ..stack import Feature, ObsLayout
 from ..stack import kernels as K
 
+if TYPE_CHECKING:
+    from ..stack import VehicleStack
 
+
+# ---------------------------------------------------------------------------- layouts
+def estimated_layout(n_hyp: int) -> ObsLayout:
+    """The estimated/oracle observation layout (J = n_hyp hypotheses)."""
+    wl = ("fl", "fr", "rl", "rr")
+    return ObsLayout([
+        Feature("vx", 1, "m/s", 30.0, "longitudinal speed"),
+        Feature("vy", 1, "m/s", 5.0, "lateral speed"),
+        Feature("yaw_rate", 1, "rad/s", 1.0, "yaw rate r"),
+        Feature("roll_rate", 1, "rad/s", 1.0, "roll rate p"),
+        Feature("roll", 1, "rad", 0.2, "roll angle phi"),
+        Feature("wheel_speed", 4, "m/s", 30.0, "wheel surface speeds omega R_w", labels=wl),
+        Feature("slip", 4, "-", None, "longitudinal slip (braking positive)", "clipped to [-1, 1]", wl),
+        Feature("slip_angle", 4, "rad", 0.3, "slip angles", labels=wl),
+        Feature("Fx", 4, "N", 5000.0, "longitudinal tyre forces (braking positive)", labels=wl),
+        Feature("Fy_axle", 2, "N", 10000.0, "lateral force per axle", labels=("front", "rear")),
+        Feature("mu_hat", 1, "-", 1.0, "mu estimate (oracle: true mean mu)"),
+        Feature("mu_std", 1, "-", 1.0, "mu posterior standard deviation (oracle: 0)"),
+        Feature("mu_prob", n_hyp, "-", 1.0, "Pr[mu_j] over the hypotheses (oracle: the two around mu, linearly)"),
+        Feature("stopping_distance", 1, "m", 100.0, "minimum stopping distance from mu and the current speed"),
+        Feature("peak_slip", 2, "-", 1.0, "peak-slip set-point (tyre model at mu)", labels=("front", "rear")),
+    ])
+
+
+def sensors_layout(max_wheel_torque_Nm: float, max_time_s: float) -> ObsLayout:
+    wl = ("fl", "fr", "rl", "rr")
+    return ObsLayout([
+        Feature("z_yaw_rate", 1, "rad/s", 1.0, "measured yaw rate"),
+        Feature("z_roll_rate", 1, "rad/s", 0.2, "measured roll rate", "x 5"),
+        Feature("z_wheel_speed", 4, "m/s", 30.0, "measured wheel surface speeds omega R_w", labels=wl),
+        Feature("z_accel", 2, "m/s^2", 10.0, "measured accelerations", labels=("ax", "ay")),
+        Feature("u_steer", 1, "rad", 0.5, "measured front steer"),
+        Feature("u_torque", 4, "N m", max_wheel_torque_Nm, "measured brake torques", "/ max_wheel_torque_Nm", wl),
+        Feature("time", 1, "s", max_time_s, "episode time", "/ max_time_s"),
+    ])
+
+
+
+#: the estimated layout's feature offsets by name (``off.vx``, ``off.mu_prob`` ...): the kernels'
+#: view of :func:`estimated_layout`, its fields the layout's feature names
+ObsOffsets = collections.namedtuple("ObsOffsets", estimated_layout(1).names)  # type: ignore[misc]
+
+
+# ---------------------------------------------------------------------------- rewards and info
 class RewardTerm(NamedTuple):
     """One summand of the reward: ``info["reward_<name>"]``, weighted by the config field
     ``reward_<name>`` (>= 0; the term's sign is in ``doc``)."""
@@ -115,27 +173,87 @@ T_DISTANCE, T_LOCK, T_SIDESLIP, T_UNSTABLE, T_STOP = (_T_IDX["distance"], _T_IDX
 assert all(INFO_COL[t.key] == _R0 + k for k, t in enumerate(REWARD_TERMS))
 
 
-@jit(fastmath=False)  # strict IEEE: the reward is the same left-to-right sum of its terms on every path
-def evaluate_rows(X, DG, OUT, HS, x_start, v0, t, tables, rp, w, ROW):
-    """Reward terms, reward, termination and info of every car into ROW (N, N_ROW).
+# ---------------------------------------------------------------------------- bundles
+class CarArrays(NamedTuple):
+    """The stack's per-car arrays the kernels read (leading axis: car; allocated once, by the stack)."""
 
-    rp: (lock_slip, max_sideslip, max_yaw_rate, stop_speed, max_time, per-25-ms factor);
-    w: the terms' weights (N_TERMS,), in REWARD_TERMS order."""
-    lock_slip, max_beta, max_r, stop_speed, max_time, k = rp
+    X: np.ndarray  #: truth state
+    DG: np.ndarray  #: truth diagnostics
+    XA: np.ndarray  #: EKF state
+    OUT: np.ndarray  #: estimator outputs
+    PROB: np.ndarray  #: posterior over the mu hypotheses
+    HS: np.ndarray  #: estimator health
+    x_start: np.ndarray  #: X at the episode's start
+    v0: np.ndarray  #: initial speed
+    t: np.ndarray  #: episode time
+
+    @classmethod
+    def of(cls, stack: VehicleStack) -> CarArrays:
+        return cls(**{k: getattr(stack, k) for k in cls._fields})
+
+
+class BrakingParams(NamedTuple):
+    """Braking-v0's constants, as the kernels read them (:func:`braking_params` builds it)."""
+
+    lock_slip: float
+    max_sideslip: float  #: [rad]
+    max_yaw_rate: float  #: [rad/s]
+    stop_speed: float  #: [m/s]
+    max_time: float  #: [s]
+    per_25ms: float  #: control_dt_s / 25 ms: the time scale of the lock and sideslip terms
+    weights: np.ndarray  #: (N_TERMS,) the reward terms' weights, in REWARD_TERMS order
+    oracle: bool  #: observations from the truth
+    rw: float  #: wheel radius [m]
+    tau: float  #: brake time constant [s]
+    cdrag: float  #: drag per mass (the stopping distance's)
+    g: float  #: [m/s^2]
+    hyps: np.ndarray  #: (J,) the mu hypotheses
+    tables: tuple  #: the stack's tyre tables (eta, peak slip, mu grid, Fz grid)
+    off: Any  #: ObsOffsets of the estimated layout
+    scale: np.ndarray  #: per-entry divisor of the estimated layout
+
+
+def braking_params(config: Any, stack: VehicleStack) -> BrakingParams:
+    """The kernels' constants from a frozen :class:`~friction_env.envs.braking.BrakingConfig` and
+    its stack (numbers as floats: the compiled types do not depend on how a value was written)."""
+    c = config
+    lay = estimated_layout(stack.J)
+    return BrakingParams(
+        lock_slip=float(c.lock_slip), max_sideslip=float(c.max_sideslip_rad), max_yaw_rate=float(c.max_yaw_rate_radps),
+        stop_speed=float(c.stop_speed_mps), max_time=float(c.max_time_s), per_25ms=float(c.control_dt_s / 0.025),
+        weights=np.array([float(getattr(c, t.key)) for t in REWARD_TERMS]), oracle=c.obs_mode == "oracle",
+        rw=float(stack.vehicle.R_w_m), tau=float(stack.vehicle.brake_time_constant_s), cdrag=float(stack.cdrag),
+        g=G_MPS2, hyps=stack.hyps, tables=stack.tables, off=ObsOffsets(*lay.offsets().tolist()), scale=lay.scales())
+
+
+def compiled_call(kernel: Any, *args: Any) -> Any:
+    """Run ``kernel(*args)`` and return its compiled entry point for these argument types: called
+    directly, it skips the dispatcher's typing of the bundles on every later call."""
+    kernel(*args)
+    return kernel.overloads[tuple(kernel.typeof_pyval(a) for a in args)].entry_point
+
+
+# ---------------------------------------------------------------------------- kernels
+@jit(fastmath=False)  # strict IEEE: the reward is the same left-to-right sum of its terms on every path
+def evaluate_rows(A, P, ROW):
+    """Reward terms, reward, termination and info of every car into ROW (N, N_ROW); A: CarArrays,
+    P: BrakingParams."""
+    X, DG, OUT, HS = A.X, A.DG, A.OUT, A.HS
+    w, k = P.weights, P.per_25ms
     for c in range(X.shape[0]):
         row = ROW[c]
         vx = X[c, D.X_VX]
         nl = 0
         for wh in range(4):
-            if DG[c, D.D_S + wh] > lock_slip:
+            if DG[c, D.D_S + wh] > P.lock_slip:
                 nl += 1
         beta = math.atan2(X[c, D.X_VY], max(abs(vx), 1.0))
-        un = abs(beta) > max_beta or abs(X[c, D.X_R]) > max_r
-        st = vx <= stop_speed
+        un = abs(beta) > P.max_sideslip or abs(X[c, D.X_R]) > P.max_yaw_rate
+        st = vx <= P.stop_speed
         # 0.0 - x: a term that is zero is +0.0 (the reward's bits are those of the plain sum otherwise)
-        row[_R0 + T_DISTANCE] = 0.0 - w[T_DISTANCE] * (X[c, D.X_X] - x_start[c]) / max(v0[c], 1e-6)
+        row[_R0 + T_DISTANCE] = 0.0 - w[T_DISTANCE] * (X[c, D.X_X] - A.x_start[c]) / max(A.v0[c], 1e-6)
         row[_R0 + T_LOCK] = 0.0 - w[T_LOCK] * nl * k
-        row[_R0 + T_SIDESLIP] = 0.0 - w[T_SIDESLIP] * (beta / max_beta) ** 2 * k
+        row[_R0 + T_SIDESLIP] = 0.0 - w[T_SIDESLIP] * (beta / P.max_sideslip) ** 2 * k
         row[_R0 + T_UNSTABLE] = -w[T_UNSTABLE] if un else 0.0
         row[_R0 + T_STOP] = w[T_STOP] if (st and not un) else 0.0
         r = row[_R0]
@@ -144,13 +262,13 @@ def evaluate_rows(X, DG, OUT, HS, x_start, v0, t, tables, rp, w, ROW):
         term = st or un
         row[C_REWARD] = r
         row[C_TERMINATED] = 1.0 if term else 0.0
-        row[C_TRUNCATED] = 1.0 if ((not term) and t[c] >= max_time - 1e-9) else 0.0
+        row[C_TRUNCATED] = 1.0 if ((not term) and A.t[c] >= P.max_time - 1e-9) else 0.0
         row[_MU_TRUE] = 0.25 * (DG[c, D.D_MU] + DG[c, D.D_MU + 1] + DG[c, D.D_MU + 2] + DG[c, D.D_MU + 3])
         for wh in range(4):
             row[_SLIP + wh] = DG[c, D.D_S + wh]
             row[_FX + wh] = DG[c, D.D_FX + wh]
             row[_FY + wh] = DG[c, D.D_FY + wh]
-        _e, row[_PS], row[_PS + 1], _mu = K.true_decision(DG, c, tables)
+        _e, row[_PS], row[_PS + 1], _mu = K.true_decision(DG, c, P.tables)
         row[_AX] = DG[c, D.D_AX]
         row[_AY] = DG[c, D.D_AY]
         row[_POS] = X[c, D.X_X]
@@ -168,9 +286,100 @@ def evaluate_rows(X, DG, OUT, HS, x_start, v0, t, tables, rp, w, ROW):
         row[_LOCK] = nl
         row[_COST] = 1.0 if (un or nl > 0) else 0.0
         row[_DIV] = 1.0 if HS[c, EC.H_DIVERGED] > 0 else 0.0
-        row[_T] = t[c]
+        row[_T] = A.t[c]
 
 
+@jit
+def observe_batch(A, P, out):
+    """Observations of every car (the estimated layout; from the truth with ``P.oracle``) into out
+    (N, layout size): physical values at the feature offsets ``P.off``, divided by the layout's
+    per-entry ``P.scale``, clipped to [-10, 10] (slip to [-1, 1] first)."""
+    X, DG, XA, OUT, PROB = A.X, A.DG, A.XA, A.OUT, A.PROB
+    hyps, rw, off, scale = P.hyps, P.rw, P.off, P.scale
+    eta_tab, ps_tab, mus, fzs = P.tables
+    n = X.shape[0]
+    J = hyps.shape[0]
+    state9 = np.empty(9)
+    slip = np.empty(4)
+    alpha = np.empty(4)
+    fx = np.empty(4)
+    fy = np.empty(2)
+    prob = np.empty(J)
+    fz = np.empty(4)
+    for c in range(n):
+        if P.oracle:
+            state9[0] = X[c, D.X_VX]
+            state9[1] = X[c, D.X_VY]
+            state9[2] = X[c, D.X_R]
+            state9[3] = X[c, D.X_P]
+            state9[4] = X[c, D.X_PHI]
+            for k in range(4):
+                state9[5 + k] = X[c, D.X_W + k] * rw
+                slip[k] = DG[c, D.D_S + k]
+                alpha[k] = DG[c, D.D_A + k]
+                fx[k] = DG[c, D.D_FX + k]
+                fz[k] = DG[c, D.D_FZ + k]
+            fy[0] = DG[c, D.D_FY] + DG[c, D.D_FY + 1]
+            fy[1] = DG[c, D.D_FY + 2] + DG[c, D.D_FY + 3]
+            eta, psf, psr, mu = K.true_decision(DG, c, P.tables)
+            mu_std = 0.0
+            for j in range(J):
+                prob[j] = 0.0
+            j = 1
+            while j < J - 1 and hyps[j] < mu:
+                j += 1
+            w = (mu - hyps[j - 1]) / (hyps[j] - hyps[j - 1])
+            w = min(max(w, 0.0), 1.0)
+            prob[j - 1] = 1.0 - w
+            prob[j] = w
+        else:
+            state9[0] = XA[c, E_VX]
+            state9[1] = XA[c, E_VY]
+            state9[2] = XA[c, E_R]
+            state9[3] = XA[c, E_P]
+            state9[4] = XA[c, E_PHI]
+            for k in range(4):
+                state9[5 + k] = XA[c, E_W + k] * rw
+                slip[k] = OUT[c, EC.O_S + k]
+                alpha[k] = OUT[c, EC.O_ALPHA + k]
+                fx[k] = XA[c, E_FX + k]
+                fz[k] = OUT[c, EC.O_FZ + k]
+            fy[0] = XA[c, E_FYF]
+            fy[1] = XA[c, E_FYR]
+            mu = OUT[c, EC.O_MU_HAT]
+            mu_std = OUT[c, EC.O_MU_STD]
+            for j in range(J):
+                prob[j] = PROB[c, j]
+            eta, psf, psr = interp_tables(eta_tab, ps_tab, mus, fzs, min(max(mu, 0.05), 1.5), 0.5 * (fz[0] + fz[1]),
+                                          0.5 * (fz[2] + fz[3]))
+        v = state9[0]
+        mu_c = min(max(mu, 0.05), 1.5)
+        sd = stopping_distance_core(v, eta * mu_c * P.g, P.tau, P.cdrag) if v > 0.1 else 0.0
+        o = out[c]
+        o[off.vx] = state9[0]
+        o[off.vy] = state9[1]
+        o[off.yaw_rate] = state9[2]
+        o[off.roll_rate] = state9[3]
+        o[off.roll] = state9[4]
+        for k in range(4):
+            o[off.wheel_speed + k] = state9[5 + k]
+            o[off.slip + k] = min(max(slip[k], -1.0), 1.0)
+            o[off.slip_angle + k] = alpha[k]
+            o[off.Fx + k] = fx[k]
+        o[off.Fy_axle] = fy[0]
+        o[off.Fy_axle + 1] = fy[1]
+        o[off.mu_hat] = mu
+        o[off.mu_std] = mu_std
+        for j in range(J):
+            o[off.mu_prob + j] = prob[j]
+        o[off.stopping_distance] = sd
+        o[off.peak_slip] = psf
+        o[off.peak_slip + 1] = psr
+        for k in range(o.shape[0]):
+            o[k] = min(max(o[k] / scale[k], -10.0), 10.0)
+
+
+# ---------------------------------------------------------------------------- reading the rows
 def _car_reader(fields: tuple[InfoField, ...]) -> Any:
     """``read(v, row)``: car i's info from its row (``v`` its ``tolist()``) as one dict display
     generated from ``fields`` (the scalar env's path: one step's info in about a microsecond)."""
