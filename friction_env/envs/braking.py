@@ -251,13 +251,13 @@ class BrakingTask(Task):
 
     def evaluate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
         rows = self._evaluate_rows()
-        return (rows[:, BC.C_REWARD].copy(), rows[:, BC.C_TERMINATED] > 0.5, rows[:, BC.C_TRUNCATED] > 0.5,
-                BC.info_dict(rows))
+        rt = np.ascontiguousarray(rows.T)  # one contiguous row per column
+        return rt[BC.C_REWARD], rt[BC.C_TERMINATED] > 0.5, rt[BC.C_TRUNCATED] > 0.5, BC.info_dict(rows, RT=rt)
 
     def evaluate_one(self, i: int) -> tuple[float, bool, bool, dict[str, Any]]:
         rows = self._evaluate_rows()
         v = rows[i].tolist()
-        return v[BC.C_REWARD], v[BC.C_TERMINATED] > 0.5, v[BC.C_TRUNCATED] > 0.5, BC.info_dict(rows, i, v)
+        return v[BC.C_REWARD], v[BC.C_TERMINATED] > 0.5, v[BC.C_TRUNCATED] > 0.5, BC.info_dict(rows, i, vals=v)
 
     def episode_summary(self, first_info: Mapping[str, Any], infos: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         """Car 0's stop from the scalar env's infos (the reset's, then each step's): the trajectory

@@ -380,47 +380,43 @@ def observe_batch(A, P, out):
 
 
 # ---------------------------------------------------------------------------- reading the rows
-def _car_reader(fields: tuple[InfoField, ...]) -> Any:
-    """``read(v, row)``: car i's info from its row (``v`` its ``tolist()``) as one dict display
-    generated from ``fields`` (the scalar env's path: one step's info in about a microsecond)."""
+def _reader(fields: tuple[InfoField, ...], cars: bool) -> Any:
+    """The info reader generated from ``fields`` as one dict display: ``read(v, row)`` for car i
+    (``v`` its row's ``tolist()``: Python scalars, arrays of the wider keys as views of the row)
+    or, with ``cars``, ``read(ROW, RT)`` for every car (RT = ROW.T copied: the one-column keys as
+    its contiguous rows, the wider keys as (N, width) copies)."""
     items = []
     for f in fields:
-        a = INFO_COL[f.key]
+        a, b = INFO_COL[f.key], INFO_COL[f.key] + f.width
         if f.width > 1:
-            e = f"row[{a}:{a + f.width}]"
-        elif f.kind == "bool":
-            e = f"v[{a}] > 0.5"
-        elif f.kind == "int":
-            e = f"int(v[{a}])"
+            e = f"ROW[:, {a}:{b}].copy()" if cars else f"row[{a}:{b}]"
         else:
-            e = f"v[{a}]"
+            e = f"RT[{a}]" if cars else f"v[{a}]"
+            if f.kind == "bool":
+                e += " > 0.5"
+            elif f.kind == "int":
+                e = f"{e}.astype(np.int64)" if cars else f"int({e})"
         items.append(f"{f.key!r}: {e}")
-    ns: dict[str, Any] = {}
-    exec("def read(v, row):\n    return {" + ", ".join(items) + "}\n", ns)  # the source is built from INFO_FIELDS only
+    args = "ROW, RT" if cars else "v, row"
+    ns: dict[str, Any] = {"np": np}
+    exec(f"def read({args}):\n    return {{{', '.join(items)}}}\n", ns)  # the source is built from fields only
     return ns["read"]
 
 
-_read_car = _car_reader(INFO_FIELDS)
 assert all(f.kind in ("float", "bool", "int") and (f.width == 1 or f.kind == "float") for f in INFO_FIELDS)
+_read_car = _reader(INFO_FIELDS, cars=False)
+_read_cars = _reader(INFO_FIELDS, cars=True)
 
 
-def info_dict(ROW: np.ndarray, car: int | None = None, vals: list[float] | None = None) -> dict[str, Any]:
-    """The info from :func:`evaluate_rows`' ROW: arrays over the cars (the vector env; ``car`` None)
-    or car ``car``'s values (the scalar env: Python floats / bools / ints, arrays for the wider keys,
-    views of ROW, so pass a ROW of its own); ``vals`` is ``ROW[car].tolist()`` if the caller has it."""
+def info_dict(ROW: np.ndarray, car: int | None = None, RT: np.ndarray | None = None,
+              vals: list[float] | None = None) -> dict[str, Any]:
+    """The info from :func:`evaluate_rows`' ROW, one function for both envs: arrays over the cars
+    (the vector env: ``car`` None; ``RT`` is ``ROW.T`` copied if the caller has it) or car ``car``'s
+    values (the scalar env: Python floats / bools / ints, arrays for the wider keys; ``vals`` is
+    ``ROW[car].tolist()`` if the caller has it). The arrays are views of ROW or RT: pass a ROW of
+    the call's own."""
     if car is None:
-        info: dict[str, Any] = {}
-        for f in INFO_FIELDS:
-            a = INFO_COL[f.key]
-            if f.width > 1:
-                info[f.key] = ROW[:, a:a + f.width].copy()
-            elif f.kind == "bool":
-                info[f.key] = ROW[:, a] > 0.5
-            elif f.kind == "int":
-                info[f.key] = ROW[:, a].astype(np.int64)
-            else:
-                info[f.key] = ROW[:, a].copy()
-        return info
+        return _read_cars(ROW, np.ascontiguousarray(ROW.T) if RT is None else RT)
     return _read_car(ROW[car].tolist() if vals is None else vals, ROW[car])
 
 
