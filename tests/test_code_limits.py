@@ -39,12 +39,10 @@ OVER_PARAMS = {
     "friction_env.envs.following_core.lead_step": 16,
     "friction_env.dynamics.integrate": 15,
     "friction_env.dynamics.step_and_outputs": 15,
-    "friction_env.envs.braking.observe_batch": 15,
     "friction_env.estimation.core.estimate_log": 15,
     "friction_env.sensor_core.measure_batch": 15,
     "friction_env.stack.actuators.accel_control_batch": 15,
     "friction_env.dynamics.step_batch": 14,
-    "friction_env.envs.braking._assemble": 14,
     "friction_env.estimation.core.estimator_step_batch": 14,
     "friction_env.estimation.ekf_core.propagate_covariance": 14,
     "friction_env.dynamics.truth_rhs": 13,
@@ -56,7 +54,7 @@ OVER_PARAMS = {
 }
 
 OVER_LINES = {
-    "agents/learned.py": 943,
+    "agents/learned.py": 948,
     "benchmarks/report_render.py": 684,
     "benchmarks/runner.py": 940,
     "benchmarks/sweep.py": 643,

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import collections
 import math
+import operator
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
@@ -380,32 +381,43 @@ def observe_batch(A, P, out):
 
 
 # ---------------------------------------------------------------------------- reading the rows
-def _reader(fields: tuple[InfoField, ...], cars: bool) -> Any:
-    """The info reader generated from ``fields`` as one dict display: ``read(v, row)`` for car i
-    (``v`` its row's ``tolist()``: Python scalars, arrays of the wider keys as views of the row)
-    or, with ``cars``, ``read(ROW, RT)`` for every car (RT = ROW.T copied: the one-column keys as
-    its contiguous rows, the wider keys as (N, width) copies)."""
-    items = []
-    for f in fields:
-        a, b = INFO_COL[f.key], INFO_COL[f.key] + f.width
-        if f.width > 1:
-            e = f"ROW[:, {a}:{b}].copy()" if cars else f"row[{a}:{b}]"
-        else:
-            e = f"RT[{a}]" if cars else f"v[{a}]"
-            if f.kind == "bool":
-                e += " > 0.5"
-            elif f.kind == "int":
-                e = f"{e}.astype(np.int64)" if cars else f"int({e})"
-        items.append(f"{f.key!r}: {e}")
-    args = "ROW, RT" if cars else "v, row"
-    ns: dict[str, Any] = {"np": np}
-    exec(f"def read({args}):\n    return {{{', '.join(items)}}}\n", ns)  # the source is built from fields only
-    return ns["read"]
+class _Reader:
+    """The info of one car or of every car from an evaluation row, keys in the declared order.
+
+    ``car(v, row)``: ``v`` the row's ``tolist()`` (Python scalars), ``row`` the row (the wider keys
+    as views of it). ``cars(ROW, RT)``: RT = ROW.T copied (the one-column keys as its contiguous
+    rows), the wider keys as (N, width) copies of ROW."""
+
+    def __init__(self, fields: tuple[InfoField, ...]):
+        self.keys = tuple(f.key for f in fields)
+        self.one = tuple((f.key, INFO_COL[f.key], f.kind) for f in fields if f.width == 1)
+        self.wide = tuple((f.key, INFO_COL[f.key], INFO_COL[f.key] + f.width) for f in fields if f.width > 1)
+        self._get = operator.itemgetter(*(c for _k, c, _kind in self.one))
+        self._one_keys = tuple(k for k, _c, _kind in self.one)
+        self._bools = tuple(k for k, _c, kind in self.one if kind == "bool")
+        self._ints = tuple(k for k, _c, kind in self.one if kind == "int")
+
+    def car(self, v: list[float], row: np.ndarray) -> dict[str, Any]:
+        d: dict[str, Any] = dict(zip(self._one_keys, self._get(v)))
+        for k in self._bools:
+            d[k] = d[k] > 0.5
+        for k in self._ints:
+            d[k] = int(d[k])
+        for k, a, b in self.wide:
+            d[k] = row[a:b]
+        return {k: d[k] for k in self.keys}
+
+    def cars(self, ROW: np.ndarray, RT: np.ndarray) -> dict[str, Any]:
+        d: dict[str, Any] = {}
+        for k, c, kind in self.one:
+            d[k] = RT[c] > 0.5 if kind == "bool" else RT[c].astype(np.int64) if kind == "int" else RT[c]
+        for k, a, b in self.wide:
+            d[k] = ROW[:, a:b].copy()
+        return {k: d[k] for k in self.keys}
 
 
 assert all(f.kind in ("float", "bool", "int") and (f.width == 1 or f.kind == "float") for f in INFO_FIELDS)
-_read_car = _reader(INFO_FIELDS, cars=False)
-_read_cars = _reader(INFO_FIELDS, cars=True)
+_READER = _Reader(INFO_FIELDS)
 
 
 def info_dict(ROW: np.ndarray, car: int | None = None, RT: np.ndarray | None = None,
@@ -416,8 +428,8 @@ def info_dict(ROW: np.ndarray, car: int | None = None, RT: np.ndarray | None = N
     ``ROW[car].tolist()`` if the caller has it). The arrays are views of ROW or RT: pass a ROW of
     the call's own."""
     if car is None:
-        return _read_cars(ROW, np.ascontiguousarray(ROW.T) if RT is None else RT)
-    return _read_car(ROW[car].tolist() if vals is None else vals, ROW[car])
+        return _READER.cars(ROW, np.ascontiguousarray(ROW.T) if RT is None else RT)
+    return _READER.car(ROW[car].tolist() if vals is None else vals, ROW[car])
 
 
 def rewards_table() -> str:
