@@ -52,10 +52,11 @@ slip of any mu the posterior holds plausible; oracle: the true mu; assumed: ``as
 
 ## Rewards
 
-Per step (scaled to a 25 ms step): ``w_speed (1 - min(|v - v_set| / v_set, 1))`` (efficiency),
-``- w_headway max(0, 1 - time_headway / time_gap_s)`` while a target is in range (headway),
-``- w_jerk min((jerk / 10 m/s^3)^2, 1)`` (comfort); once on a collision ``- w_collision -
-w_impact x impact speed [m/s]``; once on loss of stability ``- w_unstable``. All from the truth.
+From the truth, the sum of these terms, each reported in ``info`` under its key (the per-step
+terms scaled to a 25 ms step, the event terms once; ``sum(info["reward_" + name])`` is the
+reward):
+
+{rewards}
 
 ## Episode end
 
@@ -64,18 +65,9 @@ Terminated on a collision (bumper-to-bumper gap <= 0) or loss of stability (|sid
 
 ## Info (truth unless said)
 
-``gap_m``, ``range_rate_mps`` (lead minus ego speed along X), ``ttc_s`` (gap / closing speed,
-inf when not closing), ``time_headway_s`` (capped at 10 s), ``collided``, ``impact_speed_mps``
-(relative), ``drac_mps2`` (closing speed^2 / (2 gap)), ``brake_ratio``, ``brake_ratio_band``
-(lo, hi) and ``p_brake_ratio_gt1`` (as observed), ``brake_ratio_true`` (eq. 8 at the true gap,
-speeds and mu), ``required_decel_mps2`` (as observed, relative form), ``mu_true`` (mean peak mu
-under the ego's wheels), ``lead_mu`` (peak mu under the lead), ``mu_hat``, ``mu_std``,
-``mu_lo90``, ``mu_hi90``, ``mu_mismatch``, ``mu_fit`` (the estimator's, whatever the obs_mode),
-``mu_obs`` (the mu the observation carries), ``lead_speed_mps``, ``lead_accel_mps2``,
-``lead_position_m`` (rear bumper X), ``ego_speed_mps``, ``ego_front_m`` (front bumper X),
-``ax_mps2``, ``ay_mps2``, ``jerk_mps3``, ``position_m`` (ego CG X, Y), ``target_valid``,
-``unstable``, ``ekf_diverged``, ``cost`` (1 on a step with a collision or TTC below
-``ttc_cost_s``, else 0: safety-gymnasium / OmniSafe usage), ``set_speed_mps``, ``t_s``.
+The same keys in the scalar env (Python values) and the native vector env (arrays over the cars):
+
+{info}
 
 ## Arguments
 
@@ -85,6 +77,7 @@ under the ego's wheels), ``lead_mu`` (peak mu under the lead), ``mu_hat``, ``mu_
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from collections.abc import Mapping, Sequence
 from dataclasses import MISSING, dataclass, field, fields
 from typing import Any
@@ -99,9 +92,11 @@ from ..estimation import core as EC
 from ..params import G_MPS2
 from ..profiles import Profile
 from ..road import RandomSurfaceRoad, as_road
-from ..stack import Feature, ObsLayout, StackConfig
+from ..stack import ObsLayout, StackConfig, VehicleStack
+from ..stack import kernels as K
 from ..stack.vehicle import MAX_DRIVE_TORQUE_NM
 from . import following_core as FC
+from . import following_params as FP
 from .shell import TaskEnv, TaskVectorEnv
 from .task import Task, TaskConfig
 
@@ -422,7 +417,7 @@ class FollowingConfig(TaskConfig):
         check_range("ttc_cost_s", self.ttc_cost_s, 0.0, 20.0, unit="s")
         check_range("max_sideslip_rad", self.max_sideslip_rad, 0.0, 1.5, lo_open=True, unit="rad")
         check_range("max_yaw_rate_radps", self.max_yaw_rate_radps, 0.0, 10.0, lo_open=True, unit="rad/s")
-        for k in ("w_speed", "w_headway", "w_jerk", "w_collision", "w_impact", "w_unstable"):
+        for k in REWARD_WEIGHT_KEYS:
             check_range(k, getattr(self, k), 0.0, 1e6)
         _lead_table(self.lead_speed, np.array([0.0, 1.0]))  # validates the profile
 
@@ -441,67 +436,52 @@ def config_keys() -> list[str]:
     return [f.name for f in fields(FollowingConfig) if f.name not in ("extra", "filled_by")]
 
 
+#: the reward's weights as the kernels read them (``p.reward.w.w_speed``): every ``w_*`` key of
+#: :class:`FollowingConfig`, by name
+REWARD_WEIGHT_KEYS: tuple[str, ...] = tuple(f.name for f in fields(FollowingConfig) if f.name.startswith("w_"))
+RewardWeights = namedtuple("RewardWeights", REWARD_WEIGHT_KEYS)  # type: ignore[misc]
+
+
 # ---------------------------------------------------------------------------- layout
 def following_layout() -> ObsLayout:
-    F = Feature
-    return ObsLayout([
-        F("gap", 1, "m", 100.0, "bumper-to-bumper gap to the lead (radar; max range when no target)"),
-        F("range_rate", 1, "m/s", 20.0, "lead minus ego speed (radar; 0 when no target)"),
-        F("target_valid", 1, "-", 1.0, "1 when the lead is within radar range"),
-        F("ego_speed", 1, "m/s", 30.0, "ego longitudinal speed (EKF; oracle: truth)"),
-        F("ego_accel", 1, "m/s^2", 10.0, "ego longitudinal acceleration (EKF; oracle: truth)"),
-        F("lead_accel", 1, "m/s^2", 10.0, "lead acceleration (radar Kalman filter + ego accel; oracle: truth)"),
-        F("lead_accel_std", 1, "m/s^2", 10.0, "standard deviation of the lead-acceleration estimate (oracle: 0)"),
-        F("mu_hat", 1, "-", 1.0, "mu estimate (posterior mean; oracle: true; assumed: assumed_mu)"),
-        F("mu_std", 1, "-", 1.0, "mu posterior standard deviation"),
-        F("mu_lo90", 1, "-", 1.0, "lower end of the 90 % credible set of mu"),
-        F("mu_hi90", 1, "-", 1.0, "upper end of the 90 % credible set of mu"),
-        F("max_decel", 1, "m/s^2", 10.0, "A(mu_hat) = eta mu g, slip-controlled straight-line deceleration"),
-        F("max_decel_lo", 1, "m/s^2", 10.0, "A at the posterior's 5 % mu quantile"),
-        F("max_decel_hi", 1, "m/s^2", 10.0, "A at the posterior's 95 % mu quantile"),
-        F("brake_ratio", 1, "-", 1.0, "eq. (8): (v^2 - v_lead^2) / (2 A(mu_hat) gap)"),
-        F("brake_ratio_lo", 1, "-", 1.0, "eq. (8) at the 95 % mu quantile"),
-        F("brake_ratio_hi", 1, "-", 1.0, "eq. (8) at the 5 % mu quantile"),
-        F("p_brake_ratio_gt1", 1, "-", 1.0, "Pr[eq. (8) br > 1] under the posterior"),
-        F("brake_ratio_rel", 1, "-", 1.0, "relative-motion form: required decel / A(mu_hat)"),
-        F("brake_ratio_rel_hi", 1, "-", 1.0, "relative-motion form at the 5 % mu quantile"),
-        F("p_brake_ratio_rel_gt1", 1, "-", 1.0, "Pr[relative-motion br > 1] under the posterior"),
-        F("stopping_distance", 1, "m", 100.0, "minimum stopping distance from A(mu_hat), brake lag, drag"),
-        F("time_headway", 1, "s", 5.0, "gap / ego speed (capped at 10 s)"),
-        F("inverse_ttc", 1, "1/s", 1.0, "closing speed / gap (0 when opening; capped at 10)"),
-    ])
+    """Following-v0's observation layout (:data:`following_params.FEATURES`)."""
+    return FP.FEATURES
 
 
-#: info keys of both routes (the vector env's arrays, the scalar env's values): (key, array, column,
-#: boolean) with array I = the kernel's info row, F = the features, O = the estimator outputs,
-#: H = the estimator health; brake_ratio_band, position_m and set_speed_mps are added beside it
-_INFO_TABLE: tuple[tuple[str, str, int, bool], ...] = (
-    ("gap_m", "I", FC.N_GAP, False), ("range_rate_mps", "I", FC.N_RR, False), ("ttc_s", "I", FC.N_TTC, False),
-    ("time_headway_s", "I", FC.N_TH, False), ("collided", "I", FC.N_COLL, True),
-    ("impact_speed_mps", "I", FC.N_IMPACT, False), ("drac_mps2", "I", FC.N_DRAC, False),
-    ("brake_ratio", "F", FC.F_BR, False), ("p_brake_ratio_gt1", "F", FC.F_P_BR, False),
-    ("brake_ratio_true", "I", FC.N_BR_TRUE, False), ("required_decel_mps2", "I", FC.N_A_REQ, False),
-    ("mu_true", "I", FC.N_MU_TRUE, False), ("lead_mu", "I", FC.N_LEAD_MU, False),
-    ("mu_hat", "O", EC.O_MU_HAT, False), ("mu_std", "O", EC.O_MU_STD, False), ("mu_lo90", "O", EC.O_MU_LO90, False),
-    ("mu_hi90", "O", EC.O_MU_HI90, False), ("mu_mismatch", "O", EC.O_MISMATCH, True), ("mu_fit", "O", EC.O_FIT, False),
-    ("mu_obs", "F", FC.F_MU, False), ("lead_speed_mps", "I", FC.N_LEAD_V, False),
-    ("lead_accel_mps2", "I", FC.N_LEAD_A, False), ("lead_position_m", "I", FC.N_LEAD_X, False),
-    ("ego_speed_mps", "I", FC.N_EGO_V, False), ("ego_front_m", "I", FC.N_EGO_X, False),
-    ("ax_mps2", "I", FC.N_AX, False), ("ay_mps2", "I", FC.N_AY, False), ("jerk_mps3", "I", FC.N_JERK, False),
-    ("target_valid", "I", FC.N_VALID, True), ("unstable", "I", FC.N_UNST, True),
-    ("ekf_diverged", "H", EC.H_DIVERGED, True), ("cost", "I", FC.N_COST, False), ("t_s", "I", FC.N_T, False),
-)
+def following_params(cfg: FollowingConfig, st: VehicleStack) -> FP.FollowingParams:
+    """The kernels' parameters of a resolved config on its stack: the one place where config
+    values become the compiled kernels' constants."""
+    prior_prob = st.est.prob / st.est.prob.sum()  # the identification's prior (equal priors)
+    hy = st.hyps
+    m = float(prior_prob @ hy)
+    lo, hi = EC.credible_set(prior_prob, hy, 0.9)
+    r = cfg.radar
+    assert cfg.max_time_s is not None  # filled by the scenario
+    return FP.FollowingParams(
+        mode=_MODE_CODE[cfg.obs_mode], assumed_mu=float(cfg.assumed_mu),
+        front_off=float(st.vehicle.L_f_m + cfg.ego_front_overhang_m), max_accel=float(cfg.max_accel_mps2),
+        max_decel=float(cfg.max_decel_mps2), obs_scale=FP.FEATURES.scales(),
+        radar=FP.RadarParams(range_sigma=float(r.range_noise_m), range_rate_sigma=float(r.range_rate_noise_mps),
+                             max_range=float(r.max_range_m), accel_var_step=float(r.accel_walk_var * st.dt),
+                             dt=float(st.dt)),
+        decision=FP.DecisionParams(hyps=hy, tables=FP.Tables(*st.tables), g=G_MPS2,
+                                   tau=float(st.vehicle.brake_time_constant_s), cdrag=float(st.cdrag)),
+        prior=FP.MuPrior(mean=m, std=math.sqrt(float(prior_prob @ (hy - m) ** 2)), lo90=float(lo), hi90=float(hi),
+                         prob=prior_prob),
+        reward=FP.RewardParams(w=RewardWeights(*(float(getattr(cfg, k)) for k in REWARD_WEIGHT_KEYS)),
+                               time_gap=float(cfg.time_gap_s), step_factor=st.dt / 0.025),
+        ends=FP.EndParams(max_sideslip=float(cfg.max_sideslip_rad), max_yaw_rate=float(cfg.max_yaw_rate_radps),
+                          max_time=float(cfg.max_time_s), ttc_cost=float(cfg.ttc_cost_s)),
+        lead=FP.LeadParams(efficiency=float(cfg.lead_efficiency), max_accel=float(cfg.lead_max_accel_mps2),
+                           g=G_MPS2, dt=float(st.dt)))
 
 
-_SRC = {"I": FC.SRC_INFO, "F": FC.SRC_F, "O": FC.SRC_OUT, "H": FC.SRC_HS}
-#: the info row's columns (:func:`following_core.gather_info`): the table's keys, then the brake
-#: ratio band (2), the CG position (2) and the set speed
-_INFO_COLS = np.array([(_SRC[w], c) for _k, w, c, _b in _INFO_TABLE]
-                      + [(FC.SRC_F, FC.F_BR_LO), (FC.SRC_F, FC.F_BR_HI), (FC.SRC_X, D.X_X), (FC.SRC_X, D.X_Y),
-                         (FC.SRC_VSET, 0)], dtype=np.int64)
-_INFO_KEYS = tuple(k for k, _w, _c, _b in _INFO_TABLE)
-_INFO_BOOL = tuple(k for k, _w, _c, b in _INFO_TABLE if b)
-_N_TAB = len(_INFO_TABLE)
+#: the info row's scalar keys (its first columns, in order), its flags and its multi-column keys
+_INFO_SCALARS = tuple(k.name for k in FP.INFO_KEYS if k.width == 1)
+_INFO_FLAGS = tuple(k.name for k in FP.INFO_KEYS if k.flag)
+_INFO_WIDE = tuple((k.name, FP.info_col(k.name), FP.info_col(k.name) + k.width) for k in FP.INFO_KEYS
+                   if k.width > 1)
+_INFO_COLUMNS = tuple((k.name, FP.info_col(k.name), k.flag) for k in FP.INFO_KEYS if k.width == 1)
 
 
 # ---------------------------------------------------------------------------- the episode summary
@@ -582,7 +562,10 @@ class FollowingEpisodeStats:
 
 # ---------------------------------------------------------------------------- the task
 class FollowingTask(Task):
-    """Car following on the shared stack."""
+    """Car following on the shared stack: its kernels' parameters ``p``
+    (:class:`~friction_env.envs.following_params.FollowingParams`, from the config), per-car state
+    ``s`` (:class:`~friction_env.envs.following_params.FollowingState`) and the stack's arrays
+    ``ego`` (:class:`~friction_env.envs.following_params.EgoView`)."""
 
     config_cls = FollowingConfig
     env_id = "friction_env/Following-v0"
@@ -591,55 +574,19 @@ class FollowingTask(Task):
         super().__init__(config, n)
         cfg = config
         st = self.stack
-        nn = self.n
-        self.mode = _MODE_CODE[cfg.obs_mode]
         self._feedback = "true" if cfg.obs_mode == "oracle" else "estimated"
         assert cfg.max_time_s is not None  # filled by the scenario
-        max_time = float(cfg.max_time_s)
-        self.n_steps = int(math.ceil(max_time / st.dt - 1e-9))
+        self.n_steps = int(math.ceil(float(cfg.max_time_s) / st.dt - 1e-9))
         self.times = np.arange(self.n_steps + 2) * st.dt
         self._table = _lead_table(cfg.lead_speed, self.times)
-        self.LREF = np.zeros((nn, self.times.size))
+        self.p = following_params(cfg, st)
+        self.s = FP.FollowingState.allocate(self.n, self.times.size)
         if self._table is not None:
-            self.LREF[:] = self._table
-        self.LX, self.LV, self.LA = np.zeros(nn), np.zeros(nn), np.zeros(nn)
-        self.LK = np.zeros(nn, dtype=np.int64)
-        self.RS = np.zeros(nn, dtype=np.uint64)
-        self.KX = np.zeros((nn, 2))
-        self.KP = np.zeros((nn, 2, 2))
-        self.AXP = np.zeros(nn)
-        self.F = np.zeros((nn, FC.N_F))
-        self.INFO = np.zeros((nn, FC.N_INFO))
-        self.OBS = np.zeros((nn, FC.N_F))
-        self.ROW = np.zeros((nn, _INFO_COLS.shape[0]))
-        self.ACC = np.zeros(nn)
-        self.MUCAP = np.zeros(nn)
-        self.REW = np.zeros(nn)
-        self.TERM = np.zeros(nn, dtype=bool)
-        self.TRUNC = np.zeros(nn, dtype=bool)
-        self.scale = self.obs_layout.scales()
-        self.front_off = float(st.vehicle.L_f_m + cfg.ego_front_overhang_m)
-        self.prior_prob = st.est.prob / st.est.prob.sum()  # the identification's prior (equal priors)
-        hy = st.hyps
-        m = float(self.prior_prob @ hy)
-        lo, hi = EC.credible_set(self.prior_prob, hy, 0.9)
-        self.prior = np.array([m, math.sqrt(float(self.prior_prob @ (hy - m) ** 2)), lo, hi])
-        r = cfg.radar
-        self._geo = (self.front_off, G_MPS2)
-        self._radar = (float(r.range_noise_m), float(r.range_rate_noise_mps), float(r.max_range_m),
-                       float(r.accel_walk_var * st.dt), float(st.dt))
-        self._rew = (float(cfg.time_gap_s), float(cfg.w_speed), float(cfg.w_headway), float(cfg.w_jerk),
-                     float(cfg.w_collision), float(cfg.w_impact), float(cfg.w_unstable), float(cfg.max_sideslip_rad),
-                     float(cfg.max_yaw_rate_radps), float(cfg.ttc_cost_s), max_time, st.dt / 0.025)
-        self.v_set = np.zeros(nn)
-        self._dec = (float(cfg.assumed_mu), float(st.vehicle.brake_time_constant_s), float(st.cdrag))
-        self._roads = (st.RA, st.RB, st.RL, st.RR, st.RY)
-        self._lp = (float(cfg.lead_efficiency), float(cfg.lead_max_accel_mps2), G_MPS2)
-        self._t0 = np.zeros(nn)
+            self.s.lead.ref[:] = self._table
+        self.ego = FP.EgoView(st.X, st.DG, st.XA, st.OUT, st.PROB, st.HS, st.t, st.roads_b)
         self._adv_fn: Any = None
         self._step_fn: Any = None
         self._bundle: Any = None
-        self._limits = (float(cfg.max_accel_mps2), float(cfg.max_decel_mps2))
 
     def __getstate__(self) -> dict[str, Any]:
         d = self.__dict__.copy()
@@ -659,12 +606,14 @@ class FollowingTask(Task):
         cfg = self.config
         rng = self.stack.reset(i, seed)
         st = self.stack
+        s = self.s
+        ld = s.lead
         if seed is not None:
-            self.RS[i] = FC.SC.stream_state(int(seed), FC.STREAM_RADAR)
+            s.radar_stream[i] = FC.SC.stream_state(int(seed), FC.STREAM_RADAR)
         if self._table is None:
-            self.LREF[i] = cfg.lead_speed.sample(rng, self.times)
+            ld.ref[i] = cfg.lead_speed.sample(rng, self.times)
         v0 = float(st.v0[i])
-        vl0 = float(self.LREF[i, 0])
+        vl0 = float(ld.ref[i, 0])
         if cfg.start_ttc_s is not None:
             closing = v0 - vl0
             if closing <= 0.1:
@@ -675,23 +624,13 @@ class FollowingTask(Task):
             gap0 = float(rng.uniform(*cfg.gap0_m))
         else:
             gap0 = float(cfg.gap0_m)
-        self.LX[i] = float(st.X[i, D.X_X]) + self.front_off + gap0
-        self.LV[i] = vl0
-        self.LA[i] = 0.0
-        self.LK[i] = 0
-        self.v_set[i] = v0 if cfg.set_speed_mps is None else float(cfg.set_speed_mps)
-        self.INFO[i, FC.N_VALID] = 0.0
-        self._post(np.array([i], dtype=np.int64), False)
-
-    def _post_args(self) -> tuple:
-        st = self.stack
-        return (self.mode, st.X, st.DG, st.XA, st.OUT, st.PROB, st.hyps, self.prior, self.prior_prob, st.tables,
-                self._roads, self.LX, self.LV, self.LA, self.RS, self.KX, self.KP, self.AXP, st.t, self.v_set,
-                self._geo, self._radar, self._rew, self._dec, self.F, self.INFO, self.REW, self.TERM, self.TRUNC,
-                self.scale, self.OBS, st.HS, _INFO_COLS, self.ROW)
-
-    def _post(self, idx: np.ndarray, advanced: bool) -> None:
-        FC.post_and_scale(idx, advanced, self._post_args())
+        ld.x[i] = float(st.X[i, D.X_X]) + self.p.front_off + gap0
+        ld.v[i] = vl0
+        ld.a[i] = 0.0
+        ld.k[i] = 0
+        s.v_set[i] = v0 if cfg.set_speed_mps is None else float(cfg.set_speed_mps)
+        s.info[i, FC.I_VALID] = 0.0
+        FC.post_and_scale(np.array([i], dtype=np.int64), False, self.p, s, self.ego)
 
     def apply_action(self, actions: np.ndarray) -> None:
         cfg = self.config
@@ -699,7 +638,7 @@ class FollowingTask(Task):
         st = self.stack
         if cfg.action_mode == "accel":
             acc = np.where(a >= 0.0, a * cfg.max_accel_mps2, a * cfg.max_decel_mps2)
-            st.accel_request(acc, self.F[:, FC.F_MU_HI], self._feedback)
+            st.accel_request(acc, self.s.feat[:, FC.F_MU_HI], self._feedback)
         else:
             st.set_drive_torque(np.maximum(a, 0.0) * cfg.max_drive_torque_Nm)
             st.set_total_torque((np.maximum(-a, 0.0) * cfg.max_total_torque_Nm)[:, None])
@@ -707,10 +646,9 @@ class FollowingTask(Task):
     def advance(self) -> None:
         st = self.stack
         idx = st.active_index()
-        self._t0[:] = st.t
+        self.s.lead.t0[:] = st.t
         st.advance()
-        args = (idx, (self.LX, self.LV, self.LA, self.LK, self.LREF, self._t0, st.dt, st.RA, st.RB, st.RL, st.RR,
-                      st.RY) + self._lp, self._post_args())
+        args = (idx, self.p, self.s, self.ego)
         fn = self._adv_fn
         if fn is None:  # as the stack does: resolve the compiled overload once, then call it directly
             FC.advance_and_post(*args)
@@ -732,49 +670,40 @@ class FollowingTask(Task):
         a = np.ascontiguousarray(actions, dtype=np.float64)  # (N, 1): the compiled entry point's exact type
         b = self._bundle
         if b is None:  # every array it holds is allocated once, in __init__: build it once
-            b = self._bundle = FC.StepBundle(
-                st.active_index(), self._limits, self.ACC, self.MUCAP, self.F, st.accel_args(self._feedback),
-                st.step_args(),
-                (self.LX, self.LV, self.LA, self.LK, self.LREF, self._t0, st.dt, st.RA, st.RB, st.RL, st.RR, st.RY)
-                + self._lp, self._post_args())
+            b = self._bundle = FC.StepBundle(st.active_index(), self.p, self.s, self.ego,
+                                             st.accel_args(self._feedback), st.step_args())
         fn = self._step_fn
         if fn is None:  # resolve the compiled overload once, then call it directly (as the stack does)
-            FC.accel_step_bundled(a, b)
-            sig = (FC.accel_step_bundled.typeof_pyval(a), FC.accel_step_bundled.typeof_pyval(b))
-            self._step_fn = FC.accel_step_bundled.overloads[sig].entry_point
+            FC.accel_step(a, b)
+            sig = (FC.accel_step.typeof_pyval(a), FC.accel_step.typeof_pyval(b))
+            self._step_fn = FC.accel_step.overloads[sig].entry_point
         else:
             fn(a, b)
 
     def observe(self) -> np.ndarray:
-        return self.OBS.astype(np.float32)
-
-    def _sources(self, i: Any) -> dict[str, np.ndarray]:
-        """The arrays the info reads (rows of car i, or every car with i = slice(None))."""
-        st = self.stack
-        return {"I": self.INFO[i], "F": self.F[i], "O": st.OUT[i], "H": st.HS[i]}
+        return self.s.obs.astype(np.float32)
 
     def evaluate(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-        src = self._sources(slice(None))
+        row = self.s.info
         info: dict[str, Any] = {}
-        for key, where, col, is_bool in _INFO_TABLE:
-            v = src[where][:, col]
-            info[key] = v > 0.5 if is_bool else v.copy()
-        info["brake_ratio_band"] = self.F[:, FC.F_BR_LO:FC.F_BR_HI + 1].copy()
-        info["position_m"] = self.stack.X[:, D.X_X:D.X_Y + 1].copy()
-        info["set_speed_mps"] = self.v_set.copy()
-        return self.REW.copy(), self.TERM.copy(), self.TRUNC.copy(), info
+        for key, col, flag in _INFO_COLUMNS:
+            v = row[:, col]
+            info[key] = v > 0.5 if flag else v.copy()
+        for key, a, b in _INFO_WIDE:
+            info[key] = row[:, a:b].copy()
+        s = self.s
+        return s.reward.copy(), s.terminated.copy(), s.truncated.copy(), info
 
     def evaluate_one(self, i: int) -> tuple[float, bool, bool, dict[str, Any]]:
-        # one row the post kernel gathered (gather_info): one tolist, one zip
-        vals = self.ROW[i].tolist()
-        info: dict[str, Any] = dict(zip(_INFO_KEYS, vals))
-        for key in _INFO_BOOL:
+        # one info row the post kernel wrote: one tolist, one zip (the scalar keys come first)
+        vals = self.s.info[i].tolist()
+        info: dict[str, Any] = dict(zip(_INFO_SCALARS, vals))
+        for key in _INFO_FLAGS:
             info[key] = info[key] > 0.5
-        n = _N_TAB
-        info["brake_ratio_band"] = np.array(vals[n:n + 2])
-        info["position_m"] = np.array(vals[n + 2:n + 4])
-        info["set_speed_mps"] = vals[n + 4]
-        return float(self.REW[i]), bool(self.TERM[i]), bool(self.TRUNC[i]), info
+        for key, a, b in _INFO_WIDE:
+            info[key] = np.array(vals[a:b])
+        s = self.s
+        return float(s.reward[i]), bool(s.terminated[i]), bool(s.truncated[i]), info
 
     def episode_summary(self, first_info: Mapping[str, Any], infos: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         """Car 0's episode from the scalar env's infos (the reset's, then each step's): the
@@ -794,14 +723,14 @@ class FollowingTask(Task):
         st = self.stack
         check_range("delay_s", delay_s, 0.0, 5.0, unit="s")
         check_range("efficiency", efficiency, 0.0, 1.0, lo_open=True)
-        front0 = float(st.X[i, D.X_X]) + self.front_off
-        min_gap, t_min, hit, min_mu = FC.reference_run(float(self.LX[i]), float(self.LV[i]), self.LREF[i].copy(),
-                                                       front0,
-                                               float(st.v0[i]), st.dt, self.n_steps, int(st.RA[i]),
-                                               st.RB[i].copy(), st.RL[i].copy(), st.RR[i].copy(), float(st.RY[i]),
-                                               float(efficiency), float(self.config.lead_efficiency),
-                                               float(self.config.lead_max_accel_mps2), G_MPS2, float(delay_s),
-                                               self.front_off)
+        ld = self.s.lead
+        front_off = self.p.front_off
+        case = FP.ReferenceCase(lead_x0=float(ld.x[i]), lead_v0=float(ld.v[i]), lead_ref=ld.ref[i].copy(),
+                                ego_front0=float(st.X[i, D.X_X]) + front_off, v0=float(st.v0[i]),
+                                n_steps=self.n_steps, efficiency=float(efficiency), delay_s=float(delay_s),
+                                front_off=front_off)
+        road = K.Roads(*(r[i:i + 1].copy() for r in st.roads_b))
+        min_gap, t_min, hit, min_mu = FC.reference_run(case, road, self.p.lead)
         return {"feasible": not bool(hit), "min_gap_m": float(min_gap), "t_min_gap_s": float(t_min),
                 "min_mu": float(min_mu)}
 
@@ -818,7 +747,8 @@ def _arguments_table() -> str:
             "naming it.\n\nScenarios:\n\n" + scen)
 
 
-__doc__ = __doc__.format(table=following_layout().table(), arguments=_arguments_table())
+__doc__ = __doc__.format(table=following_layout().table(), rewards=FP.reward_table(), info=FP.info_table(),
+                         arguments=_arguments_table())
 
 
 class FollowingEnv(TaskEnv):
@@ -839,5 +769,6 @@ class FollowingVectorEnv(TaskVectorEnv):
 
 
 __all__ = ["FollowingConfig", "FollowingEnv", "FollowingEpisodeStats", "FollowingVectorEnv", "FollowingTask",
+           "REWARD_WEIGHT_KEYS", "RewardWeights", "following_params",
            "RadarConfig", "SCENARIOS", "SUMMARY_KEYS", "Scenario", "StopAndGoLead", "TTC_EXPOSURE_S",
            "following_layout"]

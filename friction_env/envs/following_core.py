@@ -23,6 +23,7 @@ from ..road import mu_at
 from ..stack.actuators import accel_control_from_state
 from ..stack.kernels import stack_step
 from ..surfaces import SURFACE_CODE_BASE, surface_peak
+from . import following_params as P
 
 #: radar noise stream tag (beside the stack's measurement and static-load streams)
 STREAM_RADAR = 0x4AD4
@@ -30,15 +31,81 @@ STREAM_RADAR = 0x4AD4
 # observation modes (codes used by the kernels)
 MODE_ESTIMATED, MODE_ORACLE, MODE_ASSUMED, MODE_PRIOR = 0, 1, 2, 3
 
-# physical feature columns (F array); the observation layout lists them in this order
-(F_GAP, F_RR, F_VALID, F_V, F_A, F_AL, F_AL_STD, F_MU, F_MU_STD, F_MU_LO, F_MU_HI, F_D, F_D_LO, F_D_HI, F_BR,
- F_BR_LO, F_BR_HI, F_P_BR, F_BR_REL, F_BR_REL_HI, F_P_REL, F_SD, F_TH, F_ITTC) = range(24)
-N_F = 24
+# feature columns (F array), each found by name in the one declaration (following_params.FEATURES)
+_fi = P.FEATURES.index
+F_GAP = _fi("gap")
+F_RR = _fi("range_rate")
+F_VALID = _fi("target_valid")
+F_V = _fi("ego_speed")
+F_A = _fi("ego_accel")
+F_AL = _fi("lead_accel")
+F_AL_STD = _fi("lead_accel_std")
+F_MU = _fi("mu_hat")
+F_MU_STD = _fi("mu_std")
+F_MU_LO = _fi("mu_lo90")
+F_MU_HI = _fi("mu_hi90")
+F_D = _fi("max_decel")
+F_D_LO = _fi("max_decel_lo")
+F_D_HI = _fi("max_decel_hi")
+F_BR = _fi("brake_ratio")
+F_BR_LO = _fi("brake_ratio_lo")
+F_BR_HI = _fi("brake_ratio_hi")
+F_P_BR = _fi("p_brake_ratio_gt1")
+F_BR_REL = _fi("brake_ratio_rel")
+F_BR_REL_HI = _fi("brake_ratio_rel_hi")
+F_P_REL = _fi("p_brake_ratio_rel_gt1")
+F_SD = _fi("stopping_distance")
+F_TH = _fi("time_headway")
+F_ITTC = _fi("inverse_ttc")
+N_F = P.FEATURES.size
 
-# info columns (INFO array)
-(N_GAP, N_RR, N_TTC, N_TH, N_COLL, N_IMPACT, N_MU_TRUE, N_LEAD_V, N_LEAD_X, N_LEAD_A, N_EGO_V, N_EGO_X, N_JERK,
- N_VALID, N_COST, N_DRAC, N_UNST, N_AX, N_AY, N_Y, N_BR_TRUE, N_T, N_LEAD_MU, N_A_REQ) = range(24)
-N_INFO = 24
+# info-row columns, each found by key in the one declaration (following_params.INFO_KEYS)
+_ic = P.info_col
+I_GAP = _ic("gap_m")
+I_RR = _ic("range_rate_mps")
+I_TTC = _ic("ttc_s")
+I_TH = _ic("time_headway_s")
+I_COLL = _ic("collided")
+I_IMPACT = _ic("impact_speed_mps")
+I_DRAC = _ic("drac_mps2")
+I_BR = _ic("brake_ratio")
+I_P_BR = _ic("p_brake_ratio_gt1")
+I_BR_TRUE = _ic("brake_ratio_true")
+I_A_REQ = _ic("required_decel_mps2")
+I_MU_TRUE = _ic("mu_true")
+I_LEAD_MU = _ic("lead_mu")
+I_MU_HAT = _ic("mu_hat")
+I_MU_STD = _ic("mu_std")
+I_MU_LO = _ic("mu_lo90")
+I_MU_HI = _ic("mu_hi90")
+I_MISMATCH = _ic("mu_mismatch")
+I_FIT = _ic("mu_fit")
+I_MU_OBS = _ic("mu_obs")
+I_LEAD_V = _ic("lead_speed_mps")
+I_LEAD_A = _ic("lead_accel_mps2")
+I_LEAD_X = _ic("lead_position_m")
+I_EGO_V = _ic("ego_speed_mps")
+I_EGO_X = _ic("ego_front_m")
+I_AX = _ic("ax_mps2")
+I_AY = _ic("ay_mps2")
+I_JERK = _ic("jerk_mps3")
+I_VALID = _ic("target_valid")
+I_UNST = _ic("unstable")
+I_DIVERGED = _ic("ekf_diverged")
+I_COST = _ic("cost")
+I_T = _ic("t_s")
+I_VSET = _ic("set_speed_mps")
+I_R_SPEED = _ic("reward_speed")
+I_R_HEADWAY = _ic("reward_headway")
+I_R_JERK = _ic("reward_jerk")
+I_R_COLLISION = _ic("reward_collision")
+I_R_UNSTABLE = _ic("reward_unstable")
+#: the reward terms' columns: consecutive, in the order of following_params.REWARD_TERMS
+I_R_FIRST = _ic("reward_" + P.REWARD_TERMS[0].name)
+N_R = len(P.REWARD_TERMS)
+I_BAND = _ic("brake_ratio_band")
+I_POS = _ic("position_m")
+N_INFO = P.N_INFO
 
 #: cap of the reported time headway [s] and inverse TTC [1/s]
 TH_MAX_S = 10.0
@@ -59,16 +126,20 @@ def road_peak_mu(ra, rb, rl, rr, ry, t, x, v):
 
 
 @jit
-def lead_step(idx, LX, LV, LA, LK, LREF, t0, dt, RA, RB, RL, RR, RY, eff, a_up, g):
-    """Advance the lead of cars idx by one control period from time t0[c]: it tracks its speed
-    table LREF[c, k+1] with a constant acceleration over the period, braking at most
-    ``eff`` x peak-mu(x_lead) x g (the friction at *its* position) and accelerating at most
-    min(a_up, eff mu g); speed never below 0."""
+def lead_step(idx, ld, roads, lp):
+    """Advance the leads ld (:class:`~friction_env.envs.following_params.LeadState`) of cars idx by
+    one control period from time ``ld.t0[c]``: each tracks its speed table ``ld.ref[c, k+1]`` with a
+    constant acceleration over the period, braking at most ``lp.efficiency`` x peak-mu(x_lead) x g
+    (the friction at *its* position on ``roads``) and accelerating at most min(``lp.max_accel``,
+    efficiency mu g); speed never below 0."""
+    LX, LV, LA, LK, LREF, t0 = ld.x, ld.v, ld.a, ld.k, ld.ref, ld.t0
+    RA, RB, RL, RR, RY = roads.RA, roads.RB, roads.RL, roads.RR, roads.RY
+    dt, a_up = lp.dt, lp.max_accel
     kmax = LREF.shape[1] - 1
     for c in idx:
         k = min(LK[c] + 1, kmax)
         mu = road_peak_mu(RA[c], RB[c], RL[c], RR[c], RY[c], t0[c], LX[c], LV[c])
-        cap = eff * mu * g
+        cap = lp.efficiency * mu * lp.g
         a = (LREF[c, k] - LV[c]) / dt
         a = min(max(a, -cap), min(a_up, cap))
         v1 = LV[c] + a * dt
@@ -186,14 +257,31 @@ def radar_kf(rr_m, x, P, dt, r_var, q_var):
     P[1, 1] = p11 - k1 * p01
 
 
-@jit(fastmath=False)
 def decision_features(f, v, a, gap, rr, valid, al, al_std, mu, mstd, mlo, mhi, point, pr, hyps, eta_tab, ps_tab, mus,
                       fzs, g, tau, cdrag):
-    """The decision features of one car into ``f`` (the ``F_*`` columns: Following-v0's layout, also
-    Highway-v0's): from the observed ego speed v and acceleration a, the observed gap, range rate
-    rr and lead acceleration al (with its std), whether a target is valid, the mu the obs mode
-    gives (mu, std, 90 % interval) and, unless ``point``, the posterior pr over ``hyps``.
+    """:func:`features_into` from positional values (Python callers; Highway-v0's per-step path).
     Returns the relative-motion required deceleration a_req [m/s^2]."""
+    ob = P.Observed(v=float(v), a=float(a), gap=float(gap), rr=float(rr), valid=bool(valid), al=float(al),
+                    al_std=float(al_std), mu=float(mu), mu_std=float(mstd), mu_lo=float(mlo), mu_hi=float(mhi),
+                    point=bool(point))
+    dp = P.DecisionParams(hyps=hyps, tables=P.Tables(eta_tab, ps_tab, mus, fzs), g=float(g), tau=float(tau),
+                          cdrag=float(cdrag))
+    return features_into(f, ob, pr, dp)
+
+
+@jit(fastmath=False)
+def features_into(f, ob, pr, dp):
+    """The decision features of one car into ``f`` (the ``F_*`` columns: Following-v0's layout, also
+    Highway-v0's) from its observed inputs ob (:class:`~friction_env.envs.following_params.Observed`:
+    ego speed v and acceleration a, gap, range rate rr and lead acceleration al with its std,
+    whether a target is valid, the mu the obs mode gives: mu, std, 90 % interval) and, unless
+    ``ob.point``, the posterior pr over ``dp.hyps``; dp: the
+    :class:`~friction_env.envs.following_params.DecisionParams`.
+    Returns the relative-motion required deceleration a_req [m/s^2]."""
+    v, a, gap, rr, valid, al, al_std = ob.v, ob.a, ob.gap, ob.rr, ob.valid, ob.al, ob.al_std
+    mu, mstd, mlo, mhi, point = ob.mu, ob.mu_std, ob.mu_lo, ob.mu_hi, ob.point
+    hyps, g, tau, cdrag = dp.hyps, dp.g, dp.tau, dp.cdrag
+    eta_tab, ps_tab, mus, fzs = dp.tables.eta, dp.tables.peak_slip, dp.tables.mus, dp.tables.fzs
     if point:
         q05 = mu
         q95 = mu
@@ -257,34 +345,50 @@ def decision_features(f, v, a, gap, rr, valid, al, al_std, mu, mstd, mlo, mhi, p
 
 
 @jit(fastmath=False)
-def post_step(idx, mode, advanced, X, DG, XA, OUT, PROB, hyps, prior, prior_prob, tables, roads, LX, LV, LA, RS, KX,
-              KP, AXP, t, VSET, geo, radar, rew_p, dec_p, F, INFO, REW, TERM, TRUNC):
+def _step_term(row, col, kf, value):
+    """Record a per-step reward term (scaled to the period by kf) in the info row; returns it unscaled."""
+    row[col] = value * kf
+    return value
+
+
+@jit(fastmath=False)
+def _event_term(row, col, value):
+    """Record an event reward term in the info row; returns it."""
+    row[col] = value
+    return value
+
+
+@jit(fastmath=False)
+def post_step(idx, advanced, p, s, ego):
     """After the ego stack (and the lead) advanced: radar, features, reward, termination, info of
     cars idx.
 
-    mode: MODE_*; advanced: False on reset (no reward, jerk 0, filter initialised);
-    geo: (ego front offset from the CG [m], g); radar: (range sigma, range-rate sigma, max range,
-    KF accel variance per step, dt); VSET: per-car set speeds; rew_p: (time gap, w_speed, w_headway, w_jerk,
-    w_collision, w_impact, w_unstable, max sideslip, max yaw rate, ttc cost threshold, max time,
-    per-25-ms factor); dec_p: (assumed mu, brake lag tau, drag c); prior: (mu_hat, std, lo90,
-    hi90) of the prior, prior_prob its probabilities; roads: the cars' packed roads (RA, RB, RL,
-    RR, RY) for the friction under the lead.
+    advanced: False on reset (no reward, jerk 0, filter initialised); p: the task's
+    :class:`~friction_env.envs.following_params.FollowingParams`, s: its
+    :class:`~friction_env.envs.following_params.FollowingState`, ego: the stack's arrays
+    (:class:`~friction_env.envs.following_params.EgoView`; its roads give the friction under the lead).
     """
-    eta_tab, ps_tab, mus, fzs = tables
+    X, DG, XA, OUT, PROB, HS, t = ego.X, ego.DG, ego.XA, ego.OUT, ego.PROB, ego.HS, ego.t
+    RA, RB, RL, RR, RY = ego.roads.RA, ego.roads.RB, ego.roads.RL, ego.roads.RR, ego.roads.RY
+    LX, LV, LA = s.lead.x, s.lead.v, s.lead.a
+    RS, KX, KP, AXP, VSET, F, INFO = s.radar_stream, s.kf_x, s.kf_p, s.ax_prev, s.v_set, s.feat, s.info
+    d = p.decision
     # borrowed (friction_env._jit.borrow): the decision-parameter calls below (~90 per car) pass
     # these tables down without atomic reference counting
-    eta_tab = borrow(eta_tab)
-    ps_tab = borrow(ps_tab)
-    mus = borrow(mus)
-    fzs = borrow(fzs)
-    hyps = borrow(hyps)
-    RA, RB, RL, RR, RY = roads
-    front_off, g = geo
-    sr, srr, rmax, q_acc, dt = radar
-    (t_gap, w_speed, w_head, w_jerk, w_coll, w_imp, w_unst, max_beta, max_r, ttc_cost, max_time,
-     kf) = rew_p
-    mu_ass, tau, cdrag = dec_p
-    J = hyps.shape[0]
+    tb = P.Tables(eta=borrow(d.tables.eta), peak_slip=borrow(d.tables.peak_slip), mus=borrow(d.tables.mus),
+                  fzs=borrow(d.tables.fzs))
+    dp = P.DecisionParams(hyps=borrow(d.hyps), tables=tb, g=d.g, tau=d.tau, cdrag=d.cdrag)
+    eta_tab, ps_tab, mus, fzs = tb.eta, tb.peak_slip, tb.mus, tb.fzs
+    g = d.g
+    rd = p.radar
+    sr, srr, rmax, q_acc, dt = rd.range_sigma, rd.range_rate_sigma, rd.max_range, rd.accel_var_step, rd.dt
+    w = p.reward.w
+    t_gap, kf = p.reward.time_gap, p.reward.step_factor
+    en = p.ends
+    mode = p.mode
+    mu_ass = p.assumed_mu
+    pri = p.prior
+    J = dp.hyps.shape[0]
     pr = np.empty(J)
     for c in idx:
         # ---------------- truth
@@ -292,7 +396,7 @@ def post_step(idx, mode, advanced, X, DG, XA, OUT, PROB, hyps, prior, prior_prob
         cp = math.cos(psi)
         sp = math.sin(psi)
         vxg = X[c, D.X_VX] * cp - X[c, D.X_VY] * sp
-        front = X[c, D.X_X] + front_off * cp
+        front = X[c, D.X_X] + p.front_off * cp
         gap_t = LX[c] - front
         rr_t = LV[c] - vxg
         v_t = X[c, D.X_VX]
@@ -306,7 +410,8 @@ def post_step(idx, mode, advanced, X, DG, XA, OUT, PROB, hyps, prior, prior_prob
         else:
             gap_m = rmax
             rr_m = 0.0
-        if (not advanced) or (not valid) or INFO[c, N_VALID] < 0.5:
+        inf = INFO[c]
+        if (not advanced) or (not valid) or inf[I_VALID] < 0.5:
             KX[c, 0] = rr_m
             KX[c, 1] = 0.0
             KP[c, 0, 0] = srr * srr
@@ -336,18 +441,19 @@ def post_step(idx, mode, advanced, X, DG, XA, OUT, PROB, hyps, prior, prior_prob
         elif mode == MODE_ASSUMED:
             mu, mstd, mlo, mhi = mu_ass, 0.0, mu_ass, mu_ass
         elif mode == MODE_PRIOR:
-            mu, mstd, mlo, mhi = prior[0], prior[1], prior[2], prior[3]
+            mu, mstd, mlo, mhi = pri.mean, pri.std, pri.lo90, pri.hi90
             point = False
             for j in range(J):
-                pr[j] = prior_prob[j]
+                pr[j] = pri.prob[j]
         else:
             mu, mstd = OUT[c, EC.O_MU_HAT], OUT[c, EC.O_MU_STD]
             mlo, mhi = OUT[c, EC.O_MU_LO90], OUT[c, EC.O_MU_HI90]
             point = False
             for j in range(J):
                 pr[j] = PROB[c, j]
-        a_req = decision_features(F[c], v, a, gap, rr, valid, al, al_std, mu, mstd, mlo, mhi, point, pr, hyps,
-                                  eta_tab, ps_tab, mus, fzs, g, tau, cdrag)
+        ob = P.Observed(v=v, a=a, gap=gap, rr=rr, valid=valid, al=al, al_std=al_std, mu=mu, mu_std=mstd, mu_lo=mlo,
+                        mu_hi=mhi, point=point)
+        a_req = features_into(F[c], ob, pr, dp)
         # ---------------- truth metrics, reward, termination
         closing = -rr_t
         ttc = gap_t / closing if (closing > 1e-6 and gap_t > 0.0) else np.inf
@@ -360,50 +466,66 @@ def post_step(idx, mode, advanced, X, DG, XA, OUT, PROB, hyps, prior, prior_prob
         jerk = (ax - AXP[c]) / dt if advanced else 0.0
         AXP[c] = ax
         beta = math.atan2(X[c, D.X_VY], max(abs(v_t), 1.0))
-        unst = abs(beta) > max_beta or abs(X[c, D.X_R]) > max_r
+        unst = abs(beta) > en.max_sideslip or abs(X[c, D.X_R]) > en.max_yaw_rate
         v_set = VSET[c]
-        rc = w_speed * (1.0 - min(abs(v_t - v_set) / max(v_set, 1.0), 1.0))
-        if gap_t > 0.0 and gap_t <= rmax and v_t > 1.0 and t_gap > 0.0:
-            rc -= w_head * max(0.0, 1.0 - th_t / t_gap)
+        # the reward: its terms (P.REWARD_TERMS) recorded in the info row as they are summed
         jj = jerk / 10.0
-        rc -= w_jerk * min(jj * jj, 1.0)
-        rc *= kf
-        if collided:
-            rc -= w_coll + w_imp * impact
-        if unst:
-            rc -= w_unst
-        REW[c] = rc if advanced else 0.0
-        TERM[c] = collided or unst
-        TRUNC[c] = (not TERM[c]) and t[c] >= max_time - 1e-9
+        headway = gap_t > 0.0 and gap_t <= rmax and v_t > 1.0 and t_gap > 0.0
+        rs = _step_term(inf, I_R_SPEED, kf, w.w_speed * (1.0 - min(abs(v_t - v_set) / max(v_set, 1.0), 1.0)))
+        rs += _step_term(inf, I_R_HEADWAY, kf, -w.w_headway * max(0.0, 1.0 - th_t / t_gap) if headway else 0.0)
+        rs += _step_term(inf, I_R_JERK, kf, -w.w_jerk * min(jj * jj, 1.0))
+        rc = rs * kf
+        rc += _event_term(inf, I_R_COLLISION, -(w.w_collision + w.w_impact * impact) if collided else 0.0)
+        rc += _event_term(inf, I_R_UNSTABLE, -w.w_unstable if unst else 0.0)
+        if not advanced:
+            rc = 0.0
+            for j in range(I_R_FIRST, I_R_FIRST + N_R):
+                inf[j] = 0.0
+        s.reward[c] = rc
+        s.terminated[c] = collided or unst
+        s.truncated[c] = (not s.terminated[c]) and t[c] >= en.max_time - 1e-9
         # true brake ratio (eq. 8 with the true gap, speeds and friction under the ego)
         d_true = max(max_decel(eta_tab, ps_tab, mus, fzs, mu_true, g), 1e-3)
         dv2t = max(v_t * v_t - LV[c] * LV[c], 0.0)
         br_true = min(dv2t / (2.0 * max(gap_t, 0.1) * d_true), BR_MAX) if gap_t > 0.0 else BR_MAX
-        inf = INFO[c]
-        inf[N_GAP] = gap_t
-        inf[N_RR] = rr_t
-        inf[N_TTC] = ttc
-        inf[N_TH] = th_t
-        inf[N_COLL] = 1.0 if collided else 0.0
-        inf[N_IMPACT] = impact
-        inf[N_MU_TRUE] = mu_true
-        inf[N_LEAD_V] = LV[c]
-        inf[N_LEAD_X] = LX[c]
-        inf[N_LEAD_A] = LA[c]
-        inf[N_EGO_V] = v_t
-        inf[N_EGO_X] = front
-        inf[N_JERK] = jerk
-        inf[N_VALID] = 1.0 if valid else 0.0
-        inf[N_COST] = 1.0 if (collided or ttc < ttc_cost) else 0.0
-        inf[N_DRAC] = drac
-        inf[N_UNST] = 1.0 if unst else 0.0
-        inf[N_AX] = ax
-        inf[N_AY] = DG[c, D.D_AY]
-        inf[N_Y] = X[c, D.X_Y]
-        inf[N_BR_TRUE] = br_true
-        inf[N_T] = t[c]
-        inf[N_LEAD_MU] = road_peak_mu(RA[c], RB[c], RL[c], RR[c], RY[c], t[c], LX[c], LV[c])
-        inf[N_A_REQ] = a_req
+        inf[I_GAP] = gap_t
+        inf[I_RR] = rr_t
+        inf[I_TTC] = ttc
+        inf[I_TH] = th_t
+        inf[I_COLL] = 1.0 if collided else 0.0
+        inf[I_IMPACT] = impact
+        inf[I_DRAC] = drac
+        inf[I_BR] = F[c, F_BR]
+        inf[I_P_BR] = F[c, F_P_BR]
+        inf[I_BR_TRUE] = br_true
+        inf[I_A_REQ] = a_req
+        inf[I_MU_TRUE] = mu_true
+        inf[I_LEAD_MU] = road_peak_mu(RA[c], RB[c], RL[c], RR[c], RY[c], t[c], LX[c], LV[c])
+        inf[I_MU_HAT] = OUT[c, EC.O_MU_HAT]
+        inf[I_MU_STD] = OUT[c, EC.O_MU_STD]
+        inf[I_MU_LO] = OUT[c, EC.O_MU_LO90]
+        inf[I_MU_HI] = OUT[c, EC.O_MU_HI90]
+        inf[I_MISMATCH] = OUT[c, EC.O_MISMATCH]
+        inf[I_FIT] = OUT[c, EC.O_FIT]
+        inf[I_MU_OBS] = F[c, F_MU]
+        inf[I_LEAD_V] = LV[c]
+        inf[I_LEAD_A] = LA[c]
+        inf[I_LEAD_X] = LX[c]
+        inf[I_EGO_V] = v_t
+        inf[I_EGO_X] = front
+        inf[I_AX] = ax
+        inf[I_AY] = DG[c, D.D_AY]
+        inf[I_JERK] = jerk
+        inf[I_VALID] = 1.0 if valid else 0.0
+        inf[I_UNST] = 1.0 if unst else 0.0
+        inf[I_DIVERGED] = HS[c, EC.H_DIVERGED]
+        inf[I_COST] = 1.0 if (collided or ttc < en.ttc_cost) else 0.0
+        inf[I_T] = t[c]
+        inf[I_VSET] = v_set
+        inf[I_BAND] = F[c, F_BR_LO]
+        inf[I_BAND + 1] = F[c, F_BR_HI]
+        inf[I_POS] = X[c, D.X_X]
+        inf[I_POS + 1] = X[c, D.X_Y]
 
 
 @jit
@@ -414,31 +536,27 @@ def scale_obs(idx, F, scale, out):
 
 
 @jit
-def reference_run(LX0, LV0, LREF, ego_front0, v0, dt, n_steps, ra, rb, rl, rr, ry, eff, lead_eff, a_up, g,
-                  delay_s, front_off):
-    """The physical-feasibility reference of one episode: a point-mass ego that holds v0 for
+def reference_run(case, road, lp):
+    """The physical-feasibility reference of one episode (case: a
+    :class:`~friction_env.envs.following_params.ReferenceCase`; road: the car's road as a one-car
+    :class:`~friction_env.stack.kernels.Roads`; lp: the lead's
+    :class:`~friction_env.envs.following_params.LeadParams`): a point-mass ego that holds v0 for
     ``delay_s``, then tracks the lead's speed as it was ``delay_s`` earlier, never accelerating,
-    braking at most eff x peak-mu(x_ego) x g (the true friction under it; x_ego its CG); the lead
-    is the env's own lead model on the same road (its efficiency lead_eff). Returns (min gap [m], time of min gap [s],
+    braking at most efficiency x peak-mu(x_ego) x g (the true friction under it; x_ego its CG); the
+    lead is the env's own lead model on the same road. Returns (min gap [m], time of min gap [s],
     collided, the lowest peak mu the reference ego drove on)."""
-    n_d = int(round(delay_s / dt))
+    dt, g, n_steps, v0 = lp.dt, lp.g, case.n_steps, case.v0
+    ra, rb, rl, rr, ry = road.RA[0], road.RB[0], road.RL[0], road.RR[0], road.RY[0]
+    n_d = int(round(case.delay_s / dt))
     hist = np.empty(n_steps + 2)
-    LX = np.array([LX0])
-    LV = np.array([LV0])
-    LA = np.zeros(1)
-    LK = np.zeros(1, dtype=np.int64)
-    t0 = np.zeros(1)
-    ref = LREF.reshape(1, LREF.shape[0])
-    RA = np.array([ra])
-    RB = rb.reshape(1, rb.shape[0])
-    RL = rl.reshape(1, rl.shape[0])
-    RR = rr.reshape(1, rr.shape[0])
-    RY = np.array([ry])
+    ld = P.LeadState(x=np.array([case.lead_x0]), v=np.array([case.lead_v0]), a=np.zeros(1),
+                     k=np.zeros(1, dtype=np.int64), ref=case.lead_ref.reshape(1, case.lead_ref.shape[0]),
+                     t0=np.zeros(1))
     idx = np.zeros(1, dtype=np.int64)
-    x = ego_front0
+    x = case.ego_front0
     v = v0
-    hist[0] = LV0
-    min_gap = LX0 - x
+    hist[0] = case.lead_v0
+    min_gap = case.lead_x0 - x
     t_min = 0.0
     min_mu = 1e9
     for k in range(n_steps):
@@ -447,9 +565,9 @@ def reference_run(LX0, LV0, LREF, ego_front0, v0, dt, n_steps, ra, rb, rl, rr, r
             target = v0
         else:
             target = hist[k - n_d]
-        mu = road_peak_mu(ra, rb, rl, rr, ry, t, x - front_off, v)
+        mu = road_peak_mu(ra, rb, rl, rr, ry, t, x - case.front_off, v)
         min_mu = min(min_mu, mu)
-        cap = eff * mu * g
+        cap = case.efficiency * mu * g
         a = 0.0
         if v > target:
             a = -min((v - target) / dt, cap)
@@ -458,10 +576,10 @@ def reference_run(LX0, LV0, LREF, ego_front0, v0, dt, n_steps, ra, rb, rl, rr, r
             v1 = 0.0
         x += 0.5 * (v + v1) * dt
         v = v1
-        t0[0] = t
-        lead_step(idx, LX, LV, LA, LK, ref, t0, dt, RA, RB, RL, RR, RY, lead_eff, a_up, g)
-        hist[k + 1] = LV[0]
-        gap = LX[0] - x
+        ld.t0[0] = t
+        lead_step(idx, ld, road, lp)
+        hist[k + 1] = ld.v[0]
+        gap = ld.x[0] - x
         if gap < min_gap:
             min_gap = gap
             t_min = (k + 1) * dt
@@ -479,48 +597,18 @@ def required_decel_batch(gap, v, vl, bl, out):
 
 
 @jit(fastmath=False)
-def advance_and_post(idx, lead_args, post_args):
-    """One compiled call after the stack's step: :func:`lead_step` then :func:`post_step` and
-    :func:`scale_obs` for cars idx (the arguments as those functions take them, minus idx)."""
-    LX, LV, LA, LK, LREF, t0, dt, RA, RB, RL, RR, RY, eff, a_up, g = lead_args
-    lead_step(idx, LX, LV, LA, LK, LREF, t0, dt, RA, RB, RL, RR, RY, eff, a_up, g)
-    post_and_scale(idx, True, post_args)
-
-
-#: sources of an info row's columns (:func:`gather_info`)
-SRC_INFO, SRC_F, SRC_OUT, SRC_HS, SRC_X, SRC_VSET = 0, 1, 2, 3, 4, 5
-
-
-@jit
-def gather_info(idx, INFO, F, OUT, HS, X, VSET, cols, ROW):
-    """ROW[c, j] = the value column j of the info row reads: cols[j] = (source SRC_*, column) (one
-    contiguous row per car, so that the scalar env builds its info dict from one ``tolist``)."""
-    for c in idx:
-        for j in range(cols.shape[0]):
-            s = cols[j, 0]
-            k = cols[j, 1]
-            if s == SRC_INFO:
-                ROW[c, j] = INFO[c, k]
-            elif s == SRC_F:
-                ROW[c, j] = F[c, k]
-            elif s == SRC_OUT:
-                ROW[c, j] = OUT[c, k]
-            elif s == SRC_HS:
-                ROW[c, j] = HS[c, k]
-            elif s == SRC_X:
-                ROW[c, j] = X[c, k]
-            else:
-                ROW[c, j] = VSET[c]
+def advance_and_post(idx, p, s, ego):
+    """One compiled call after the stack's step: :func:`lead_step`, :func:`post_step` and
+    :func:`scale_obs` for cars idx."""
+    lead_step(idx, s.lead, ego.roads, p.lead)
+    post_and_scale(idx, True, p, s, ego)
 
 
 @jit(fastmath=False)
-def post_and_scale(idx, advanced, post_args):
-    (mode, X, DG, XA, OUT, PROB, hyps, prior, prior_prob, tables, roads, LX, LV, LA, RS, KX, KP, AXP, t, VSET, geo,
-     radar, rew_p, dec_p, F, INFO, REW, TERM, TRUNC, scale, OBS, HS, cols, ROW) = post_args
-    post_step(idx, mode, advanced, X, DG, XA, OUT, PROB, hyps, prior, prior_prob, tables, roads, LX, LV, LA, RS, KX,
-              KP, AXP, t, VSET, geo, radar, rew_p, dec_p, F, INFO, REW, TERM, TRUNC)
-    scale_obs(idx, F, scale, OBS)
-    gather_info(idx, INFO, F, OUT, HS, X, VSET, cols, ROW)
+def post_and_scale(idx, advanced, p, s, ego):
+    """:func:`post_step` then :func:`scale_obs` for cars idx."""
+    post_step(idx, advanced, p, s, ego)
+    scale_obs(idx, s.feat, p.obs_scale, s.obs)
 
 
 @structref.register
@@ -533,42 +621,34 @@ class StepBundle(structref.StructRefProxy):
     """The arguments of :func:`accel_step` after the action, bundled once per env: numba unboxes a
     bundle as one pointer instead of ~130 arrays (~11 us per call measured with the tuples). Valid
     for as long as the arrays it holds are the env's (the stack and the task allocate theirs once,
-    in ``__init__``); not picklable (the env drops it and rebuilds it)."""
+    in ``__init__``); not picklable (the env drops it and rebuilds it).
 
-    def __new__(cls, idx, limits, acc, mucap, features, ctrl, step, lead, post):
-        return structref.StructRefProxy.__new__(cls, idx, limits, acc, mucap, features, ctrl, step, lead, post)
+    idx: the active cars; p, s, ego: as :func:`post_step` takes them; ctrl: the stack's
+    ``accel_args``; step: its ``step_args``."""
+
+    def __new__(cls, idx, p, s, ego, ctrl, step):
+        return structref.StructRefProxy.__new__(cls, idx, p, s, ego, ctrl, step)
 
 
-structref.define_proxy(StepBundle, StepBundleType,
-                       ["idx", "limits", "acc", "mucap", "features", "ctrl", "step", "lead", "post"])
-
-
-@jit(fastmath=False)
-def accel_step_bundled(a, b):
-    """:func:`accel_step` with its arguments from a :class:`StepBundle`."""
-    accel_step(b.idx, a, b.limits, b.acc, b.mucap, b.features, b.ctrl, b.step, b.lead, b.post)
+structref.define_proxy(StepBundle, StepBundleType, ["idx", "p", "s", "ego", "ctrl", "step"])
 
 
 @jit(fastmath=False)
-def accel_step(idx, a, limits, ACC, MUCAP, F, ctrl_args, step_args, lead_args, post_args):
+def accel_step(a, b):
     """The scalar env's whole control step in one compiled call, in the order the Python path takes
     (:meth:`FollowingTask.apply_action` for ``action_mode="accel"``, the stack's
-    :func:`~friction_env.stack.kernels.stack_step`, :func:`advance_and_post`): the actions a (N, 1) in
-    [-1, 1] scaled by limits = (max accel, max decel) into ACC, the slip cap MUCAP from the
-    observation's mu_hi90 (F: the feature array, the one post_args holds), the accel controller,
-    the stack step, the lead and the post step.
-    Same kernels, same arithmetic: bit for bit the Python path."""
-    max_acc, max_dec = limits
-    (true_fb, active, X, DG, XA, OUT, UM, Z, handover, slip_fb_mode, tables, shares, state, integ_slip, ap,
-     U) = ctrl_args
+    :func:`~friction_env.stack.kernels.stack_step`, :func:`advance_and_post`), its arguments from a
+    :class:`StepBundle` b: the actions a (N, 1) in [-1, 1] scaled by (max accel, max decel) into the
+    accel requests, the slip cap from the observation's mu_hi90, the accel controller, the stack
+    step, the lead and the post step. Same kernels, same arithmetic: bit for bit the Python path."""
+    p, s = b.p, b.s
     for c in range(a.shape[0]):
-        ACC[c] = a[c, 0] * max_acc if a[c, 0] >= 0.0 else a[c, 0] * max_dec
-        MUCAP[c] = F[c, F_MU_HI]
-    accel_control_from_state(true_fb, active, ACC, MUCAP, X, DG, XA, OUT, UM, Z, handover, slip_fb_mode, tables,
-                             shares, state, integ_slip, ap, U)
-    t0 = lead_args[5]
-    (tr, cars, roads, sn, noise, reaction, fl, dt_truth, n_sub, dt_ctrl, model, ws) = step_args
+        s.accel_req[c] = a[c, 0] * p.max_accel if a[c, 0] >= 0.0 else a[c, 0] * p.max_decel
+        s.mu_cap[c] = s.feat[c, F_MU_HI]
+    # the stack's accel_args: the controller's arguments without the request and the cap (its order)
+    accel_control_from_state(*(b.ctrl[:2] + (s.accel_req, s.mu_cap) + b.ctrl[2:]))
+    t0 = s.lead.t0
     for c in range(t0.shape[0]):
-        t0[c] = tr.t[c]
-    stack_step(idx, tr, cars, roads, sn, noise, reaction, fl, dt_truth, n_sub, dt_ctrl, model, ws)
-    advance_and_post(idx, lead_args, post_args)
+        t0[c] = b.ego.t[c]
+    stack_step(b.idx, *b.step)
+    advance_and_post(b.idx, p, s, b.ego)

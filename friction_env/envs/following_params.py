@@ -1,0 +1,335 @@
+"""Declarations of ``friction_env/Following-v0``'s compiled boundary: the observation features,
+the info columns, the reward terms and the named bundles the kernels of
+:mod:`friction_env.envs.following_core` take.
+
+Each order is declared once here: the kernels find a column by its name (``FEATURES.index(...)``,
+:func:`info_col`), the env builds its info and its docs from the same tuples, and the bundles
+are NamedTuples (numba reads their fields by name). :func:`friction_env.envs.following.following_params`
+builds the parameter bundle from a frozen config; :meth:`FollowingState.allocate` the per-car state.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..stack import Feature, ObsLayout
+from ..stack.kernels import Roads
+
+# ---------------------------------------------------------------------------- observation features
+F = Feature
+#: Following-v0's observation (also the decision block of Highway-v0's): one entry per feature
+FEATURES = ObsLayout([
+    F("gap", 1, "m", 100.0, "bumper-to-bumper gap to the lead (radar; max range when no target)"),
+    F("range_rate", 1, "m/s", 20.0, "lead minus ego speed (radar; 0 when no target)"),
+    F("target_valid", 1, "-", 1.0, "1 when the lead is within radar range"),
+    F("ego_speed", 1, "m/s", 30.0, "ego longitudinal speed (EKF; oracle: truth)"),
+    F("ego_accel", 1, "m/s^2", 10.0, "ego longitudinal acceleration (EKF; oracle: truth)"),
+    F("lead_accel", 1, "m/s^2", 10.0, "lead acceleration (radar Kalman filter + ego accel; oracle: truth)"),
+    F("lead_accel_std", 1, "m/s^2", 10.0, "standard deviation of the lead-acceleration estimate (oracle: 0)"),
+    F("mu_hat", 1, "-", 1.0, "mu estimate (posterior mean; oracle: true; assumed: assumed_mu)"),
+    F("mu_std", 1, "-", 1.0, "mu posterior standard deviation"),
+    F("mu_lo90", 1, "-", 1.0, "lower end of the 90 % credible set of mu"),
+    F("mu_hi90", 1, "-", 1.0, "upper end of the 90 % credible set of mu"),
+    F("max_decel", 1, "m/s^2", 10.0, "A(mu_hat) = eta mu g, slip-controlled straight-line deceleration"),
+    F("max_decel_lo", 1, "m/s^2", 10.0, "A at the posterior's 5 % mu quantile"),
+    F("max_decel_hi", 1, "m/s^2", 10.0, "A at the posterior's 95 % mu quantile"),
+    F("brake_ratio", 1, "-", 1.0, "eq. (8): (v^2 - v_lead^2) / (2 A(mu_hat) gap)"),
+    F("brake_ratio_lo", 1, "-", 1.0, "eq. (8) at the 95 % mu quantile"),
+    F("brake_ratio_hi", 1, "-", 1.0, "eq. (8) at the 5 % mu quantile"),
+    F("p_brake_ratio_gt1", 1, "-", 1.0, "Pr[eq. (8) br > 1] under the posterior"),
+    F("brake_ratio_rel", 1, "-", 1.0, "relative-motion form: required decel / A(mu_hat)"),
+    F("brake_ratio_rel_hi", 1, "-", 1.0, "relative-motion form at the 5 % mu quantile"),
+    F("p_brake_ratio_rel_gt1", 1, "-", 1.0, "Pr[relative-motion br > 1] under the posterior"),
+    F("stopping_distance", 1, "m", 100.0, "minimum stopping distance from A(mu_hat), brake lag, drag"),
+    F("time_headway", 1, "s", 5.0, "gap / ego speed (capped at 10 s)"),
+    F("inverse_ttc", 1, "1/s", 1.0, "closing speed / gap (0 when opening; capped at 10)"),
+])
+del F
+
+
+# ---------------------------------------------------------------------------- reward terms
+class RewardTerm(NamedTuple):
+    """One term of the reward: reported as ``info["reward_<name>"]``; the terms sum to the reward."""
+
+    name: str
+    doc: str
+
+
+#: the reward's terms, in the order the kernel sums them (:func:`following_core.post_step`); the
+#: per-step terms are scaled to a 25 ms step, the event terms count once
+REWARD_TERMS = (
+    RewardTerm("speed", "``w_speed (1 - min(|v - v_set| / v_set, 1))`` per step: efficiency"),
+    RewardTerm("headway", "``- w_headway max(0, 1 - time_headway / time_gap_s)`` per step while a target is in "
+                          "range and the ego above 1 m/s"),
+    RewardTerm("jerk", "``- w_jerk min((jerk / 10 m/s^3)^2, 1)`` per step: comfort"),
+    RewardTerm("collision", "``- w_collision - w_impact x impact speed [m/s]`` once, on a collision"),
+    RewardTerm("unstable", "``- w_unstable`` once, on loss of stability"),
+)
+
+
+# ---------------------------------------------------------------------------- info columns
+class InfoKey(NamedTuple):
+    """One info entry: its key, its width (columns of the kernel's info row; 1: a scalar), whether
+    it is a flag (reported as bool), its unit and what it is."""
+
+    name: str
+    doc: str
+    unit: str = "-"
+    flag: bool = False
+    width: int = 1
+
+
+_K = InfoKey
+#: every info key of both envs (the vector env's arrays, the scalar env's values), in the order of
+#: the kernel's info row (the multi-column entries last); all from the truth unless said
+INFO_KEYS: tuple[InfoKey, ...] = (
+    _K("gap_m", "bumper-to-bumper gap", "m"),
+    _K("range_rate_mps", "lead minus ego speed along X", "m/s"),
+    _K("ttc_s", "gap / closing speed (inf when not closing)", "s"),
+    _K("time_headway_s", "gap / ego speed (capped at 10 s; 0 after contact)", "s"),
+    _K("collided", "the bumpers touch (gap <= 0)", flag=True),
+    _K("impact_speed_mps", "closing speed at contact (relative; 0 without contact)", "m/s"),
+    _K("drac_mps2", "closing speed^2 / (2 gap) before contact (0 on the contact step)", "m/s^2"),
+    _K("brake_ratio", "eq. (8) as observed"),
+    _K("p_brake_ratio_gt1", "Pr[eq. (8) br > 1] as observed"),
+    _K("brake_ratio_true", "eq. (8) at the true gap, speeds and mu"),
+    _K("required_decel_mps2", "relative-motion required deceleration, as observed", "m/s^2"),
+    _K("mu_true", "mean peak mu under the ego's wheels"),
+    _K("lead_mu", "peak mu under the lead"),
+    _K("mu_hat", "the estimator's mu (whatever the obs_mode)"),
+    _K("mu_std", "the estimator's mu standard deviation"),
+    _K("mu_lo90", "the estimator's 90 % credible set, lower end"),
+    _K("mu_hi90", "the estimator's 90 % credible set, upper end"),
+    _K("mu_mismatch", "the estimator's mismatch flag: most recent samples misfit its best hypothesis "
+                      "(docs/estimation.md)", flag=True),
+    _K("mu_fit", "the estimator's fit figure: mean squared normalised force residual of its best hypothesis"),
+    _K("mu_obs", "the mu the observation carries"),
+    _K("lead_speed_mps", "lead speed", "m/s"),
+    _K("lead_accel_mps2", "lead acceleration", "m/s^2"),
+    _K("lead_position_m", "lead rear bumper X", "m"),
+    _K("ego_speed_mps", "ego longitudinal speed", "m/s"),
+    _K("ego_front_m", "ego front bumper X", "m"),
+    _K("ax_mps2", "ego longitudinal acceleration", "m/s^2"),
+    _K("ay_mps2", "ego lateral acceleration", "m/s^2"),
+    _K("jerk_mps3", "ego longitudinal jerk (0 on reset)", "m/s^3"),
+    _K("target_valid", "the lead is within radar range", flag=True),
+    _K("unstable", "|sideslip| > max_sideslip_rad or |yaw rate| > max_yaw_rate_radps", flag=True),
+    _K("ekf_diverged", "the EKF's divergence flag", flag=True),
+    _K("cost", "1 on a step with a collision or TTC below ttc_cost_s, else 0 (safety-gymnasium / OmniSafe "
+               "usage)"),
+    _K("t_s", "episode time", "s"),
+    _K("set_speed_mps", "the episode's set speed", "m/s"),
+    *(_K(f"reward_{t.name}", f"the reward's {t.name} term (see Rewards)") for t in REWARD_TERMS),  # consecutive
+    _K("brake_ratio_band", "eq. (8) at the posterior's 95 % and 5 % mu quantiles (lo, hi), as observed",
+       width=2),
+    _K("position_m", "ego CG (X, Y)", "m", width=2),
+)
+del _K
+
+
+def _info_offsets() -> dict[str, int]:
+    off, k, wide = {}, 0, False
+    for key in INFO_KEYS:
+        if wide and key.width == 1:
+            raise ValueError(f"info key {key.name!r}: the multi-column entries come last")
+        wide = wide or key.width > 1
+        off[key.name] = k
+        k += key.width
+    return off
+
+
+_INFO_OFF = _info_offsets()
+#: columns of the kernel's info row
+N_INFO = sum(k.width for k in INFO_KEYS)
+
+
+def info_col(name: str) -> int:
+    """The first column of info key ``name`` in the kernel's info row."""
+    try:
+        return _INFO_OFF[name]
+    except KeyError:
+        raise KeyError(f"no info key {name!r}; keys: {list(_INFO_OFF)}") from None
+
+
+def info_table() -> str:
+    """The docs table of the info keys (the env docstring's)."""
+    rows = ["| key | unit | meaning |", "|---|---|---|"]
+    for k in INFO_KEYS:
+        kind = " (bool)" if k.flag else (f" ({k.width} values)" if k.width > 1 else "")
+        doc = k.doc.replace("|", "\\|")  # inside a table cell
+        rows.append(f"| ``{k.name}`` | {k.unit} | {doc}{kind} |")
+    return "\n".join(rows)
+
+
+def reward_table() -> str:
+    """The docs list of the reward terms (the env docstring's)."""
+    return "\n".join(f"- ``reward_{t.name}``: {t.doc}" for t in REWARD_TERMS)
+
+
+# ---------------------------------------------------------------------------- parameter bundles
+class Tables(NamedTuple):
+    """The stack's decision tables (:func:`friction_env.estimation.decision.decision_tables`)."""
+
+    eta: np.ndarray  #: (n_mu, n_fz) slip-control efficiency
+    peak_slip: np.ndarray  #: (n_mu, n_fz) peak slip
+    mus: np.ndarray  #: the table's mu grid
+    fzs: np.ndarray  #: the table's load grid [N]
+
+
+class DecisionParams(NamedTuple):
+    """What the decision features read beside the observation."""
+
+    hyps: np.ndarray  #: the mu hypotheses of the identification
+    tables: Tables
+    g: float  #: [m/s^2]
+    tau: float  #: brake lag [s]
+    cdrag: float  #: drag per mass [1/m]
+
+
+class MuPrior(NamedTuple):
+    """The identification's prior (``obs_mode="prior"``): its moments and probabilities."""
+
+    mean: float
+    std: float
+    lo90: float
+    hi90: float
+    prob: np.ndarray
+
+
+class RadarParams(NamedTuple):
+    range_sigma: float  #: [m]
+    range_rate_sigma: float  #: [m/s]
+    max_range: float  #: [m]
+    accel_var_step: float  #: the Kalman filter's acceleration variance per step [(m/s^2)^2]
+    dt: float  #: control period [s]
+
+
+class LeadParams(NamedTuple):
+    efficiency: float  #: braking and accelerating at most efficiency x peak mu x g
+    max_accel: float  #: [m/s^2]
+    g: float  #: [m/s^2]
+    dt: float  #: control period [s]
+
+
+class RewardParams(NamedTuple):
+    """The reward's constants: its weights (every ``w_*`` key of the config, by name) and the
+    per-step factor (control period / 25 ms)."""
+
+    w: tuple  #: :data:`friction_env.envs.following.RewardWeights`
+    time_gap: float  #: [s]
+    step_factor: float
+
+
+class EndParams(NamedTuple):
+    """Termination, truncation and the cost signal."""
+
+    max_sideslip: float  #: [rad]
+    max_yaw_rate: float  #: [rad/s]
+    max_time: float  #: [s]
+    ttc_cost: float  #: [s]
+
+
+class Observed(NamedTuple):
+    """One car's observed inputs of the decision features (:func:`following_core.features_into`)."""
+
+    v: float  #: ego speed [m/s]
+    a: float  #: ego acceleration [m/s^2]
+    gap: float  #: [m]
+    rr: float  #: range rate [m/s]
+    valid: bool  #: a target in range
+    al: float  #: lead acceleration [m/s^2]
+    al_std: float  #: its standard deviation [m/s^2]
+    mu: float  #: the mode's mu
+    mu_std: float
+    mu_lo: float  #: 90 % interval, lower end
+    mu_hi: float  #: 90 % interval, upper end
+    point: bool  #: the mu distribution is a point (no posterior)
+
+
+class FollowingParams(NamedTuple):
+    """Everything Following-v0's kernels read that is fixed for the env's lifetime."""
+
+    mode: int  #: MODE_* of following_core
+    assumed_mu: float  #: the ``assumed`` mode's mu
+    front_off: float  #: ego CG to front bumper [m]
+    max_accel: float  #: ``accel`` action scale for a > 0 [m/s^2]
+    max_decel: float  #: ``accel`` action scale for a < 0 [m/s^2]
+    obs_scale: np.ndarray  #: per-feature divisor of the observation
+    radar: RadarParams
+    decision: DecisionParams
+    prior: MuPrior
+    reward: RewardParams
+    ends: EndParams
+    lead: LeadParams
+
+
+class ReferenceCase(NamedTuple):
+    """One episode's physical-feasibility reference (:func:`following_core.reference_run`)."""
+
+    lead_x0: float  #: lead rear bumper X at the start [m]
+    lead_v0: float  #: [m/s]
+    lead_ref: np.ndarray  #: the lead's speed table (C-contiguous) [m/s]
+    ego_front0: float  #: ego front bumper X at the start [m]
+    v0: float  #: ego start speed [m/s]
+    n_steps: int
+    efficiency: float  #: the reference ego brakes at most efficiency x peak mu x g
+    delay_s: float  #: its reaction delay [s]
+    front_off: float  #: its CG to front bumper [m]
+
+
+# ---------------------------------------------------------------------------- per-car state
+class LeadState(NamedTuple):
+    """The lead vehicles (leading axis: car)."""
+
+    x: np.ndarray  #: rear bumper X [m]
+    v: np.ndarray  #: speed [m/s]
+    a: np.ndarray  #: acceleration [m/s^2]
+    k: np.ndarray  #: int64 index into the speed table
+    ref: np.ndarray  #: (N, n_times) speed table at the control times [m/s]
+    t0: np.ndarray  #: the period's start time [s]
+
+
+class FollowingState(NamedTuple):
+    """Following-v0's per-car arrays (leading axis: car), allocated once per task."""
+
+    lead: LeadState
+    radar_stream: np.ndarray  #: uint64 radar noise streams
+    kf_x: np.ndarray  #: (N, 2) radar Kalman filter state (range rate, relative acceleration)
+    kf_p: np.ndarray  #: (N, 2, 2) its covariance
+    ax_prev: np.ndarray  #: the previous step's true acceleration (jerk)
+    v_set: np.ndarray  #: set speeds [m/s]
+    feat: np.ndarray  #: (N, FEATURES.size) physical features
+    obs: np.ndarray  #: (N, FEATURES.size) scaled observation (float64)
+    info: np.ndarray  #: (N, N_INFO) info rows (:data:`INFO_KEYS`)
+    reward: np.ndarray
+    terminated: np.ndarray  #: bool
+    truncated: np.ndarray  #: bool
+    accel_req: np.ndarray  #: ``accel`` requests [m/s^2]
+    mu_cap: np.ndarray  #: slip-cap mu of the accel controller
+
+    @classmethod
+    def allocate(cls, n: int, n_times: int) -> FollowingState:
+        z = np.zeros
+        lead = LeadState(z(n), z(n), z(n), z(n, dtype=np.int64), z((n, n_times)), z(n))
+        return cls(lead, z(n, dtype=np.uint64), z((n, 2)), z((n, 2, 2)), z(n), z(n), z((n, FEATURES.size)),
+                   z((n, FEATURES.size)), z((n, N_INFO)), z(n), z(n, dtype=bool), z(n, dtype=bool), z(n), z(n))
+
+
+class EgoView(NamedTuple):
+    """The stack's arrays the post step reads (views of :class:`~friction_env.stack.VehicleStack`'s)."""
+
+    X: np.ndarray  #: truth state
+    DG: np.ndarray  #: truth diagnostics
+    XA: np.ndarray  #: EKF state
+    OUT: np.ndarray  #: estimator outputs
+    PROB: np.ndarray  #: mu posteriors
+    HS: np.ndarray  #: estimator health
+    t: np.ndarray  #: time [s]
+    roads: Roads
+
+
+__all__ = ["DecisionParams", "EgoView", "EndParams", "FEATURES", "FollowingParams", "FollowingState", "INFO_KEYS",
+           "InfoKey", "LeadParams", "LeadState", "MuPrior", "N_INFO", "Observed", "REWARD_TERMS", "RadarParams",
+           "ReferenceCase", "RewardParams", "RewardTerm", "Tables", "info_col", "info_table", "reward_table"]
