@@ -25,18 +25,14 @@ MAX_PARAMS = 12
 MAX_LINES = 600
 
 OVER_PARAMS = {
-    "friction_env.envs.following_core.post_step": 31,
     "friction_env.dynamics.body_rhs": 24,
     "friction_env.estimation.mu_core.mu_update_ws": 23,
     "friction_env.dynamics._integrate": 22,
-    "friction_env.envs.following_core.decision_features": 22,
     "friction_env.estimation.mu_core.mu_update": 22,
     "friction_env.dynamics.advance_car": 21,
     "friction_env.dynamics.rk4_step": 19,
     "friction_env.dynamics.rk4_step_stable": 19,
-    "friction_env.envs.following_core.reference_run": 18,
     "friction_env.stack.actuators.accel_control_from_state": 18,
-    "friction_env.envs.following_core.lead_step": 16,
     "friction_env.dynamics.integrate": 15,
     "friction_env.dynamics.step_and_outputs": 15,
     "friction_env.estimation.core.estimate_log": 15,
@@ -58,7 +54,8 @@ OVER_LINES = {
     "benchmarks/report_render.py": 684,
     "benchmarks/runner.py": 940,
     "benchmarks/sweep.py": 643,
-    "friction_env/envs/following.py": 843,
+    "friction_env/envs/following.py": 774,
+    "friction_env/envs/following_core.py": 654,
     "friction_env/envs/highway.py": 1095,
     "friction_env/estimate.py": 750,
     "friction_env/estimation/estimator.py": 644,
