@@ -65,6 +65,12 @@ WHEELS = ("fl", "fr", "rl", "rr")
 
 
 @jit
+def mean_mu(DG, c):
+    """The true friction of car c: the mean over its four contact points (diagnostics row DG[c])."""
+    return 0.25 * (DG[c, D_MU] + DG[c, D_MU + 1] + DG[c, D_MU + 2] + DG[c, D_MU + 3])
+
+
+@jit
 def wheel_xy(p, i):
     """Wheel position relative to the cg, body axes (x forward, y left)."""
     if i == 0:

@@ -26,7 +26,7 @@ import numpy as np
 from .. import dynamics as D
 from .._jit import jit
 from ..estimation import core as EC
-from ..estimation.decision import interp_tables, stopping_distance_core
+from ..estimation.decision import clamp_mu, interp_tables, stopping_distance_core
 from ..estimation.ekf_core import E_FX, E_FYF, E_FYR, E_P, E_PHI, E_R, E_VX, E_VY, E_W
 from ..params import G_MPS2
 from ..stack import Feature, ObsLayout
@@ -264,7 +264,7 @@ def evaluate_rows(A, P, ROW):
         row[C_REWARD] = r
         row[C_TERMINATED] = 1.0 if term else 0.0
         row[C_TRUNCATED] = 1.0 if ((not term) and A.t[c] >= P.max_time - 1e-9) else 0.0
-        row[_MU_TRUE] = 0.25 * (DG[c, D.D_MU] + DG[c, D.D_MU + 1] + DG[c, D.D_MU + 2] + DG[c, D.D_MU + 3])
+        row[_MU_TRUE] = D.mean_mu(DG, c)
         for wh in range(4):
             row[_SLIP + wh] = DG[c, D.D_S + wh]
             row[_FX + wh] = DG[c, D.D_FX + wh]
@@ -351,10 +351,10 @@ def observe_batch(A, P, out):
             mu_std = OUT[c, EC.O_MU_STD]
             for j in range(J):
                 prob[j] = PROB[c, j]
-            eta, psf, psr = interp_tables(eta_tab, ps_tab, mus, fzs, min(max(mu, 0.05), 1.5), 0.5 * (fz[0] + fz[1]),
+            eta, psf, psr = interp_tables(eta_tab, ps_tab, mus, fzs, clamp_mu(mu), 0.5 * (fz[0] + fz[1]),
                                           0.5 * (fz[2] + fz[3]))
         v = state9[0]
-        mu_c = min(max(mu, 0.05), 1.5)
+        mu_c = clamp_mu(mu)
         sd = stopping_distance_core(v, eta * mu_c * P.g, P.tau, P.cdrag) if v > 0.1 else 0.0
         o = out[c]
         o[off.vx] = state9[0]

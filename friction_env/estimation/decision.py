@@ -50,7 +50,9 @@ def peak_force_ratio_core(kind, tp, mu, fz, v):
     return tot / (mu * zs)
 
 
-MU_TABLE = np.round(np.arange(0.05, 1.5001, 0.01), 10)
+#: the friction range of the decision tables: every mu entering them is clamped to it (:func:`clamp_mu`)
+MU_MIN, MU_MAX = 0.05, 1.5
+MU_TABLE = np.round(np.arange(MU_MIN, MU_MAX + 1e-4, 0.01), 10)
 FZ_TABLE = np.arange(500.0, 10000.1, 500.0)
 
 
@@ -64,6 +66,12 @@ def decision_tables(kind, tp, fz_static, mus, fzs, v):
         for b in range(fzs.shape[0]):
             ps[a, b] = peak_slip_core(kind, tp, mus[a], fzs[b], 0.0, v)
     return eta, ps
+
+
+@jit
+def clamp_mu(mu):
+    """mu clamped to the decision tables' range [:data:`MU_MIN`, :data:`MU_MAX`]."""
+    return min(max(mu, MU_MIN), MU_MAX)
 
 
 @jit

@@ -17,7 +17,7 @@ import numpy as np
 from .. import dynamics as D
 from .._jit import jit
 from ..estimation.core import O_AX, O_FZ, O_S
-from ..estimation.decision import interp_tables
+from ..estimation.decision import clamp_mu, interp_tables
 from ..estimation.ekf_core import E_VX
 from ..sensor_core import Z_AX, Z_OMEGA
 
@@ -140,7 +140,7 @@ def accel_control_batch(active, a_req, ax_fb, v_fb, tb_fb, slip_fb, mu_cap, fz_f
             continue
         drag = cdrag * v_fb[c] * v_fb[c]
         tb_sum = tb_fb[c, 0] + tb_fb[c, 1] + tb_fb[c, 2] + tb_fb[c, 3]
-        mu = min(max(mu_cap[c], 0.05), 1.5)
+        mu = clamp_mu(mu_cap[c])
         _eta, psf, psr = interp_tables(eta_tab, ps_tab, mus, fzs, mu, 0.5 * (fz_fb[c, 0] + fz_fb[c, 1]),
                                        0.5 * (fz_fb[c, 2] + fz_fb[c, 3]))
         # traction limit: a driven (front) wheel spinning past the set-point is not a plant bias to learn

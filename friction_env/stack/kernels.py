@@ -20,7 +20,7 @@ from .. import dynamics as D
 from .. import sensor_core as SC
 from .._jit import jit
 from ..estimation import core as EC
-from ..estimation.decision import interp_tables
+from ..estimation.decision import clamp_mu, interp_tables
 from ..surfaces import surface_peak
 
 
@@ -138,8 +138,8 @@ def true_decision(DG, c, tables):
     friction the tyre model's tables at the true mean mu and axle loads; on a library surface its
     curve's peak slip at the wheel speed and eta = 1 (the curve has no load dependence)."""
     eta_tab, ps_tab, mus, fzs = tables
-    mu = 0.25 * (DG[c, D.D_MU] + DG[c, D.D_MU + 1] + DG[c, D.D_MU + 2] + DG[c, D.D_MU + 3])
-    mu_c = min(max(mu, 0.05), 1.5)
+    mu = D.mean_mu(DG, c)
+    mu_c = clamp_mu(mu)
     eta, psf, psr = interp_tables(eta_tab, ps_tab, mus, fzs, mu_c, 0.5 * (DG[c, D.D_FZ] + DG[c, D.D_FZ + 1]),
                                   0.5 * (DG[c, D.D_FZ + 2] + DG[c, D.D_FZ + 3]))
     kf = DG[c, D.D_SURF]

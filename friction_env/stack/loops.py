@@ -11,6 +11,7 @@ from __future__ import annotations
 from .. import dynamics as D
 from .._jit import jit
 from ..estimation.core import O_MU_HI90
+from ..estimation.decision import MU_MIN
 from .actuators import accel_control_from_state
 from .kernels import stack_step
 
@@ -33,10 +34,10 @@ def accel_periods(n, idx, a_req, steer, cap_mode, cap_value, ACC, MUCAP, ctrl_ar
             if cap_mode == CAP_ESTIMATED:
                 m = OUT[c, O_MU_HI90]
             elif cap_mode == CAP_TRUE:
-                m = 0.25 * (DG[c, D.D_MU] + DG[c, D.D_MU + 1] + DG[c, D.D_MU + 2] + DG[c, D.D_MU + 3])
+                m = D.mean_mu(DG, c)
             else:
                 m = cap_value
-            MUCAP[c] = max(m, 0.05)
+            MUCAP[c] = max(m, MU_MIN)
         accel_control_from_state(true_fb, active, ACC, MUCAP, X, DG, XA, OUT, UM, Z, handover, slip_fb_mode, tables,
                                  shares, state, integ_slip, ap, U)
         stack_step(idx, tr, cars, roads, sn, noise, reaction, fl, dt_truth, n_sub, dt_ctrl, model, ws)
