@@ -309,6 +309,13 @@ def _first(mask: np.ndarray) -> int:
     return int(np.argmax(mask))
 
 
+def _at(name: str, k: int) -> str:
+    """Where data row k (0-based) is: in a CSV also its line (the header is line 1)."""
+    if name.lower().endswith((".csv", ".csv.gz")):
+        return f"row {k} (0-based data row; line {k + 2} of the file)"
+    return f"row {k} (0-based data row)"
+
+
 def validate_log(log: Mapping[str, Any], name: str = "log", vehicle: Any = None) -> dict[str, Any]:
     """Check a log (a DataFrame or a mapping of column arrays); raise LogError (naming ``name``, the
     column and the row, 0-based data rows) or return notes on handled irregularities:
@@ -326,19 +333,19 @@ def validate_log(log: Mapping[str, Any], name: str = "log", vehicle: Any = None)
     bad = ~np.isfinite(t)
     if bad.any():
         k = _first(bad)
-        raise LogError(f"{name}: column 't_s' row {k}: {t[k]!r} is not a finite time (empty, NaN, inf or "
+        raise LogError(f"{name}: column 't_s' {_at(name, k)}: {float(t[k])!r} is not a finite time (empty, NaN, inf or "
                        "overflowing); every row needs a time stamp in s")
     big = np.abs(t) > MAX_ABS_TIME_S
     if big.any():
         k = _first(big)
-        raise LogError(f"{name}: column 't_s' row {k}: {t[k]:g} s is outside the allowed range "
+        raise LogError(f"{name}: column 't_s' {_at(name, k)}: {t[k]:g} s is outside the allowed range "
                        f"[{-MAX_ABS_TIME_S:g}, {MAX_ABS_TIME_S:g}] s (time stamps in seconds; milliseconds? "
                        "divide by 1000)")
     d = np.diff(t)
     if np.any(d <= 0):
         k = _first(d <= 0) + 1
-        raise LogError(f"{name}: column 't_s' must be strictly increasing; row {k} has t = {t[k]:.17g} <= "
-                       f"{t[k - 1]:.17g} (row {k - 1})")
+        raise LogError(f"{name}: column 't_s' must be strictly increasing; {_at(name, k)} has t = {t[k]:.17g} <= "
+                       f"{t[k - 1]:.17g} ({_at(name, k - 1)})")
     dt = float(np.median(d))
     if not 0.001 <= dt <= 0.1:
         raise LogError(f"{name}: column 't_s': the median sample time {dt:g} s is outside the allowed range "
@@ -350,12 +357,12 @@ def validate_log(log: Mapping[str, Any], name: str = "log", vehicle: Any = None)
         nonfin = ~np.isfinite(a)
         if nonfin.any():
             k = _first(nonfin)
-            raise LogError(f"{name}: column {c!r} row {k}: {a[k]!r} is not a finite number; an input channel "
-                           "needs a value at every sample")
+            raise LogError(f"{name}: column {c!r} {_at(name, k)}: {float(a[k])!r} is not a finite number; "
+                           "an input channel needs a value at every sample")
         out = (a < lo) | (a > hi)
         if out.any():
             k = _first(out)
-            raise LogError(f"{name}: column {c!r} row {k}: {a[k]:g} {unit} is outside the allowed range "
+            raise LogError(f"{name}: column {c!r} {_at(name, k)}: {a[k]:g} {unit} is outside the allowed range "
                            f"[{lo:g}, {hi:g}] {unit} ({hint})")
     for w in WHEELS:
         c = f"valid_omega_{w}"
@@ -364,15 +371,15 @@ def validate_log(log: Mapping[str, Any], name: str = "log", vehicle: Any = None)
             bad = ~((a == 0.0) | (a == 1.0))
             if bad.any():
                 k = _first(bad)
-                raise LogError(f"{name}: column {c!r} row {k}: {a[k]!r}; allowed: 0 or 1 (1: the wheel speed "
-                               "is valid)")
+                raise LogError(f"{name}: column {c!r} {_at(name, k)}: {float(a[k])!r}; allowed: 0 or 1 "
+                               "(1: the wheel speed is valid)")
     for cs, limit, unit, hint in UNIT_CHECKS:
         for c in cs:
             a = np.abs(cols[c])
             big = a > limit  # NaN compares False: NaN samples are left out, not refused
             if big.any():
                 k = _first(big)
-                raise LogError(f"{name}: column {c!r} row {k}: {a[k]:g} exceeds {limit:g} {unit}; {hint}")
+                raise LogError(f"{name}: column {c!r} {_at(name, k)}: {a[k]:g} exceeds {limit:g} {unit}; {hint}")
     notes: dict[str, Any] = {"sample_dt_s": dt, "static_load_N": None}
     nan_z = {c: int(np.count_nonzero(~np.isfinite(cols[c]))) for c in Z_NAMES}
     notes["nan_samples_per_channel"] = {c: n for c, n in nan_z.items() if n}
@@ -381,8 +388,8 @@ def validate_log(log: Mapping[str, Any], name: str = "log", vehicle: Any = None)
         nonfin = ~np.isfinite(a)
         if nonfin.any():
             k = _first(nonfin)
-            raise LogError(f"{name}: column 'static_load_N' row {k}: {a[k]!r} is not a finite number (the static "
-                           "load sensor's reading of m_s g in N, one value per row)")
+            raise LogError(f"{name}: column 'static_load_N' {_at(name, k)}: {float(a[k])!r} is not a finite "
+                           "number (the static load sensor's reading of m_s g in N, one value per row)")
         if vehicle is not None:
             veh = get_vehicle(vehicle)
             ms_g = veh.mass_sprung_kg * G_MPS2
@@ -390,8 +397,8 @@ def validate_log(log: Mapping[str, Any], name: str = "log", vehicle: Any = None)
             out = (a < lo) | (a > hi)
             if out.any():
                 k = _first(out)
-                raise LogError(f"{name}: column 'static_load_N' row {k}: {a[k]:g} N is outside the allowed range "
-                               f"[{lo:.0f}, {hi:.0f}] N ({STATIC_LOAD_RANGE[0]:g}-{STATIC_LOAD_RANGE[1]:g} x the "
+                raise LogError(f"{name}: column 'static_load_N' {_at(name, k)}: {a[k]:g} N is outside the allowed "
+                               f"range [{lo:.0f}, {hi:.0f}] N ({STATIC_LOAD_RANGE[0]:g}-{STATIC_LOAD_RANGE[1]:g} x the "
                                f"sprung weight m_s g = {ms_g:.0f} N of the model {veh.name!r})")
         notes["static_load_N"] = float(a[0])
         if float(a.min()) != float(a.max()):

@@ -394,15 +394,24 @@ def load_vehicle(path: str | pathlib.Path) -> VehicleParams:
     p = pathlib.Path(path)
     if not p.is_file():
         raise ConfigError(f"vehicle file {str(p)!r} does not exist")
-    text = p.read_text()
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(f"vehicle file {str(p)!r} cannot be read as UTF-8 text ({e})") from None
     if p.suffix.lower() == ".toml":
         try:
             import tomllib
         except ModuleNotFoundError:  # pragma: no cover - Python 3.10
             import tomli as tomllib  # type: ignore[no-redef]
-        data = tomllib.loads(text)
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            raise ConfigError(f"vehicle file {str(p)!r} is not valid TOML ({e}); fix the file") from None
     elif p.suffix.lower() == ".json":
-        data = json.loads(text)
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise ConfigError(f"vehicle file {str(p)!r} is not valid JSON ({e}); fix the file") from None
     else:
         raise ConfigError(f"vehicle file {str(p)!r}: suffix must be .toml or .json")
     if not isinstance(data, dict):

@@ -163,7 +163,7 @@ BAD_LOGS = [
     # (id, mutation, what the line must name)
     ("non-numeric-torque", _set("T_fl_Nm", 7, "abc"), ["'T_fl_Nm'", "row 7", "'abc'", "not a number"]),
     ("non-numeric-time", _set("t_s", 4, "12:00"), ["'t_s'", "row 4", "not a number"]),
-    ("time-1e308", _set("t_s", 5, 1e308), ["'t_s'", "row 5", "allowed range"]),
+    ("time-1e308", _set("t_s", 5, 1e308), ["'t_s'", "row 5", "line 7 of the file", "allowed range"]),
     ("time-overflow", _set("t_s", 6, "1e309"), ["'t_s'", "row 6", "not a finite time"]),
     ("time-empty", _set("t_s", 3, ""), ["'t_s'", "row 3", "not a finite time"]),
     ("time-not-increasing", _set("t_s", 5, 0.05), ["'t_s'", "row 5", "strictly increasing"]),
@@ -196,8 +196,19 @@ def test_bad_log_is_one_line_naming_file_column_and_row(tmp_path, log, capsys, m
     assert str(p) in line, line
     for n in names:
         assert n in line, (n, line)
+    assert "np." not in line, line  # values as plain numbers, not numpy reprs
     assert not out.exists()
     assert not list(tmp_path.glob(".est.csv*"))  # no temporary output left behind
+
+
+@pytest.mark.parametrize("name, text", [("veh.json", '{"mass_sprung_kg": '), ("veh.toml", "mass_sprung_kg = \n"),
+                                        ("veh.json", b"\xff\xfe{}")])
+def test_malformed_vehicle_file_is_one_line_naming_it(tmp_path, log, capsys, name, text):
+    vf = tmp_path / name
+    vf.write_bytes(text if isinstance(text, bytes) else text.encode())
+    p = _write(tmp_path, log, lambda d: d)
+    line = _one_line_error(*_cli(capsys, p, "--vehicle", vf, "--out", tmp_path / "est.csv"))
+    assert str(vf) in line and ("not valid" in line or "UTF-8" in line), line
 
 
 def test_missing_and_unreadable_log(tmp_path, capsys):
