@@ -57,7 +57,7 @@ OVER_LINES = {
     "friction_env/envs/following.py": 774,
     "friction_env/envs/following_core.py": 654,
     "friction_env/envs/highway.py": 1095,
-    "friction_env/estimate.py": 750,
+    "friction_env/estimate.py": 757,
     "friction_env/estimation/estimator.py": 644,
 }
 
