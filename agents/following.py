@@ -151,7 +151,7 @@ class BrakeRatioLogic(FollowingAgent):
         v, vl, gap, valid = c["v"], c["vl"], c["gap"], c["valid"]
         d_lo = np.maximum(c["max_decel_lo"], 0.05)
         # the raw estimate (cautious): a 1-sigma dead-band, as the env's relative form uses, let the lead's
-        # 1.7 m/s^2 on snow go unseen and doubled the CCRb collisions on snow and ice (measured, 5 seeds)
+        # 1.7 m/s^2 on snow go unseen and the logic then braked too late in CCRb on snow and ice
         b_lead = np.maximum(-c["lead_accel"], 0.0)
         a_req = required_decel_batch(np.maximum(gap - self.s0_m, 0.01), v, vl, b_lead, np.empty(n))
         a_req = np.where(valid, a_req, 0.0)

@@ -64,14 +64,14 @@ def training_defaults(task: str) -> dict[str, Any]:
     if task == "braking":
         # reward_lock: the env's default 0.05 per locked wheel per 25 ms makes one second of four
         # locked wheels cost 8, more than a whole stop's distance term (-distance / v0 ~ -3): PPO then
-        # learns not to brake at all (measured: slip set-points at zero, 184 m on mu 0.5 after 300k
-        # steps); 0.002 still charges a locked second 0.3, about 8 m of distance at 25 m/s
+        # learns not to brake at all (slip set-points at zero); 0.002 still charges a locked second
+        # 0.3, about 8 m of distance at 25 m/s
         return {"road": RandomSurfaceRoad(tuple(NAMES) + (0.3, 0.5, 0.85)), "v0_mps": (15.0, 35.0),
                 "action_mode": "slip_setpoint", "reward_lock": 0.002}
     # w_collision / w_headway: with the env's defaults (50, 0.2) a collision costs about what a
     # minute of the speed term earns (0.1 per 25 ms step), and PPO learned to trade safety for
-    # speed (measured: 0.81 of the feasible cases avoided against BrakeRatioLogic's 1.00, nearly
-    # all misses in CCRb); 500 and 0.5 make a collision cost ~20 minutes of speed reward
+    # speed (it collided in feasible cases BrakeRatioLogic avoids, nearly all CCRb); 500 and 0.5
+    # make a collision cost ~20 minutes of speed reward
     return {"scenario": "stop_and_go", "w_collision": 500.0, "w_headway": 0.5}
 
 

@@ -54,7 +54,7 @@ def borrow(typingctx, arr):
 
     numba increfs every array argument of a compiled callee on entry and decrefs it on every exit;
     in the truth's RK4 step (four right-hand sides, ~14 arrays each) those atomics cost about a
-    third of the step (measured: 1.67 -> 1.09 us per RK4 step, the same numbers bit for bit). A
+    third of the step; borrowing removes that cost and gives the same numbers bit for bit. A
     hot kernel borrows the arrays once at its top and passes the borrowed views down. Only valid
     while the original array is alive: borrow only the current function's *arguments* (or views
     of them) — the caller holds those for the whole call — never a local array, which numba may

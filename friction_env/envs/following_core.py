@@ -619,7 +619,7 @@ class StepBundleType(types.StructRef):
 
 class StepBundle(structref.StructRefProxy):
     """The arguments of :func:`accel_step` after the action, bundled once per env: numba unboxes a
-    bundle as one pointer instead of ~130 arrays (~11 us per call measured with the tuples). Valid
+    bundle as one pointer instead of ~130 arrays (whose unboxing would dominate a scalar step). Valid
     for as long as the arrays it holds are the env's (the stack and the task allocate theirs once,
     in ``__init__``); not picklable (the env drops it and rebuilds it).
 

@@ -56,13 +56,13 @@ NIS_MISFIT = 2.0
 MISFIT_TAU_S = 0.5
 WIDEN_TAU_S = 1.0
 #: robust identification: correlation time of the evidence; each sample's log-likelihood is weighted
-#: dt / TAU_CORR_S (one independent sample per correlation time). Measured
-#: (``python -m benchmarks.diagnostics.force_error_correlation``, 2026-12-15): the integrated
-#: autocorrelation time of the identification's own per-sample log-likelihood difference between the
-#: two hypotheses around the true mu in the calibration's matched runs, weighted by each run's
-#: evidence variance — 0.061 s on the development seed 0 (90 % bootstrap 0.053-0.067 s), 0.052 s on
-#: seed 1 — rounded to 0.01 s. 0.25 s until 2026-12-15 (a guess from the brake and force-state time
-#: constants)
+#: dt / TAU_CORR_S (one independent sample per correlation time), because successive EKF force-estimate
+#: errors are correlated and counting every sample fully would make the posterior overconfident. The
+#: value is the integrated autocorrelation time of the identification's own per-sample evidence
+#: (the log-likelihood difference between the two hypotheses around the true mu) in the calibration's
+#: matched runs, weighted by each run's evidence variance, rounded to 0.01 s; re-measure it with
+#: ``python -m benchmarks.diagnostics.force_error_correlation`` (its derivation:
+#: docs/parameter-provenance.md)
 TAU_CORR_S = 0.06
 #: robust identification: samples in a row whose best hypothesis lies outside the posterior's 90 %
 #: set before the evidence is taken untempered (a road change)

@@ -76,7 +76,7 @@ class EKFConfig:
     init_std_force_rate: float = 30000.0
     wheel_lock_radps: float = 1.0
     #: RK4 steps per sample for the state and the Riccati equation; None: ceil(sample_dt_s /
-    #: 0.025 s), since one 0.1 s step lets P lose positive definiteness (measured: diverges)
+    #: 0.025 s), since one 0.1 s step lets P lose positive definiteness (the filter diverges)
     n_substeps: int | None = None
 
     def __post_init__(self) -> None:

@@ -12,8 +12,8 @@ Mode 1 (beyond the report, "excitation-aware"): the slips fed to T are themselve
 with a standard deviation (from the EKF covariance). The variance of component k is inflated
 by the slip uncertainty propagated through the force curves,
 ``P_k + mean_j[(dT_jk/ds)^2 sigma_s^2 + (dT_jk/dtan(a))^2 sigma_ta^2]``: one variance for all
-hypotheses, so the comparison carries no |P_j| bias (per-hypothesis variances were tried and
-measured worse: they favour the flatter low-mu curves). In the linear region of Fig. 9 (small
+hypotheses, so the comparison carries no |P_j| bias (per-hypothesis variances would favour the
+flatter low-mu curves). In the linear region of Fig. 9 (small
 slip, steep curves, hypotheses alike) a component then carries little weight; past the peak
 (flat curves, hypotheses apart) it keeps the report's weight. So small-input maneuvers, where
 an uncertain slip decides which curve fits, drag the posterior less.

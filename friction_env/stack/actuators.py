@@ -56,7 +56,7 @@ def accel_control_from_state(true_fb, active, a_req, mu_cap, X, DG, XA, OUT, UM,
     v_ref_prev + (measured ax - VREF_MARGIN_MPS2) dt)): the wheels bound it from below, the
     accelerometer carries it while every wheel slips, and it never exceeds the EKF's speed. With
     free-rolling wheels it is the wheel speed itself, so an EKF speed biased high (all wheels
-    braked on ice: +0.3 m/s, measured) cannot make the cap read slip that is not there and release
+    braked on ice: a few tenths of a m/s) cannot make the cap read slip that is not there and release
     the brakes."""
     n = U.shape[0]
     dt = ap[0]
