@@ -171,11 +171,13 @@ def reproduction_data(report: pathlib.Path) -> dict[str, Any]:
     from . import report_summary as S
 
     v = json.loads((report / "reproduction_values.json").read_text())
+    manifest = json.loads((report / "report.json").read_text())
+    run = {**v["run"], "started_utc": manifest.get("started_utc", v["run"]["date_utc"])}
     rows = []
     for r in S.rows(v["values"]):
         page = next((p for pre, p in FIGURE_PAGES if r["figure"].startswith(pre)), "")
         rows.append({"figure": r["figure"], "the report": r["the report"], "status": r["status"], "page": page})
-    return {"run": v["run"], "rows": rows}
+    return {"run": run, "rows": rows}
 
 
 # ---------------------------------------------------------------- data -> Markdown (pure, no pandas)
@@ -233,8 +235,8 @@ def render_page(d: dict[str, Any]) -> str:
 def render_readme_table(r: dict[str, Any]) -> str:
     run = r["run"]
     lines = [README_BEGIN,
-             f"From the report run of {run['date_utc']} (commit {run['commit']}, {run['grid']} grids); "
-             "the numbers are on the linked pages.", "",
+             f"From the report run of {run.get('started_utc', run['date_utc'])} (commit {run['commit']}, "
+             f"{run['grid']} grids); the numbers are on the linked pages.", "",
              "| figure | the report | ours: status | results |", "|---|---|---|---|"]
     for row in r["rows"]:
         status = row["status"].split(" (")[0].split(";")[0]
