@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from friction_env._validate import ConfigError, check_range
-from friction_env.params import get_vehicle, valve_shares
+from friction_env.physics.params import get_vehicle, valve_shares
 
 from .base import Agent, run_episode, to_action
 

@@ -129,8 +129,9 @@ class SB3Agent:
 #: the types an env key may hold in metadata.json: name -> (module, attribute); each a frozen
 #: dataclass rebuilt from its init fields
 ENV_TYPES: dict[str, tuple[str, str]] = {
-    **{n: ("friction_env.road", n) for n in ("ConstantRoad", "PiecewiseTimeRoad", "DistancePatchRoad", "SplitMuRoad",
-                                              "RandomConstantRoad", "RandomSurfaceRoad", "LaneRoad")},
+    **{n: ("friction_env.physics.road", n) for n in ("ConstantRoad", "PiecewiseTimeRoad", "DistancePatchRoad",
+                                                      "SplitMuRoad", "RandomConstantRoad", "RandomSurfaceRoad",
+                                                      "LaneRoad")},
     "StopAndGoLead": ("friction_env.envs.following", "StopAndGoLead"),
     "RadarConfig": ("friction_env.envs.following", "RadarConfig"),
 }

@@ -58,8 +58,8 @@ FAILED_STOP_PENALTY_M = 1000.0
 
 def training_defaults(task: str) -> dict[str, Any]:
     """The training distribution's env keys (before ``--set`` overrides)."""
-    from friction_env.road import RandomSurfaceRoad
-    from friction_env.surfaces import NAMES
+    from friction_env.physics.road import RandomSurfaceRoad
+    from friction_env.physics.surfaces import NAMES
 
     if task == "braking":
         # reward_lock: the env's default 0.05 per locked wheel per 25 ms makes one second of four

@@ -13,13 +13,13 @@ WHEELS = ("fl", "fr", "rl", "rr")
 def run_case(truth: pd.DataFrame, est_kwargs: dict[str, Any] | None = None, seed: int = 0,
              sensors: Any = "simulation") -> tuple[pd.DataFrame, pd.DataFrame]:
     from friction_env.estimation import Estimator
-    from friction_env.sensors import sensor_log
+    from friction_env.physics.sensors import sensor_log
 
     log = sensor_log(truth, sensors, seed=seed)
     kw = dict(est_kwargs or {})
     kw.setdefault("sensors", sensors)
     est = Estimator(**kw)
-    from friction_env import dynamics as D
+    from friction_env.physics import dynamics as D
 
     x0 = np.zeros(D.N_X)
     x0[D.X_VX] = truth.vx_mps.iloc[0]

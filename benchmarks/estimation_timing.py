@@ -47,7 +47,7 @@ def _peak_gflops() -> float:
 def measure() -> dict[str, Any]:
     import friction_env as fe
     from friction_env.estimation import Estimator, MuIdConfig
-    from friction_env.sensors import INPUT_NAMES, Z_NAMES, sensor_log
+    from friction_env.physics.sensors import INPUT_NAMES, Z_NAMES, sensor_log
 
     truth = fe.simulate(road=fe.FIG2_ROAD, brake_torque_Nm=3000.0, steer_rad=0.15, duration_s=3.0)
     log = sensor_log(truth, "simulation", seed=0)
@@ -91,10 +91,10 @@ def measure() -> dict[str, Any]:
 
 def hour_log(hours: float = 1.0, gap_s: float = 0.0) -> dict[str, np.ndarray]:
     """The Fig. 2 sensor log (3 s, 40 Hz, seed 0) tiled with continuous time over ``hours`` (the
-    columns of :func:`friction_env.sensors.sensor_log`); ``gap_s`` > 0: the second half shifted
+    columns of :func:`friction_env.physics.sensors.sensor_log`); ``gap_s`` > 0: the second half shifted
     later by that much (one gap in the middle)."""
     import friction_env as fe
-    from friction_env.sensors import sensor_log
+    from friction_env.physics.sensors import sensor_log
 
     truth = fe.simulate(road=fe.FIG2_ROAD, brake_torque_Nm=3000.0, steer_rad=0.15, duration_s=3.0)
     log = sensor_log(truth, "simulation", seed=0)

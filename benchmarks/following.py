@@ -26,8 +26,8 @@ import numpy as np
 from agents.following import IDM, BrakeRatioLogic, Gipps, StraightLineStop, TimeGapACC
 from friction_env.envs.following import SCENARIOS, FollowingEpisodeStats, FollowingVectorEnv
 from friction_env.estimation import decision as dec
-from friction_env.road import DistancePatchRoad
-from friction_env.surfaces import get_surface
+from friction_env.physics.road import DistancePatchRoad
+from friction_env.physics.surfaces import get_surface
 
 from ._common import machine, plots_dir, pyplot, write_json
 from .runner import add_runner_options

@@ -42,7 +42,7 @@ METRICS = ("crashed", "collided", "unstable", "distance_m", "time_s", "mean_spee
 
 def road_for(surface: str) -> Any:
     from friction_env.envs.highway import lane_road
-    from friction_env.road import DistancePatchRoad
+    from friction_env.physics.road import DistancePatchRoad
 
     if surface == "wet_to_ice":
         return DistancePatchRoad((ICE_FROM_M, ICE_TO_M), ("wet_asphalt", "ice", "wet_asphalt"))

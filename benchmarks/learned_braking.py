@@ -126,7 +126,7 @@ OOD_V0 = 25.0
 
 def _ood_keys(keys: dict[str, Any]) -> dict[str, Any]:
     """A held-out case's env keys (a new dict: OOD_CASES is not changed), the patch road built."""
-    from friction_env.road import DistancePatchRoad
+    from friction_env.physics.road import DistancePatchRoad
 
     if keys.get("road") == "__patch__":
         return {**keys, "road": DistancePatchRoad((20.0,), ("dry_asphalt", "ice"))}

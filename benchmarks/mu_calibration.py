@@ -65,7 +65,7 @@ def estimator_kw(name: str) -> dict[str, Any]:
 
 def draw_run(k: int, seed: int) -> dict[str, Any]:
     """The k-th run's scenario (seeded, independent of the estimator)."""
-    from friction_env.surfaces import NAMES
+    from friction_env.physics.surfaces import NAMES
 
     rng = np.random.default_rng(np.random.SeedSequence([seed, k, 0xCA1]))
     maneuver = MANEUVERS[k % len(MANEUVERS)]
@@ -95,8 +95,8 @@ def draw_run(k: int, seed: int) -> dict[str, Any]:
 
 def simulate_run(run: dict[str, Any]) -> tuple[Any, Any]:
     import friction_env as fe
-    from friction_env.profiles import Profile
-    from friction_env.sensors import sensor_log
+    from friction_env.physics.profiles import Profile
+    from friction_env.physics.sensors import sensor_log
 
     veh = fe.get_vehicle(VEHICLE)
     truth_veh = veh
@@ -117,9 +117,9 @@ def run_estimator(run: dict[str, Any], est_kw: dict[str, Any]) -> tuple[Any, np.
     """(the calibration's estimator for a run — the field car, STI tyre, simulation sensors, braking
     weights, ``est_kw`` (``shapes="holdout"``: the library without the run's own surface) — and the
     true initial state it starts from)."""
-    from friction_env import dynamics as D
     from friction_env.estimation import Estimator, MuIdConfig
-    from friction_env.surfaces import NAMES
+    from friction_env.physics import dynamics as D
+    from friction_env.physics.surfaces import NAMES
 
     kw = dict(est_kw)
     if kw.get("shapes") == "holdout":
@@ -155,9 +155,9 @@ def score_run(run: dict[str, Any], df: Any, log: Any, est_kw: dict[str, Any], st
     """A run's scored record: the calibration estimator (:func:`estimate_run`, started as ``start``
     says) or ``estimates`` (an output frame of the same columns, e.g. the offline CLI's) against the
     truth ``df``."""
-    from friction_env import dynamics as D
-    from friction_env.surfaces import NAMES, SURFACES
-    from friction_env.tires import peak_slip
+    from friction_env.physics import dynamics as D
+    from friction_env.physics.surfaces import NAMES, SURFACES
+    from friction_env.physics.tires import peak_slip
 
     r = estimate_run(run, log, est_kw, start) if estimates is None else estimates
     rows = np.searchsorted(df.t_s.to_numpy(), r.t_s.to_numpy() - 1e-9)

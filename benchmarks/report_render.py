@@ -19,7 +19,7 @@ from typing import Any
 
 import pandas as pd
 
-from friction_env.params import G_MPS2
+from friction_env.physics.params import G_MPS2
 
 # ---------------------------------------------------------------- blocks
 

@@ -24,7 +24,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from friction_env.params import G_MPS2
+from friction_env.physics.params import G_MPS2
 
 BEGIN = "<!-- BEGIN GENERATED: python -m benchmarks.report_summary; do not edit by hand -->"
 END = "<!-- END GENERATED -->"

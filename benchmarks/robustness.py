@@ -18,8 +18,8 @@ REPORT = ("longitudinal forces tracked, lateral forces modestly biased; mu error
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
     import friction_env as fe
-    from friction_env.params import G_MPS2, TAURUS_1990_SIM_FULL_LOAD
-    from friction_env.sensors import SensorConfig
+    from friction_env.physics.params import G_MPS2, TAURUS_1990_SIM_FULL_LOAD
+    from friction_env.physics.sensors import SensorConfig
 
     truth = fe.simulate(road=fe.FIG2_ROAD, brake_torque_Nm=3000.0, steer_rad=0.15, duration_s=3.0)
     plots = plots_dir(args)

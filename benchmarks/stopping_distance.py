@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from friction_env.params import G_MPS2
+from friction_env.physics.params import G_MPS2
 
 from ._common import machine, plots_dir, pyplot, write_json
 from .runner import add_runner_options

@@ -14,8 +14,8 @@ from ._common import best_of, machine, write_json
 
 def _truth_rtf(maneuver: dict[str, Any], duration_s: float) -> dict[str, float]:
     import friction_env as fe
-    from friction_env import dynamics as D
-    from friction_env import maneuver as M
+    from friction_env.physics import dynamics as D
+    from friction_env.physics import maneuver as M
 
     core = M.build_core("taurus-1990-sim", "sti", maneuver["road"], np.random.default_rng(0))
     n = int(round(duration_s / M.TRUTH_DT_S))

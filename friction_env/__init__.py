@@ -2,12 +2,12 @@
 (after L. R. Ray, *Adaptive Filtering for Advanced Vehicle Control*, 1995), wrapped as
 Gymnasium environments."""
 
-from . import sensors
 from ._validate import ConfigError
-from .maneuver import columns, simulate
-from .params import TAURUS_1990_SIM, TAURUS_1994_FIELD, VEHICLES, VehicleParams, get_vehicle, load_vehicle
-from .profiles import Profile, ramp
-from .road import (
+from .physics import sensors
+from .physics.maneuver import columns, simulate
+from .physics.params import TAURUS_1990_SIM, TAURUS_1994_FIELD, VEHICLES, VehicleParams, get_vehicle, load_vehicle
+from .physics.profiles import Profile, ramp
+from .physics.road import (
     FIG2_ROAD,
     ConstantRoad,
     DistancePatchRoad,
@@ -17,8 +17,8 @@ from .road import (
     RandomSurfaceRoad,
     SplitMuRoad,
 )
-from .surfaces import SURFACES
-from .tires import peak_slip, tire_forces
+from .physics.surfaces import SURFACES
+from .physics.tires import peak_slip, tire_forces
 
 __version__ = "0.1.0"
 

@@ -2,6 +2,6 @@
 
 import sys
 
-from .estimate import main
+from .estimation.cli import main
 
 sys.exit(main())

@@ -13,6 +13,7 @@ import importlib
 import inspect
 import pathlib
 import pkgutil
+import warnings
 
 from numba.core.registry import CPUDispatcher
 
@@ -25,24 +26,24 @@ MAX_PARAMS = 12
 MAX_LINES = 600
 
 OVER_PARAMS = {
-    "friction_env.dynamics.body_rhs": 24,
+    "friction_env.physics.dynamics.body_rhs": 24,
     "friction_env.estimation.mu_core.mu_update_ws": 23,
-    "friction_env.dynamics._integrate": 22,
+    "friction_env.physics.dynamics._integrate": 22,
     "friction_env.estimation.mu_core.mu_update": 22,
-    "friction_env.dynamics.advance_car": 21,
-    "friction_env.dynamics.rk4_step": 19,
-    "friction_env.dynamics.rk4_step_stable": 19,
+    "friction_env.physics.dynamics.advance_car": 21,
+    "friction_env.physics.dynamics.rk4_step": 19,
+    "friction_env.physics.dynamics.rk4_step_stable": 19,
     "friction_env.stack.actuators.accel_control_from_state": 18,
-    "friction_env.dynamics.integrate": 15,
-    "friction_env.dynamics.step_and_outputs": 15,
+    "friction_env.physics.dynamics.integrate": 15,
+    "friction_env.physics.dynamics.step_and_outputs": 15,
     "friction_env.estimation.core.estimate_log": 15,
-    "friction_env.sensor_core.measure_batch": 15,
+    "friction_env.physics.sensor_core.measure_batch": 15,
     "friction_env.stack.actuators.accel_control_batch": 15,
-    "friction_env.dynamics.step_batch": 14,
+    "friction_env.physics.dynamics.step_batch": 14,
     "friction_env.estimation.core.estimator_step_batch": 14,
     "friction_env.estimation.ekf_core.propagate_covariance": 14,
-    "friction_env.dynamics.truth_rhs": 13,
-    "friction_env.dynamics.outputs_batch": 13,
+    "friction_env.physics.dynamics.truth_rhs": 13,
+    "friction_env.physics.dynamics.outputs_batch": 13,
     "friction_env.estimation.core.estimator_step": 13,
     "friction_env.estimation.core.estimator_step_borrowed": 13,
     "friction_env.estimation.ekf_core.propagate_state": 13,
@@ -50,14 +51,13 @@ OVER_PARAMS = {
 }
 
 OVER_LINES = {
-    "agents/learned.py": 948,
+    "agents/learned.py": 949,
     "benchmarks/report_render.py": 684,
     "benchmarks/runner.py": 940,
     "benchmarks/sweep.py": 643,
     "friction_env/envs/following.py": 774,
     "friction_env/envs/following_core.py": 654,
     "friction_env/envs/highway.py": 1095,
-    "friction_env/estimate.py": 757,
     "friction_env/estimation/estimator.py": 644,
 }
 
@@ -69,7 +69,11 @@ def compiled_functions() -> dict[str, int]:
         for m in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):
             if m.name.endswith("__main__"):
                 continue
-            mod = importlib.import_module(m.name)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", DeprecationWarning)
+                mod = importlib.import_module(m.name)
+            if mod.__name__ != m.name:  # a deprecated alias of a moved module
+                continue
             for name, obj in vars(mod).items():
                 if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == mod.__name__:
                     out[f"{mod.__name__}.{name}"] = len(inspect.signature(obj.py_func).parameters)

@@ -20,7 +20,8 @@ assert friction_env.__file__.startswith({target!r}), friction_env.__file__
 import gymnasium as gym
 import numpy as np
 import friction_env as fe
-from friction_env import sensors, ConfigError, simulate, FIG2_ROAD, SURFACES
+from friction_env.physics import sensors
+from friction_env import ConfigError, simulate, FIG2_ROAD, SURFACES
 from friction_env.estimation import Estimator, MuIdConfig, decision, ENV_MU_DEFAULTS
 from friction_env.estimation.estimator import log_arrays
 from friction_env.envs.sb3 import make_sb3_vec_env

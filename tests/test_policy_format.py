@@ -56,7 +56,7 @@ def _legacy_folder(tmp: pathlib.Path, policy_kwargs: dict | None = None) -> tupl
     slip set-points) and a metadata.json whose env keys are Python reprs."""
     from agents.train import ACTION_KEYS
     from friction_env.envs.sb3 import make_sb3_vec_env
-    from friction_env.road import RandomSurfaceRoad
+    from friction_env.physics.road import RandomSurfaceRoad
 
     env_kw = {"road": RandomSurfaceRoad(("snow", 0.3)), "v0_mps": (15.0, 25.0), "action_mode": "slip_setpoint"}
     venv = make_sb3_vec_env(num_envs=1, seed=0, **env_kw)
@@ -111,8 +111,8 @@ def test_a_shipped_policy_acts_bit_for_bit_as_its_sb3_model_did(name, monkeypatc
 
 
 def test_the_training_distribution_comes_back_from_json():
-    from friction_env.road import RandomSurfaceRoad
-    from friction_env.surfaces import NAMES
+    from friction_env.physics.road import RandomSurfaceRoad
+    from friction_env.physics.surfaces import NAMES
 
     kw = load("braking-ppo-estimated").env_kwargs()
     assert kw["road"] == RandomSurfaceRoad(tuple(NAMES) + (0.3, 0.5, 0.85))
@@ -194,7 +194,7 @@ def test_parse_literal_refuses_anything_but_literals_and_known_types(text):
 
 def test_env_values_round_trip_through_json():
     from friction_env.envs.following import StopAndGoLead
-    from friction_env.road import DistancePatchRoad, LaneRoad, SplitMuRoad
+    from friction_env.physics.road import DistancePatchRoad, LaneRoad, SplitMuRoad
 
     for v in (0.3, "snow", (10.0, 20.0), None, True, float("inf"), SplitMuRoad(0.2, 0.9, 0.5),
               DistancePatchRoad((20.0,), ("dry_asphalt", "ice")), StopAndGoLead(stop_prob=0.5),

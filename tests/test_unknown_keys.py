@@ -16,8 +16,8 @@ from benchmarks import sweep
 from friction_env.envs.braking import BrakingConfig
 from friction_env.envs.following import FollowingConfig
 from friction_env.estimation import Estimator
-from friction_env.params import load_vehicle, vehicle_from_mapping
-from friction_env.sensors import get_sensor_config
+from friction_env.physics.params import load_vehicle, vehicle_from_mapping
+from friction_env.physics.sensors import get_sensor_config
 from friction_env.stack import StackConfig
 
 # names no config has, each a near miss of a real key

@@ -12,10 +12,10 @@ import numpy as np
 
 def main() -> dict:
     import friction_env as fe
-    from friction_env import dynamics as D
     from friction_env.estimation import ENV_MU_DEFAULTS, Estimator, MuIdConfig
     from friction_env.estimation import core as C
-    from friction_env.sensors import sensor_log
+    from friction_env.physics import dynamics as D
+    from friction_env.physics.sensors import sensor_log
 
     from .._est import run_case
 

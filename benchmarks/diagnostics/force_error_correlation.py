@@ -71,7 +71,7 @@ def simulate_matched(k: int, seed: int) -> tuple[dict[str, Any], Any, Any] | Non
 
 def run_series(run: dict[str, Any], df: Any, log: Any) -> list[dict[str, Any]]:
     """One row per force-error component series of a simulated matched run (module docstring)."""
-    from friction_env import dynamics as D
+    from friction_env.physics import dynamics as D
 
     from .. import mu_calibration as M
 

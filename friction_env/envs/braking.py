@@ -64,11 +64,11 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from .. import dynamics as D
-from .. import maneuver as M
-from .. import sensor_core as SC
 from .._validate import ConfigError, check_range
 from ..estimation.estimator import WIDE_HYPOTHESES
+from ..physics import dynamics as D
+from ..physics import maneuver as M
+from ..physics import sensor_core as SC
 from ..stack import ObsLayout, StackConfig
 from . import braking_core as BC
 from .braking_core import estimated_layout, sensors_layout

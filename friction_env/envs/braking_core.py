@@ -23,12 +23,12 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from .. import dynamics as D
 from .._jit import jit
 from ..estimation import core as EC
 from ..estimation.decision import clamp_mu, interp_tables, stopping_distance_core
 from ..estimation.ekf_core import E_FX, E_FYF, E_FYR, E_P, E_PHI, E_R, E_VX, E_VY, E_W
-from ..params import G_MPS2
+from ..physics import dynamics as D
+from ..physics.params import G_MPS2
 from ..stack import Feature, ObsLayout
 from ..stack import kernels as K
 

@@ -85,13 +85,13 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from .. import dynamics as D
-from .. import maneuver as M
 from .._validate import ConfigError, check_mu, check_range
 from ..estimation import core as EC
-from ..params import G_MPS2
-from ..profiles import Profile
-from ..road import RandomSurfaceRoad, as_road
+from ..physics import dynamics as D
+from ..physics import maneuver as M
+from ..physics.params import G_MPS2
+from ..physics.profiles import Profile
+from ..physics.road import RandomSurfaceRoad, as_road
 from ..stack import ObsLayout, StackConfig, VehicleStack
 from ..stack import kernels as K
 from ..stack.vehicle import MAX_DRIVE_TORQUE_NM

@@ -13,16 +13,16 @@ import numpy as np
 from numba.core import types
 from numba.experimental import structref
 
-from .. import dynamics as D
-from .. import sensor_core as SC
 from .._jit import borrow, jit
 from ..estimation import core as EC
 from ..estimation.decision import interp_tables, stopping_distance_core
 from ..estimation.ekf_core import E_VX
-from ..road import mu_at
+from ..physics import dynamics as D
+from ..physics import sensor_core as SC
+from ..physics.road import mu_at
+from ..physics.surfaces import SURFACE_CODE_BASE, surface_peak
 from ..stack.actuators import accel_control_from_state
 from ..stack.kernels import stack_step
-from ..surfaces import SURFACE_CODE_BASE, surface_peak
 from . import following_params as P
 
 #: radar noise stream tag (beside the stack's measurement and static-load streams)

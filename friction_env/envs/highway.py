@@ -76,17 +76,17 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from .. import dynamics as D
 from .._validate import ConfigError, check_finite, check_int, check_range
 from ..estimation import core as EC
 from ..estimation.decision import stopping_distance_core
 from ..estimation.ekf_core import E_VX
-from ..params import G_MPS2
-from ..road import ConstantRoad, DistancePatchRoad, LaneRoad, as_road, mu_at
+from ..physics import dynamics as D
+from ..physics.params import G_MPS2
+from ..physics.road import ConstantRoad, DistancePatchRoad, LaneRoad, as_road, mu_at
+from ..physics.surfaces import SURFACE_CODE_BASE, SURFACES, surface_peak
 from ..stack import StackConfig, VehicleStack
 from ..stack import loops as L
 from ..stack.layout import Feature, ObsLayout
-from ..surfaces import SURFACE_CODE_BASE, SURFACES, surface_peak
 from . import following_core as FC
 from .following import TTC_EXPOSURE_S, RadarConfig, following_layout, get_radar
 from .task import check_actions

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from .. import dynamics as D
+from ..physics import dynamics as D
 
 
 def draw(stack: Any, i: int, path: list[tuple[float, float]], info: dict, fig: Any, mode: str):
@@ -26,7 +26,7 @@ def draw(stack: Any, i: int, path: list[tuple[float, float]], info: dict, fig: A
     # road coloured by mu around the car
     xs = np.linspace(X - 15, X + 35, 60)
     ys = np.linspace(Y - 15, Y + 15, 24)
-    from ..road import mu_at
+    from ..physics.road import mu_at
 
     mu = np.array([[mu_at(stack.RA[i], stack.RB[i], stack.RL[i], stack.RR[i], stack.RY[i], stack.t[i], xx, yy)
                     for xx in xs] for yy in ys])

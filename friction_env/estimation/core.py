@@ -9,10 +9,10 @@ from typing import Any
 
 import numpy as np
 
-from .. import params as P
 from .._jit import borrow, jit
-from ..dynamics import U_T
-from ..sensor_core import Z_AX, Z_AY, Z_OMEGA, Z_P, Z_R
+from ..physics import params as P
+from ..physics.dynamics import U_T
+from ..physics.sensor_core import Z_AX, Z_AY, Z_OMEGA, Z_P, Z_R
 from .ekf_core import (
     E_FX,
     E_FYF,

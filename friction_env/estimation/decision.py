@@ -22,8 +22,8 @@ import numpy as np
 
 from .._jit import jit
 from .._validate import ConfigError, check_positive, check_range
-from ..params import AIR_DENSITY_KGPM3, G_MPS2, VehicleParams, get_vehicle
-from ..tires import TireParams, get_tire, peak_slip, peak_slip_core, tire_force
+from ..physics.params import AIR_DENSITY_KGPM3, G_MPS2, VehicleParams, get_vehicle
+from ..physics.tires import TireParams, get_tire, peak_slip, peak_slip_core, tire_force
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ Augmented state ``xa`` (``N_E`` = 21)::
     lateral force, split equally between the axle's wheels)  15..20 their time derivatives
 
 Each force is an integrated random walk, eq. (A.18): d/dt [F, F'] = [F', 0] + w. No tyre
-model and no mu: the vehicle part is the same :func:`friction_env.dynamics.body_rhs` the
+model and no mu: the vehicle part is the same :func:`friction_env.physics.dynamics.body_rhs` the
 truth model uses (one source of physics), with roll steer and compliance steer from the
 force states; the aligning moment is neglected (as the report). The Jacobian is analytic
 (``model_and_jacobian``), stored sparse (COO) because 141 of its 441 entries can be non-zero;
@@ -27,11 +27,11 @@ import math
 
 import numpy as np
 
-from .. import params as P
 from .._jit import jit
-from ..dynamics import U_DELTA, U_T, U_TD, body_rhs, normal_forces, slip_and_tan_angle, wheel_xy
-from ..sensor_core import N_Z as SC_N_Z
-from ..sensor_core import Z_AX, Z_AY, Z_OMEGA, Z_P, Z_R
+from ..physics import params as P
+from ..physics.dynamics import U_DELTA, U_T, U_TD, body_rhs, normal_forces, slip_and_tan_angle, wheel_xy
+from ..physics.sensor_core import N_Z as SC_N_Z
+from ..physics.sensor_core import Z_AX, Z_AY, Z_OMEGA, Z_P, Z_R
 
 E_VX, E_VY, E_R, E_P, E_PHI = 0, 1, 2, 3, 4
 E_W = 5
@@ -39,7 +39,7 @@ E_FX = 9
 E_FYF, E_FYR = 13, 14
 E_FD = 15
 N_E = 21
-N_Z = SC_N_Z  # the eq. (A.20) measurement size, friction_env.sensor_core.N_Z
+N_Z = SC_N_Z  # the eq. (A.20) measurement size, friction_env.physics.sensor_core.N_Z
 MAX_NNZ_F = 160
 MAX_NNZ_H = 48
 

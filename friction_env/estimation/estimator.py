@@ -14,12 +14,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .. import dynamics as D
 from .._validate import ConfigError, check_finite, check_positive, check_range, reject_unknown_keys
-from ..params import G_MPS2, VehicleParams, get_vehicle
-from ..sensors import SensorConfig, get_sensor_config
-from ..surfaces import NAMES as SURFACE_NAMES
-from ..tires import TireParams, get_tire
+from ..physics import dynamics as D
+from ..physics.params import G_MPS2, VehicleParams, get_vehicle
+from ..physics.sensors import SensorConfig, get_sensor_config
+from ..physics.surfaces import NAMES as SURFACE_NAMES
+from ..physics.tires import TireParams, get_tire
 from . import core as C
 from .ekf_core import E_FD, E_FX, E_W, N_E
 from .mu_core import MODE_EXCITATION, MODE_FIXED, MODE_INTERVAL, SHAPE_TYRE
@@ -146,7 +146,7 @@ class MuIdConfig:
     #: curve families of the hypotheses (beyond the report): "tyre" — the configured tyre at each
     #: mu (the report's family); "library" — the tyre plus every library surface's Burckhardt curve
     #: scaled to each mu (joint (mu, shape) hypotheses, the mu marginal reported); or a tuple of
-    #: names, "tyre" and/or surface names (friction_env.surfaces.NAMES)
+    #: names, "tyre" and/or surface names (friction_env.physics.surfaces.NAMES)
     shapes: str | tuple[str, ...] = ENV_MU_DEFAULTS["shapes"]
     #: prior probability of the configured tyre's family when other shapes are listed, in (0, 1);
     #: the rest is shared equally by the surface shapes (unused when "tyre" is not listed: the
@@ -561,7 +561,7 @@ class Estimator:
 
     def run_log(self, log: pd.DataFrame, x0_truth: np.ndarray | None = None,
                 max_gap_s: float | None = DEFAULT_MAX_GAP_S) -> pd.DataFrame:
-        """Estimates for a sensor-log DataFrame (:data:`friction_env.sensors.LOG_COLUMNS`)."""
+        """Estimates for a sensor-log DataFrame (:data:`friction_env.physics.sensors.LOG_COLUMNS`)."""
         t, Z, valid, Uin = log_arrays(log)
         return results_frame(self.run_arrays(t, Z, Uin, valid, x0_truth=x0_truth, max_gap_s=max_gap_s),
                              self.hypotheses)
@@ -571,7 +571,7 @@ def log_arrays(log: pd.DataFrame | Mapping[str, np.ndarray]) -> tuple[np.ndarray
     """(t, z, valid, inputs) from a sensor-log frame (or a mapping of column arrays). A channel is
     invalid at a sample where it is not finite or its ``valid_omega_<w>`` flag is 0; such samples
     are zeroed (never used)."""
-    from ..sensors import INPUT_NAMES, Z_NAMES
+    from ..physics.sensors import INPUT_NAMES, Z_NAMES
 
     def col(c: str, dtype: Any = float) -> np.ndarray:
         v = log[c]

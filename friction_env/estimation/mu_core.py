@@ -26,8 +26,8 @@ import math
 import numpy as np
 
 from .._jit import jit
-from ..surfaces import surface_force_tan, surface_peak
-from ..tires import tire_force_tan, tire_force_tan_hyps
+from ..physics.surfaces import surface_force_tan, surface_peak
+from ..physics.tires import tire_force_tan, tire_force_tan_hyps
 
 MODE_FIXED = 0
 MODE_EXCITATION = 1

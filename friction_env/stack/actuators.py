@@ -5,7 +5,7 @@ when negative, each wheel capped at the peak slip of the mu in use by the slip P
 limiter, not a full stop).
 
 All kernels act on the rows of cars with ``active`` True and write the truth input array ``U``
-(``friction_env.dynamics`` layout: U_DELTA, U_T..U_T+3, U_TD).
+(``friction_env.physics.dynamics`` layout: U_DELTA, U_T..U_T+3, U_TD).
 """
 
 from __future__ import annotations
@@ -14,12 +14,12 @@ import math
 
 import numpy as np
 
-from .. import dynamics as D
 from .._jit import jit
 from ..estimation.core import O_AX, O_FZ, O_S
 from ..estimation.decision import clamp_mu, interp_tables
 from ..estimation.ekf_core import E_VX
-from ..sensor_core import Z_AX, Z_OMEGA
+from ..physics import dynamics as D
+from ..physics.sensor_core import Z_AX, Z_OMEGA
 
 # accel controller per-car state columns: the longitudinal bias estimate [m/s^2], the drive torque [N m]
 # ..., and the ABS-style reference speed [m/s] of slip_feedback "reference"

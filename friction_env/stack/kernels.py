@@ -4,7 +4,7 @@ Bundles (NamedTuples, passed to numba as typed tuples):
 
 * :class:`Truth` — X (N, N_X), U (N, N_U), t (N,), DG (N, N_DIAG), DX (N, N_X), x_start (N,)
 * :class:`Cars` — per-car vehicle parameters P (N, n_p), tyre kinds (N,), tyre parameters TP (N, n_tp)
-* :class:`Roads` — RA, RB, RL, RR, RY: the padded road arrays of :func:`friction_env.dynamics.padded_road`
+* :class:`Roads` — RA, RB, RL, RR, RY: the padded road arrays of :func:`friction_env.physics.dynamics.padded_road`
 * :class:`Sensors` — stream states (N,) uint64, held readings, true and measured z / inputs, flags
 * :class:`Filters` — EKF states, covariances, posteriors, health, inputs, per-car load-model
   parameters PFZ (the static load sensor's reading), outputs
@@ -16,12 +16,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .. import dynamics as D
-from .. import sensor_core as SC
 from .._jit import jit
 from ..estimation import core as EC
 from ..estimation.decision import clamp_mu, interp_tables
-from ..surfaces import surface_peak
+from ..physics import dynamics as D
+from ..physics import sensor_core as SC
+from ..physics.surfaces import surface_peak
 
 
 class Truth(NamedTuple):

@@ -8,10 +8,10 @@ would — a highway-env simulation frame (0.2 s at 5 Hz) is 8 periods of 25 ms i
 
 from __future__ import annotations
 
-from .. import dynamics as D
 from .._jit import jit
 from ..estimation.core import O_MU_HI90
 from ..estimation.decision import MU_MIN
+from ..physics import dynamics as D
 from .actuators import accel_control_from_state
 from .kernels import stack_step
 

@@ -1,8 +1,8 @@
 """The batched ego-vehicle stack under every environment: truth, sensors, estimator, actuators, road.
 
 N cars, each with its own road, clock, sensor noise stream and estimator state, advance
-together: the truth in one compiled :func:`friction_env.dynamics.step_and_outputs` call, the
-sensors in one compiled :func:`friction_env.sensor_core.measure_batch` call and the estimators
+together: the truth in one compiled :func:`friction_env.physics.dynamics.step_and_outputs` call, the
+sensors in one compiled :func:`friction_env.physics.sensor_core.measure_batch` call and the estimators
 in one compiled :func:`friction_env.estimation.core.estimator_step_batch` call. A scalar env is
 this stack with N = 1, so vector and single envs agree exactly.
 
@@ -20,9 +20,6 @@ from typing import Any
 
 import numpy as np
 
-from .. import dynamics as D
-from .. import maneuver as M
-from .. import sensor_core as SC
 from .._validate import ConfigError, check_mu, check_range
 from ..estimation import core as EC
 from ..estimation.decision import (
@@ -33,11 +30,14 @@ from ..estimation.decision import (
 )
 from ..estimation.ekf_core import E_VX
 from ..estimation.estimator import ENV_MU_DEFAULTS, Estimator, MuIdConfig
-from ..params import G_MPS2, MAX_GRADE, MAX_WIND_MPS, get_vehicle, set_road_and_air
-from ..profiles import Profile
-from ..road import ConstantRoad, Road, as_road
-from ..sensors import SensorConfig, get_sensor_config
-from ..tires import get_tire
+from ..physics import dynamics as D
+from ..physics import maneuver as M
+from ..physics import sensor_core as SC
+from ..physics.params import G_MPS2, MAX_GRADE, MAX_WIND_MPS, get_vehicle, set_road_and_air
+from ..physics.profiles import Profile
+from ..physics.road import ConstantRoad, Road, as_road
+from ..physics.sensors import SensorConfig, get_sensor_config
+from ..physics.tires import get_tire
 from . import actuators as A
 from . import kernels as K
 
@@ -59,7 +59,7 @@ class StackConfig:
     sensors: Table 4 preset name, a SensorConfig or a mapping of its fields. A preset samples at
         ``control_dt_s``; a SensorConfig must have ``sample_dt_s == control_dt_s`` (refused
         otherwise: the estimator runs once per control step). Faults, dropout, the static load
-        sensor and ``torque_signal`` act as in :func:`friction_env.sensors.sensor_log`.
+        sensor and ``torque_signal`` act as in :func:`friction_env.physics.sensors.sensor_log`.
     mu_mode, mu_weights, mu_hypotheses, mu_robust, mu_min_speed_mps, mu_shapes: the identification
         (:class:`friction_env.estimation.MuIdConfig`). Envs default to the robust identification in
         the ``"interval"`` mode on the ``"fine"`` grid (0.05-1.2 every 0.05, spanning the surface

@@ -12,8 +12,8 @@ import friction_env as fe
 from agents.following import IDM, BrakeRatioLogic, Gipps, TimeGapACC
 from friction_env.envs.following import SCENARIOS, FollowingEnv, FollowingVectorEnv, StopAndGoLead
 from friction_env.estimation import decision as dec
-from friction_env.road import DistancePatchRoad
-from friction_env.surfaces import get_surface
+from friction_env.physics.road import DistancePatchRoad
+from friction_env.physics.surfaces import get_surface
 
 OBS = ["estimated", "oracle", "assumed", "prior"]
 ACT = ["accel", "torque"]

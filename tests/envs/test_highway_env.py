@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 import friction_env  # noqa: F401
-from friction_env import dynamics as D
 from friction_env._validate import ConfigError
 from friction_env.envs.highway import FrictionIDMVehicle, FrictionMap
-from friction_env.road import DistancePatchRoad
+from friction_env.physics import dynamics as D
+from friction_env.physics.road import DistancePatchRoad
 
 ID = "friction_env/Highway-v0"
 
@@ -193,8 +193,8 @@ def test_lane_road_packs_each_lane_and_the_truth_reads_it():
     """Two routes: the packed grid evaluated by the compiled mu_at == each lane's own road at the
     lane's centre; the band edges sit half way between highway-env's lane centres."""
     from friction_env.envs.highway import lane_road
-    from friction_env.road import LaneRoad, mu_profile
-    from friction_env.surfaces import surface_code
+    from friction_env.physics.road import LaneRoad, mu_profile
+    from friction_env.physics.surfaces import surface_code
 
     lanes = ["dry_asphalt", DistancePatchRoad((300.0, 500.0), ("wet_asphalt", "ice", "wet_asphalt")),
              DistancePatchRoad((400.0,), (0.5, 0.3))]
@@ -390,12 +390,12 @@ def test_traffic_on_an_icy_lane_changes_speed_no_faster_than_ice_allows():
     vehicles in the icy lane; checked on the traffic's actual speed change per frame (not the
     commanded acceleration), crashed vehicles excluded (highway-env stops them, documented)."""
     from friction_env.envs.highway import lane_road
-    from friction_env.surfaces import surface_code, surface_peak
+    from friction_env.physics.surfaces import surface_code, surface_peak
 
     env = gym.make(ID, road=lane_road(["dry_asphalt", "ice", "dry_asphalt"]), config={"vehicles_count": 20})
     env.reset(seed=4)
     u = env.unwrapped
-    k_ice = int(surface_code("ice") - friction_env.surfaces.SURFACE_CODE_BASE + 0.5)
+    k_ice = int(surface_code("ice") - friction_env.physics.surfaces.SURFACE_CODE_BASE + 0.5)
     dt = 1.0 / u.config["simulation_frequency"]
     prev = {}
     worst, n = -np.inf, 0
@@ -432,7 +432,7 @@ def test_a_braking_lead_stops_in_its_lane_within_its_friction():
     """lead_brake_s: the vehicle ahead of the ego brakes once the time comes, at the lesser of the
     request and 0.9 x peak mu x g (wet asphalt: ~7 m/s^2 of the 8 asked), keeps its lane, stops and
     stays; info says when and at what gap it started."""
-    from friction_env.surfaces import surface_peak
+    from friction_env.physics.surfaces import surface_peak
 
     env = gym.make(ID, road="wet_asphalt", lead_brake_s=2.0, config={"policy_frequency": 5})
     obs, info = env.reset(seed=3)

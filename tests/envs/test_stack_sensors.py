@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import friction_env as fe
-from friction_env.sensor_core import I_T, Z_OMEGA
-from friction_env.sensors import LOG_COLUMNS, SensorConfig, WheelSpeedFault, sensor_log
+from friction_env.physics.sensor_core import I_T, Z_OMEGA
+from friction_env.physics.sensors import LOG_COLUMNS, SensorConfig, WheelSpeedFault, sensor_log
 
 TB = 6000.0  # Nm: fronts lock on mu 0.5, so pressure and reaction torque differ
 N_STEPS = 60
@@ -81,18 +81,18 @@ def test_static_load_sensor_feeds_the_estimator():
     st = env.stack
     veh = st.vehicle
     reading = float(st.static_load_N[0])
-    assert np.isfinite(reading) and abs(reading - veh.mass_sprung_kg * fe.params.G_MPS2) > 100.0
+    assert np.isfinite(reading) and abs(reading - veh.mass_sprung_kg * fe.physics.params.G_MPS2) > 100.0
     for _ in range(5):
         env.step(np.array([-1.0], np.float32))
     fz_sum = float(st.estimate()["Fz_N"][0].sum())
-    unsprung = (veh.mass_total_kg - veh.mass_sprung_kg) * fe.params.G_MPS2
+    unsprung = (veh.mass_total_kg - veh.mass_sprung_kg) * fe.physics.params.G_MPS2
     assert fz_sum == pytest.approx(reading + unsprung, rel=0.02)
     # without the sensor the model mass is used
     env2 = gym.make("friction_env/Braking-v0", road=0.8, v0_mps=15.0).unwrapped
     env2.reset(seed=4)
     for _ in range(5):
         env2.step(np.array([-1.0], np.float32))
-    assert float(env2.stack.estimate()["Fz_N"][0].sum()) == pytest.approx(veh.mass_total_kg * fe.params.G_MPS2,
+    assert float(env2.stack.estimate()["Fz_N"][0].sum()) == pytest.approx(veh.mass_total_kg * fe.physics.params.G_MPS2,
                                                                           rel=0.02)
 
 

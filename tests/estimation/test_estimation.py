@@ -12,8 +12,8 @@ from friction_env.estimation import ENV_MU_DEFAULTS, REPORT_MU, EKFConfig, Estim
 from friction_env.estimation import decision as dec
 from friction_env.estimation import ekf_core as K
 from friction_env.estimation import mu_core as MC
-from friction_env.sensors import SensorConfig, WheelSpeedFault, sensor_log
-from friction_env.tires import STI_TAURUS, peak_slip
+from friction_env.physics.sensors import SensorConfig, WheelSpeedFault, sensor_log
+from friction_env.physics.tires import STI_TAURUS, peak_slip
 
 X0 = np.zeros(22)
 X0[0] = 24.6
@@ -271,7 +271,7 @@ def test_step_api_equals_log_api(log_and_truth):
     log, _ = log_and_truth
     ref = Estimator().run_log(log)
     est = Estimator()
-    from friction_env.sensors import INPUT_NAMES, Z_NAMES
+    from friction_env.physics.sensors import INPUT_NAMES, Z_NAMES
 
     Z = log[list(Z_NAMES)].to_numpy()
     U = log[list(INPUT_NAMES)].to_numpy()
@@ -314,7 +314,7 @@ def test_unknown_config_keys_rejected():
 
 
 def test_sample_time_up_to_0p1s_and_divergence_is_flagged_not_nan():
-    from friction_env.sensors import SIMULATION
+    from friction_env.physics.sensors import SIMULATION
 
     truth = fe.simulate(road=fe.FIG2_ROAD, brake_torque_Nm=3000.0, steer_rad=0.15, duration_s=3.0)
     sens = SIMULATION.replace(sample_dt_s=0.1)
@@ -384,7 +384,7 @@ def test_static_load_out_of_range_names_static_load_n():
 def test_a_bridged_gap_is_propagation_without_update_step_by_step(log_and_truth):
     """run_arrays across gaps equals the step API walking the same propagation-only steps."""
     log, _ = log_and_truth
-    from friction_env.sensors import INPUT_NAMES, Z_NAMES
+    from friction_env.physics.sensors import INPUT_NAMES, Z_NAMES
 
     keep = np.r_[0:40, 52:70, 72:len(log)]  # two gaps: 13 and 3 sample times
     g = log.iloc[keep].reset_index(drop=True)

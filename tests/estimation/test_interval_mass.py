@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 import friction_env as fe
-from friction_env import dynamics as D
 from friction_env.estimation import ENV_MU_DEFAULTS, Estimator, MuIdConfig
 from friction_env.estimation.estimator import prob_column
 from friction_env.estimation.mu_core import credible_set
-from friction_env.sensors import sensor_log
+from friction_env.physics import dynamics as D
+from friction_env.physics.sensors import sensor_log
 
 MASS = 0.9
 VEH = fe.get_vehicle("taurus-1994-field")
@@ -101,7 +101,7 @@ def test_whole_log_interval_holds_90_percent_on_every_row(mu):
 
 
 def test_step_interval_holds_90_percent_on_every_sample():
-    from friction_env.sensors import INPUT_NAMES, Z_NAMES
+    from friction_env.physics.sensors import INPUT_NAMES, Z_NAMES
 
     log = _log()
     est = Estimator(VEH, mu=MuIdConfig(weights="braking", **MU_CONFIGS["env"]))

@@ -13,7 +13,7 @@ import pytest
 import friction_env as fe
 from friction_env.estimate import main
 from friction_env.estimation import ENV_MU_DEFAULTS, Estimator, MuIdConfig
-from friction_env.sensors import sensor_log
+from friction_env.physics.sensors import sensor_log
 
 
 @pytest.fixture(scope="module")
@@ -239,7 +239,7 @@ def test_unwritable_output_is_refused_before_any_work(tmp_path, capsys, out, nam
 
 
 def test_output_path_is_checked_before_reading(tmp_path, capsys, monkeypatch):
-    import friction_env.estimate as E
+    import friction_env.estimation.cli as E
 
     def boom(*_a, **_k):
         raise AssertionError("the log was read before the output path was checked")

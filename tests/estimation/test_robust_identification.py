@@ -11,9 +11,9 @@ import pandas as pd
 import pytest
 
 import friction_env as fe
-from friction_env import dynamics as D
 from friction_env.estimation import ENV_MU_DEFAULTS, REPORT_MU, Estimator, MuIdConfig
-from friction_env.sensors import sensor_log
+from friction_env.physics import dynamics as D
+from friction_env.physics.sensors import sensor_log
 
 VEH = fe.get_vehicle("taurus-1994-field")
 

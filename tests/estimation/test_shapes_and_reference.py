@@ -5,16 +5,16 @@ import numpy as np
 import pytest
 
 import friction_env as fe
-from friction_env import dynamics as D
 from friction_env._validate import ConfigError
 from friction_env.estimation import ENV_MU_DEFAULTS, Estimator, MuIdConfig
 from friction_env.estimation import core as EC
 from friction_env.estimation import mu_core as MC
 from friction_env.estimation.estimator import FINE_HYPOTHESES
-from friction_env.sensors import sensor_log
+from friction_env.physics import dynamics as D
+from friction_env.physics.sensors import sensor_log
+from friction_env.physics.surfaces import NAMES, SURFACES
+from friction_env.physics.tires import get_tire
 from friction_env.stack.vehicle import StackConfig
-from friction_env.surfaces import NAMES, SURFACES
-from friction_env.tires import get_tire
 
 HYPS = np.array(FINE_HYPOTHESES)
 TP = get_tire("sti").to_array()

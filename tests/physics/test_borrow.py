@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 import friction_env as fe
-from friction_env import dynamics as D
 from friction_env._jit import borrow
+from friction_env.physics import dynamics as D
 
 
 @nb.njit
@@ -46,9 +46,9 @@ def test_borrow_refuses_a_non_array():
 def test_borrowed_truth_integration_equals_the_plain_rk4_loop():
     """Two routes: integrate (borrowed scratch, rk4_step_stable) against a Python loop over the
     compiled rk4_step_stable with ordinary arrays: the same trajectory bit for bit."""
-    veh = fe.params.get_vehicle("taurus-1990-sim")
+    veh = fe.physics.params.get_vehicle("taurus-1990-sim")
     p = veh.to_array()
-    tp = fe.tires.get_tire("sti").to_array()
+    tp = fe.physics.tires.get_tire("sti").to_array()
     x0 = np.zeros(D.N_X)
     x0[D.X_VX] = 20.0
     x0[D.X_W:D.X_W + 4] = 20.0 / veh.R_w_m

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import friction_env as fe
-from friction_env import dynamics as D
-from friction_env import maneuver as M
+from friction_env.physics import dynamics as D
+from friction_env.physics import maneuver as M
 
 
 def _held(grade, veh=fe.TAURUS_1990_SIM, tb=12000.0):
@@ -29,12 +29,12 @@ def test_braked_car_on_a_10_percent_grade_moves_less_than_5_cm_in_10_s(grade):
 @pytest.mark.parametrize("grade", [0.10, -0.04, 0.0])
 def test_accelerometer_reads_g_sin_grade_at_rest(grade):
     df = _held(grade)
-    g_sin = fe.params.G_MPS2 * np.sin(np.arctan(grade))
+    g_sin = fe.physics.params.G_MPS2 * np.sin(np.arctan(grade))
     assert df.ax_mps2.iloc[-1] == pytest.approx(g_sin, abs=2e-3)
     # and the normal loads carry m g cos(theta), shifted downhill by the grade's load transfer
     fz = df[[f"Fz_{w}_N" for w in D.WHEELS]].iloc[-1].to_numpy()
     veh = fe.TAURUS_1990_SIM
-    assert fz.sum() == pytest.approx(veh.mass_total_kg * fe.params.G_MPS2 * np.cos(np.arctan(grade)), rel=1e-9)
+    assert fz.sum() == pytest.approx(veh.mass_total_kg * fe.physics.params.G_MPS2 * np.cos(np.arctan(grade)), rel=1e-9)
     if grade > 0:
         assert fz[2:].sum() > fz[:2].sum() * veh.L_f_m / veh.L_r_m * 1.0  # rear axle gains load uphill
 
@@ -49,7 +49,7 @@ def test_grade_and_headwind_change_a_stop_as_physics_says():
     # a point-mass check of the uphill share: the extra deceleration is g sin(theta)
     a_base = -np.mean(np.diff(base.vx_mps.to_numpy()[200:1200])) / 1e-3
     a_up = -np.mean(np.diff(up.vx_mps.to_numpy()[200:1200])) / 1e-3
-    assert a_up - a_base == pytest.approx(fe.params.G_MPS2 * np.sin(np.arctan(0.04)), rel=0.03)
+    assert a_up - a_base == pytest.approx(fe.physics.params.G_MPS2 * np.sin(np.arctan(0.04)), rel=0.03)
 
 
 def test_grade_reaches_the_env_truth_but_not_the_estimator():
@@ -62,7 +62,7 @@ def test_grade_reaches_the_env_truth_but_not_the_estimator():
         env2.reset(seed=s)
         gs.add(round(float(env2.stack.grade[0]), 6))
     assert len(gs) == 5 and all(-0.04 <= g <= 0.04 for g in gs)
-    assert env.stack.est.p_model[fe.params.P_GRADE_SIN] == 0.0
+    assert env.stack.est.p_model[fe.physics.params.P_GRADE_SIN] == 0.0
 
 
 @pytest.mark.parametrize("kw, key", [(dict(grade=0.5), "grade"), (dict(grade=(0.1, -0.1)), "grade"),

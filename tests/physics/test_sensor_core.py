@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from friction_env import sensor_core as SC
+from friction_env.physics import sensor_core as SC
 
 M64 = (1 << 64) - 1
 

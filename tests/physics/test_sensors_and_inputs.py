@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import friction_env as fe
-from friction_env.sensors import MEASURED, SIMULATION, SensorConfig, SensorModel, WheelSpeedFault, sensor_log
+from friction_env.physics.sensors import MEASURED, SIMULATION, SensorConfig, SensorModel, WheelSpeedFault, sensor_log
 
 
 @pytest.mark.parametrize("cfg", [SIMULATION, MEASURED])
@@ -113,7 +113,7 @@ def test_bad_sensor_config():
         SensorConfig(sample_dt_s=0.5)
     with pytest.raises(fe.ConfigError, match="wheel"):
         WheelSpeedFault("xx")
-    from friction_env.sensors import get_sensor_config
+    from friction_env.physics.sensors import get_sensor_config
     with pytest.raises(fe.ConfigError, match=r"unknown key.*'accel_varianc'"):
         get_sensor_config({"accel_varianc": 0.1})
 
@@ -134,7 +134,7 @@ def test_step_profile_and_road_helpers():
     np.testing.assert_allclose(lin(np.array([0.25, 2.0])), [2.5, 10.0])
     with pytest.raises(fe.ConfigError, match="interp"):
         fe.Profile((0.0,), (1.0,), interp="cubic")
-    from friction_env.road import mu_profile
+    from friction_env.physics.road import mu_profile
 
     np.testing.assert_array_equal(mu_profile(fe.FIG2_ROAD, [0.0, 0.5, 1.6, 2.9], 0.0), [0.3, 0.85, 0.3, 0.5])
     np.testing.assert_array_equal(mu_profile(fe.SplitMuRoad(0.2, 0.8, y_split_m=1.0), 0.0, 0.0, [2.0, 0.0]),

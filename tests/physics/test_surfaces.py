@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 import friction_env as fe
-from friction_env import surfaces as S
-from friction_env.surfaces import SURFACES
+from friction_env.physics import surfaces as S
+from friction_env.physics.surfaces import SURFACES
 
 
 def burckhardt(c1, c2, c3, s):
@@ -93,7 +93,7 @@ def test_the_compiled_peak_tables_are_the_curves_own_peaks():
     Surface.peak at every surface and table speed, bit for bit, and peak is the curve's maximum."""
     import numpy as np
 
-    from friction_env import surfaces as S
+    from friction_env.physics import surfaces as S
 
     for i, srf in enumerate(S.SURFACES.values()):
         for j, v in enumerate(S.PEAK_V[::7]):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from friction_env import ConfigError, peak_slip, tire_forces
-from friction_env.tires import STI_TAURUS, TIRES
+from friction_env.physics.tires import STI_TAURUS, TIRES
 
 MODELS = ["sti", "dugoff", "magic"]
 

@@ -5,10 +5,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import friction_env as fe
-from friction_env import dynamics as D
-from friction_env import maneuver as M
-from friction_env.params import G_MPS2
-from friction_env.tires import STI_TAURUS
+from friction_env.physics import dynamics as D
+from friction_env.physics import maneuver as M
+from friction_env.physics.params import G_MPS2
+from friction_env.physics.tires import STI_TAURUS
 
 MPH55 = 55 * 0.44704
 

@@ -33,8 +33,8 @@ import math
 import numba as nb  # noqa: F401
 import numpy as np
 
+from .._jit import borrow, jit
 from . import params as P
-from ._jit import borrow, jit
 from .road import mu_at
 from .surfaces import SURFACE_CODE_BASE, surface_force_tan, surface_peak
 from .surfaces import SURFACES as _SURFACES

@@ -1,5 +1,5 @@
-"""The compiled sensor model: one implementation for the envs, :func:`friction_env.sensors.sensor_log`
-and :class:`friction_env.sensors.SensorModel`.
+"""The compiled sensor model: one implementation for the envs, :func:`friction_env.physics.sensors.sensor_log`
+and :class:`friction_env.physics.sensors.SensorModel`.
 
 Noise comes from a counter-based stream per car: a 64-bit state advanced by the SplitMix64
 increment and finalised by its mixer (Steele, Lea & Flood, *Fast splittable pseudorandom
@@ -18,7 +18,7 @@ import math
 
 import numpy as np
 
-from ._jit import jit
+from .._jit import jit
 
 #: measurement vector z (eq. A.20): named indices
 Z_R, Z_P, Z_OMEGA, Z_AX, Z_AY = 0, 1, 2, 6, 7
