@@ -2,6 +2,6 @@
 
 import sys
 
-from .estimation.cli import main
+from .estimation.cli import command
 
-sys.exit(main())
+sys.exit(command())

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 
-from .estimation.cli import CHUNK, main, process_log, results_index
+from .estimation.cli import CHUNK, command, main, process_log, results_index
 from .estimation.logs import (
     OPTIONAL,
     REQUIRED,
@@ -21,8 +21,8 @@ from .estimation.logs import (
     validate_log,
 )
 
-__all__ = ["CHUNK", "OPTIONAL", "REQUIRED", "LogData", "LogError", "check_input_path", "check_output_path", "main",
-           "process_log", "read_log", "results_index", "validate_log"]
+__all__ = ["CHUNK", "OPTIONAL", "REQUIRED", "LogData", "LogError", "check_input_path", "check_output_path", "command",
+           "main", "process_log", "read_log", "results_index", "validate_log"]
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(command())

@@ -39,3 +39,22 @@ def test_the_offline_cli_process_runs_without_pandas(tmp_path):
 
     t = pq.read_table(tmp_path / "est.parquet")
     assert t.num_rows == len(cols["t_s"]) and np.isfinite(t.column("mu_hat").to_numpy()).all()
+
+
+def test_moved_physics_paths_are_deprecated_aliases():
+    """The physics moved to friction_env.physics; the old user-facing module paths still import (the
+    same module object) and say where the module went. Run in a fresh interpreter: the alias's warning
+    fires on its first import only."""
+    code = ("import warnings, friction_env.physics.road as new\n"
+            "with warnings.catch_warnings(record=True) as w:\n"
+            "    warnings.simplefilter('always')\n"
+            "    import friction_env.road as old\n"
+            "assert old is new, (old, new)\n"
+            "assert any(issubclass(x.category, DeprecationWarning) and 'friction_env.physics.road' in str(x.message)"
+            " for x in w), [str(x.message) for x in w]\n"
+            "from friction_env.params import get_vehicle\n"
+            "import friction_env\n"
+            "assert friction_env.sensors is __import__('friction_env.physics.sensors').physics.sensors\n"
+            "print('ok')\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr

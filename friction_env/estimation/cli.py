@@ -408,6 +408,12 @@ def _pyarrow_without_pandas() -> None:
         sys.meta_path.remove(finder)
 
 
-if __name__ == "__main__":
+def command() -> int:
+    """The command's process entry (``python -m friction_env.estimate``, ``python -m friction_env``):
+    pyarrow without pandas, then :func:`main`."""
     _pyarrow_without_pandas()
-    sys.exit(main())
+    return main()
+
+
+if __name__ == "__main__":
+    sys.exit(command())
