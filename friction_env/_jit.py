@@ -76,3 +76,24 @@ def borrow(typingctx, arr):
         return dst._getvalue()
 
     return sig, codegen
+
+
+#: NUMBA_DISABLE_JIT=1 (the mutation tier, debugging): every kernel runs as Python
+JIT_DISABLED = bool(getattr(nb.config, "DISABLE_JIT", False))
+
+
+def _same(arr):
+    """Without the JIT there is no reference count to skip: :func:`borrow` is the array itself."""
+    return arr
+
+
+if JIT_DISABLED:
+    borrow = _same  # type: ignore[assignment]  # noqa: F811
+
+
+def entry_point(kernel, args):
+    """The compiled entry of ``kernel`` for ``args``' types (a fast path that skips the dispatcher's
+    type check on every call; compile it first), or the kernel itself without the JIT."""
+    if JIT_DISABLED:
+        return kernel
+    return kernel.overloads[tuple(kernel.typeof_pyval(a) for a in args)].entry_point

@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from .._jit import jit
+from .._jit import entry_point, jit
 from ..estimation import core as EC
 from ..estimation.decision import clamp_mu, interp_tables, stopping_distance_core
 from ..estimation.ekf_core import E_FX, E_FYF, E_FYR, E_P, E_PHI, E_R, E_VX, E_VY, E_W
@@ -231,7 +231,7 @@ def compiled_call(kernel: Any, *args: Any) -> Any:
     """Run ``kernel(*args)`` and return its compiled entry point for these argument types: called
     directly, it skips the dispatcher's typing of the bundles on every later call."""
     kernel(*args)
-    return kernel.overloads[tuple(kernel.typeof_pyval(a) for a in args)].entry_point
+    return entry_point(kernel, args)
 
 
 # ---------------------------------------------------------------------------- kernels

@@ -85,6 +85,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from .._jit import entry_point
 from .._validate import ConfigError, check_mu, check_range
 from ..estimation import core as EC
 from ..physics import dynamics as D
@@ -652,8 +653,7 @@ class FollowingTask(Task):
         fn = self._adv_fn
         if fn is None:  # as the stack does: resolve the compiled overload once, then call it directly
             FC.advance_and_post(*args)
-            sig = tuple(FC.advance_and_post.typeof_pyval(a) for a in args)
-            self._adv_fn = FC.advance_and_post.overloads[sig].entry_point
+            self._adv_fn = entry_point(FC.advance_and_post, args)
         else:
             fn(*args)
 
@@ -675,8 +675,7 @@ class FollowingTask(Task):
         fn = self._step_fn
         if fn is None:  # resolve the compiled overload once, then call it directly (as the stack does)
             FC.accel_step(a, b)
-            sig = (FC.accel_step.typeof_pyval(a), FC.accel_step.typeof_pyval(b))
-            self._step_fn = FC.accel_step.overloads[sig].entry_point
+            self._step_fn = entry_point(FC.accel_step, (a, b))
         else:
             fn(a, b)
 

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from .._jit import entry_point
 from .._validate import ConfigError, check_mu, check_range
 from ..estimation import core as EC
 from ..estimation.decision import (
@@ -397,8 +398,7 @@ class VehicleStack:
         fn = self._accel_fn
         if fn is None:
             A.accel_control_from_state(*args)
-            sig = tuple(A.accel_control_from_state.typeof_pyval(a) for a in args)
-            self._accel_fn = A.accel_control_from_state.overloads[sig].entry_point
+            self._accel_fn = entry_point(A.accel_control_from_state, args)
         else:
             fn(*args)
 
@@ -438,8 +438,7 @@ class VehicleStack:
             K.stack_step(*args)
             # the argument types never change for this stack: later calls go straight to the compiled
             # overload, skipping numba's per-call type resolution of ~40 nested arrays (~5 us)
-            sig = tuple(K.stack_step.typeof_pyval(a) for a in args)
-            self._step_fn = K.stack_step.overloads[sig].entry_point
+            self._step_fn = entry_point(K.stack_step, args)
         else:
             fn(*args)
         if self.timing:

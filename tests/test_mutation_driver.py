@@ -1,0 +1,100 @@
+"""The mutation driver (tests/tools/mutate.py): its sites, its code swap, its scope."""
+
+import importlib
+import pathlib
+import sys
+
+import pytest
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent / "tools"))
+import mutate  # noqa: E402
+
+SRC = '''
+from dataclasses import dataclass
+
+
+def clamp(x, lo, hi):
+    """Docstrings are not mutated."""
+    if x < lo or x > hi:
+        return min(max(x, lo), hi)
+    return (x - lo) * 2.0 + 1
+
+
+@dataclass(frozen=True)
+class Box:
+    width: float = 2.0
+
+    def __post_init__(self):
+        if not self.width > 0.0:
+            raise ValueError(f"width = {self.width}: must be > 0")
+'''
+
+
+@pytest.fixture
+def toy(tmp_path, monkeypatch):
+    (tmp_path / "toy_mut_mod.py").write_text(SRC)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    sys.modules.pop("toy_mut_mod", None)
+    mod = importlib.import_module("toy_mut_mod")
+    yield mod
+    sys.modules.pop("toy_mut_mod", None)
+
+
+def _targets(qualname):
+    (t,) = [t for t in mutate.targets({"name": "toy_mut_mod", "functions": [qualname]})]
+    return t
+
+
+def test_sites_cover_the_operators_and_skip_strings(toy):
+    descs = [m.desc for m in mutate.mutants(_targets("clamp"))]
+    for d in ("< -> <=", "> -> >=", "or -> and", "min -> max", "max -> min", "if test negated", "* -> /",
+              "+ -> -", "- -> +", "2.0 -> 3.0", "1 -> 2"):
+        assert d in descs, (d, descs)
+    assert not any("Docstrings" in d for d in descs)
+    box = [m.desc for m in mutate.mutants(_targets("Box.__post_init__"))]
+    assert "not x -> x" in box and "> -> >=" in box and not any("must be" in d for d in box)
+
+
+def test_every_mutant_of_clamp_changes_something_and_the_swap_reaches_copies(toy):
+    """Each mutant, swapped in, is seen through a reference taken before the swap (as ``from m import
+    f`` copies are); the original code comes back by swapping it in again."""
+    f = toy.clamp
+    original = f.__code__
+    probes = [(-1.0, 0.0, 1.0), (0.0, 0.0, 1.0), (0.5, 0.0, 1.0), (1.0, 0.0, 1.0), (2.0, 0.0, 1.0)]
+    want = [f(*p) for p in probes]
+    t = _targets("clamp")
+    changed = 0
+    for m in mutate.mutants(t):
+        mutate.apply(t, m.site)
+        try:
+            got = [f(*p) for p in probes]
+        except Exception:  # noqa: BLE001 - a mutant may raise
+            got = None
+        changed += got != want
+        f.__code__ = original
+    assert f(*probes[0]) == want[0]
+    # the boundary mutants (< -> <=, > -> >=) are equivalent here: clamping at the bound gives the bound
+    assert changed >= len(mutate.mutants(t)) - 2
+
+
+def test_a_frozen_dataclass_method_is_mutated_in_place(toy):
+    t = _targets("Box.__post_init__")
+    (neg,) = [m for m in mutate.mutants(t) if m.desc == "not x -> x"]
+    toy.Box(1.0)
+    with pytest.raises(ValueError):
+        toy.Box(-1.0)
+    mutate.apply(t, neg.site)
+    with pytest.raises(ValueError):
+        toy.Box(1.0)  # the mutant refuses a valid width
+    toy.Box(-1.0)
+
+
+def test_the_scope_names_real_functions_with_tests():
+    scope = mutate.load_scope()
+    assert scope["module"], "empty scope"
+    root = pathlib.Path(__file__).resolve().parents[1]
+    for entry in scope["module"]:
+        ts = mutate.targets(entry)
+        assert ts, f"{entry['name']}: no function matches {entry['functions']}"
+        for test in entry["tests"]:
+            assert (root / test.split("::")[0]).is_file(), test
