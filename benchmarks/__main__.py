@@ -8,13 +8,20 @@ import sys
 
 SUBCOMMANDS = ["throughput", "vehicle_core", "mu_tracking", "robustness", "decision_params", "stopping_distance",
                "soak", "mu_calibration", "following", "learned_braking", "report", "sweep", "highway"]
+#: the subcommands that are machinery (benchmarks.harness); the others are experiments
+HARNESS_SUBCOMMANDS = ("report", "sweep")
+
+
+def module_name(command: str) -> str:
+    """The module of a subcommand: ``benchmarks.harness.<name>`` or ``benchmarks.experiments.<name>``."""
+    return f"benchmarks.{'harness' if command in HARNESS_SUBCOMMANDS else 'experiments'}.{command}"
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     for name in SUBCOMMANDS:
-        importlib.import_module(f"benchmarks.{name}").add_parser(sub)
+        importlib.import_module(module_name(name)).add_parser(sub)
     args = parser.parse_args(argv)
     try:
         args.func(args)

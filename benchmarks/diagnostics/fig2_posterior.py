@@ -12,12 +12,11 @@ import numpy as np
 
 def main() -> dict:
     import friction_env as fe
+    from benchmarks.harness._est import run_case
     from friction_env import dynamics as D
     from friction_env.estimation import ENV_MU_DEFAULTS, Estimator, MuIdConfig
     from friction_env.estimation import core as C
     from friction_env.sensors import sensor_log
-
-    from .._est import run_case
 
     truth = fe.simulate(road=fe.FIG2_ROAD, brake_torque_Nm=3000.0, steer_rad=0.15, duration_s=3.0, seed=0)
     cfg = MuIdConfig(weights="braking", **ENV_MU_DEFAULTS)

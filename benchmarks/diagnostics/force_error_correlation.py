@@ -60,7 +60,7 @@ def integrated_autocorrelation_time(x: np.ndarray, dt: float, max_lag: int = 120
 def simulate_matched(k: int, seed: int) -> tuple[dict[str, Any], Any, Any] | None:
     """Run k of the calibration grid (seed) simulated — (run, truth frame, sensor log) — or None
     unless it is a matched-model run."""
-    from .. import mu_calibration as M
+    from benchmarks.experiments import mu_calibration as M
 
     run = M.draw_run(k, seed)
     if run["mismatch"] != "none":
@@ -71,9 +71,8 @@ def simulate_matched(k: int, seed: int) -> tuple[dict[str, Any], Any, Any] | Non
 
 def run_series(run: dict[str, Any], df: Any, log: Any) -> list[dict[str, Any]]:
     """One row per force-error component series of a simulated matched run (module docstring)."""
+    from benchmarks.experiments import mu_calibration as M
     from friction_env import dynamics as D
-
-    from .. import mu_calibration as M
 
     est, x0 = M.run_estimator(run, M.estimator_kw("after"))
     r = est.run_log(log, x0_truth=x0)
@@ -112,9 +111,8 @@ def run_series(run: dict[str, Any], df: Any, log: Any) -> list[dict[str, Any]]:
 def run_evidence(run: dict[str, Any], df: Any, log: Any) -> dict[str, Any] | None:
     """The evidence series' length, variance and integrated autocorrelation time of a simulated
     matched run (module docstring); None when too short to say."""
+    from benchmarks.experiments import mu_calibration as M
     from friction_env.estimation.estimator import log_arrays
-
-    from .. import mu_calibration as M
 
     t, Z, valid, Uin = log_arrays(log)
     dt = float(np.median(np.diff(t)))
@@ -170,7 +168,7 @@ def evidence_tau(rows: list[dict[str, Any]], n_boot: int = 2000) -> dict[str, fl
 
 
 def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
-    from .. import mu_calibration as M
+    from benchmarks.experiments import mu_calibration as M
 
     res: dict[str, Any] = {"n_series": len(rows)}
     if not rows:
@@ -191,8 +189,8 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    from ..mu_calibration import MANEUVERS
-    from ..runner import positive_int_arg
+    from benchmarks.experiments.mu_calibration import MANEUVERS
+    from benchmarks.harness.runner import positive_int_arg
 
     ap = argparse.ArgumentParser(prog="python -m benchmarks.diagnostics.force_error_correlation")
     ap.add_argument("--seed", type=int, default=0, help="the calibration grid's seed (default 0)")

@@ -30,10 +30,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     if not a.tolerance >= 0.0:
         ap.error(f"--tolerance = {a.tolerance}: must be >= 0")
     import friction_env as fe
+    from benchmarks.experiments.mu_tracking import cases
+    from benchmarks.harness._est import metrics, run_case
     from friction_env.estimation import ENV_MU_DEFAULTS, MuIdConfig
-
-    from .._est import metrics, run_case
-    from ..mu_tracking import cases
 
     all_cases = cases()
     names = [c["case"] for c in all_cases]

@@ -24,13 +24,12 @@ from typing import Any
 import numpy as np
 
 from agents.following import IDM, BrakeRatioLogic, Gipps, StraightLineStop, TimeGapACC
+from benchmarks.harness._common import machine, plots_dir, pyplot, write_json
+from benchmarks.harness.runner import add_runner_options
 from friction_env.envs.following import SCENARIOS, FollowingEpisodeStats, FollowingVectorEnv
 from friction_env.estimation import decision as dec
 from friction_env.road import DistancePatchRoad
 from friction_env.surfaces import get_surface
-
-from ._common import machine, plots_dir, pyplot, write_json
-from .runner import add_runner_options
 
 #: the benchmark's surfaces: library surfaces named by their cited peak mu, a plain mu 0.5 (the STI
 #: tyre at that peak: the library has no surface near 0.5) and a dry -> ice patch met first by the lead
@@ -387,7 +386,7 @@ def cell_task(scenario: str, surface: str, agent: str, obs_mode: str, seeds: lis
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """The benchmark over :func:`grid`'s cells, each one task of :func:`benchmarks.runner.run_tasks`
     (``args.backend`` / ``workers`` / ``ray_address``; default in-process)."""
-    from .runner import Task, run_tasks, task_records
+    from benchmarks.harness.runner import Task, run_tasks, task_records
 
     t0 = time.perf_counter()
     g = grid(args)
@@ -425,7 +424,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                     params["policy"] = path
                     if trust:
                         params["trust_pickle"] = True
-                tasks.append(Task("benchmarks.following:cell_task", params,
+                tasks.append(Task("benchmarks.experiments.following:cell_task", params,
                                   (("scenario", sc), ("surface", sf), ("agent", ag), ("obs_mode", m))))
     df = run_tasks(tasks, backend=getattr(args, "backend", "local"), workers=getattr(args, "workers", None),
                    ray_address=getattr(args, "ray_address", None), progress=getattr(args, "progress", True))

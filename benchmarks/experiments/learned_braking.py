@@ -31,8 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from ._common import machine, plots_dir, pyplot, write_json
-from .runner import add_runner_options
+from benchmarks.harness._common import machine, plots_dir, pyplot, write_json
+from benchmarks.harness.runner import add_runner_options
 
 MPH55 = 55 * 0.44704
 FIG14_MU = (0.3, 0.5, 0.85)
@@ -205,7 +205,7 @@ def grid_tasks(policies: list[str], names: list[str], seeds: int, grid: dict[str
     """The benchmark's episodes as runner tasks, in the order of its records: the Fig. 14 cells
     (mu x system x seed), the sweep (mu x v0 x system, seed 0), the held-out cases (case x system
     x seed). Key: (figure, case, system, mu, v0_mps, seed)."""
-    from .runner import Task
+    from benchmarks.harness.runner import Task
 
     out = []
 
@@ -219,7 +219,7 @@ def grid_tasks(policies: list[str], names: list[str], seeds: int, grid: dict[str
             prm["mu"] = mu
         if trust_pickle:
             prm["trust_pickle"] = True
-        out.append(Task("benchmarks.learned_braking:episode_task", prm, key))
+        out.append(Task("benchmarks.experiments.learned_braking:episode_task", prm, key))
 
     for mu in FIG14_MU:
         for name in names:
@@ -256,8 +256,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     / ``ray_address``; default in-process) over :func:`grid_of`'s grid; the records in the order of
     :func:`grid_tasks`."""
     from agents.learned import available
-
-    from .runner import run_tasks, task_records
+    from benchmarks.harness.runner import run_tasks, task_records
 
     g, seeds = grid_of(args)
     t0 = time.perf_counter()

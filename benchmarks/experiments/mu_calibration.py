@@ -33,8 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from ._common import machine, plots_dir, pyplot, write_json
-from .runner import add_runner_options
+from benchmarks.harness._common import machine, plots_dir, pyplot, write_json
+from benchmarks.harness.runner import add_runner_options
 
 GOALS = {"coverage_90": (">=", 0.85), "confidently_wrong_fraction": ("<=", 0.01),
          "dangerously_high_fraction": ("<=", 0.005), "median_interval_width_matched": ("<=", 0.15),
@@ -256,13 +256,14 @@ def n_runs(args: argparse.Namespace) -> int:
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Every run as one :func:`benchmarks.runner.run_tasks` task (``args.backend`` / ``workers`` /
     ``ray_address``; default in-process)."""
-    from .runner import Task, run_tasks, task_records
+    from benchmarks.harness.runner import Task, run_tasks, task_records
 
     t0 = time.perf_counter()
     seed = int(getattr(args, "seed", 0) or 0)
     nr = n_runs(args)
     runs = [draw_run(k, seed) for k in range(nr)]
-    tasks = [Task("benchmarks.mu_calibration:run_task", {"k": k, "seed": seed}, (("run", k),)) for k in range(nr)]
+    tasks = [Task("benchmarks.experiments.mu_calibration:run_task", {"k": k, "seed": seed}, (("run", k),))
+             for k in range(nr)]
     df = run_tasks(tasks, backend=getattr(args, "backend", "local"), workers=getattr(args, "workers", None),
                    ray_address=getattr(args, "ray_address", None), progress=getattr(args, "progress", True))
     records: dict[str, list[dict[str, Any]]] = {k: [] for k in ESTIMATORS}

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from ._common import machine, plots_dir, pyplot, write_json
+from benchmarks.harness._common import machine, plots_dir, pyplot, write_json
 
 WHEELS = ("fl", "fr", "rl", "rr")
 

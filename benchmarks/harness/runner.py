@@ -249,9 +249,21 @@ def _key_of(key: Sequence[tuple[str, Any]]) -> tuple:
     return tuple(out)
 
 
+def stable_fn(fn: str) -> str:
+    """``fn`` under the name it had before the benchmarks were split into ``benchmarks.experiments``
+    and ``benchmarks.harness`` (``benchmarks.experiments.highway:episode`` -> ``benchmarks.highway:episode``,
+    both importable): the name :func:`task_id` hashes, so the ids of tables written before the move,
+    and of tasks naming the old paths, stay the same."""
+    for sub in ("benchmarks.experiments.", "benchmarks.harness."):
+        if fn.startswith(sub):
+            return "benchmarks." + fn[len(sub):]
+    return fn
+
+
 def task_id(task: Task) -> str:
-    """A hash of the task's fn and params: a resumed table must have been made by the same tasks."""
-    blob = json.dumps([task.fn, task.params], sort_keys=True, default=repr)
+    """A hash of the task's fn (its :func:`stable_fn` name) and params: a resumed table must have been
+    made by the same tasks."""
+    blob = json.dumps([stable_fn(task.fn), task.params], sort_keys=True, default=repr)
     return hashlib.sha1(blob.encode()).hexdigest()[:16]
 
 

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from .runner import (
+from benchmarks.harness.runner import (
     RUNNER_COLUMNS,
     RunInterrupted,
     RunnerOptionWarning,
@@ -91,7 +91,7 @@ class Adapter:
 ADAPTERS: dict[str, Adapter] = {}
 #: env id -> the module that registers its adapter (imported on first use of that env id):
 #: benchmarks/highway.py registers Highway-v0's at import time.
-ADAPTER_MODULES: dict[str, str] = {"friction_env/Highway-v0": "benchmarks.highway"}
+ADAPTER_MODULES: dict[str, str] = {"friction_env/Highway-v0": "benchmarks.experiments.highway"}
 #: columns the sweep adds beside the grid keys (a grid key or metric must not use them)
 SWEEP_COLUMNS = ("agent", "seed")
 SPEC_KEYS = {"sweep": ("env", "agents", "seeds", "metrics", "name", "description"), "config": None, "grid": None}
@@ -325,7 +325,7 @@ def tasks(spec: Spec) -> list[Task]:
         for a in spec.agents:
             cfg = episode_config(spec, ad, point, a)
             for s in spec.seeds:
-                out.append(Task("benchmarks.sweep:run_episode",
+                out.append(Task("benchmarks.harness.sweep:run_episode",
                                 {"env_id": spec.env, "config": cfg, "agent": a, "seed": s,
                                  "metrics": list(spec.metrics)},
                                 (*point.items(), ("agent", a), ("seed", s))))
@@ -385,13 +385,13 @@ BRAKING_METRICS = ("stopping_distance_m", "path_length_m", "stop_time_s", "stopp
 
 
 def _braking_agent(name: str) -> Any:
-    from .stopping_distance import systems
+    from benchmarks.experiments.stopping_distance import systems
 
     return next(agent for n, agent, _kw in systems() if n == name)
 
 
 def _braking_agent_config() -> dict[str, dict[str, Any]]:
-    from .stopping_distance import systems
+    from benchmarks.experiments.stopping_distance import systems
 
     return {n: dict(kw) for n, _a, kw in systems()}
 
@@ -404,8 +404,7 @@ def braking_episode(config: dict[str, Any], agent: Any, seed: int) -> dict[str, 
 
     import friction_env  # noqa: F401 - registers the envs
     from agents.braking import run_episode as run
-
-    from .stopping_distance import _mean_while_moving
+    from benchmarks.experiments.stopping_distance import _mean_while_moving
 
     env = gym.make("friction_env/Braking-v0", **config)
     r = run(env, agent, seed=seed)
@@ -430,7 +429,7 @@ FOLLOWING_METRICS = ("collided", "impact_speed_mps", "min_ttc_s", "ttc_exposure_
 
 
 def _following_agent(name: str) -> Any:
-    from .following import AGENTS
+    from benchmarks.experiments.following import AGENTS
 
     return AGENTS[name]()
 
@@ -439,9 +438,8 @@ def following_episode(config: dict[str, Any], agent: Any, seed: int) -> dict[str
     """One Following-v0 episode, measured as benchmarks.following measures a cell (Euro NCAP end
     of test for the CCR scenarios); ``mu`` is the case's mu (the lowest peak mu the feasibility
     reference drove on)."""
+    from benchmarks.experiments.following import run_cell
     from friction_env.envs.following import FollowingVectorEnv
-
-    from .following import run_cell
 
     env = FollowingVectorEnv(num_envs=1, **config)
     recs, _ = run_cell(env, agent, str(config.get("scenario", "custom")), {}, "", str(env.config.obs_mode), [seed])
@@ -449,20 +447,19 @@ def following_episode(config: dict[str, Any], agent: Any, seed: int) -> dict[str
 
 
 def _register_builtin() -> None:
+    from benchmarks.experiments.following import AGENTS as FOLLOWING_AGENTS
+    from benchmarks.experiments.stopping_distance import systems
     from friction_env.envs.braking import BrakingConfig
     from friction_env.envs.following import FollowingConfig
 
-    from .following import AGENTS as FOLLOWING_AGENTS
-    from .stopping_distance import systems
-
     names = [n for n, _a, _kw in systems()]
     register_adapter("friction_env/Braking-v0", {n: functools.partial(_braking_agent, n) for n in names},
-                     "benchmarks.sweep:braking_episode", BRAKING_METRICS, BrakingConfig,
+                     "benchmarks.harness.sweep:braking_episode", BRAKING_METRICS, BrakingConfig,
                      agent_config=_braking_agent_config(),
                      description="the report's braking systems (benchmarks.stopping_distance.systems)")
     register_adapter("friction_env/Following-v0",
                      {n: functools.partial(_following_agent, n) for n in FOLLOWING_AGENTS},
-                     "benchmarks.sweep:following_episode", FOLLOWING_METRICS, FollowingConfig,
+                     "benchmarks.harness.sweep:following_episode", FOLLOWING_METRICS, FollowingConfig,
                      description="the rule-based following agents (benchmarks.following.AGENTS)")
 
 
@@ -500,9 +497,9 @@ def scaling(spec: Spec, *, noop_tasks: int = 200, ray_workers: int = 2, with_ray
         slopes, startups = [], []
         for _ in range(repeats):
             w1 = timed(label, "no-op", n1,
-                       tasks=[Task("benchmarks.runner:noop", {"i": i}, (("i", i),)) for i in range(n1)], **kw)
+                       tasks=[Task("benchmarks.harness.runner:noop", {"i": i}, (("i", i),)) for i in range(n1)], **kw)
             w2 = timed(label, "no-op", n2,
-                       tasks=[Task("benchmarks.runner:noop", {"i": i}, (("i", i),)) for i in range(n2)], **kw)
+                       tasks=[Task("benchmarks.harness.runner:noop", {"i": i}, (("i", i),)) for i in range(n2)], **kw)
             slopes.append((w2 - w1) / (n2 - n1))
             startups.append(w1 - slopes[-1] * n1)
         ms = [1000 * x for x in slopes]
@@ -530,7 +527,7 @@ def scaling(spec: Spec, *, noop_tasks: int = 200, ray_workers: int = 2, with_ray
         out.append({"what": "ray.init", "backend": f"ray, {ray_workers} CPUs", "wall_s": start})
         print(f"ray.init of a local cluster: {start:.2f} s", flush=True)
         try:
-            run_tasks([Task("benchmarks.runner:noop", {"i": i}, (("i", i),)) for i in range(20)], backend="ray",
+            run_tasks([Task("benchmarks.harness.runner:noop", {"i": i}, (("i", i),)) for i in range(20)], backend="ray",
                       progress=False)  # start the workers
             overhead(f"ray, {ray_workers} CPUs (running)", backend="ray")
             timed(f"ray, {ray_workers} CPUs (running, warm)", "episodes", len(ts), tasks=ts, backend="ray")
@@ -583,7 +580,7 @@ def _run(args: argparse.Namespace) -> Any:
         if args.out:
             p = pathlib.Path(args.out)
             p.mkdir(parents=True, exist_ok=True)
-            from ._common import machine
+            from benchmarks.harness._common import machine
 
             (p / "scaling.json").write_text(json.dumps({"machine": machine(), "spec": args.spec, "rows": res},
                                                        indent=2) + "\n")

@@ -9,8 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from ._common import machine, plots_dir, pyplot, write_json
-from ._est import metrics, plot_case, run_case
+from benchmarks.harness._common import machine, plots_dir, pyplot, write_json
+from benchmarks.harness._est import metrics, plot_case, run_case
 
 REPORT = {
     "fig2": "each mu step followed 'nearly instantly'; converges to the two hypotheses around mu",

@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from ._common import machine, plots_dir, pyplot, write_json
+from benchmarks.harness._common import machine, plots_dir, pyplot, write_json
 
 MPH = 0.44704
 REPORT = {"max_prediction_error_m": 0.93, "br_mu0.3_dx75": (0.77, 1.05), "br_mu0.3_large_gap": (0.46, 0.63)}

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from ._common import machine, write_json
+from benchmarks.harness._common import machine, write_json
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:

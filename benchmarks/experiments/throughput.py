@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from ._common import best_of, machine, write_json
+from benchmarks.harness._common import best_of, machine, write_json
 
 
 def _truth_rtf(maneuver: dict[str, Any], duration_s: float) -> dict[str, float]:
@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     t_fig2 = _truth_rtf(fig2, duration)
     t_straight = _truth_rtf(straight, duration)
     cr = _commonroad_rtf(duration, -4.0)
-    from . import estimation_timing
+    from benchmarks.experiments import estimation_timing
 
     est = estimation_timing.measure()
     res.update(est)
@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
           f"({est['machine_peak_gflops_1thread']:.1f} GFLOP/s, one thread) would take "
           f"{est['report_flop_at_machine_peak_us']:.1f} us")
     print(f"one hour of 40 Hz log offline: {est['offline_one_hour_40hz_s']:.2f} s (floor 10 s)")
-    from . import env_timing
+    from benchmarks.experiments import env_timing
 
     envt = env_timing.measure()
     res.update(envt)

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from .compare_records import export
+from benchmarks.harness.compare_records import export
 
 RATE = ("*per_s*", "*realtime_factor*")
 TIME = ("*_us", "*_us_*", "*_ms", "*_ms_*", "*wall_s", "*offline_one_hour_40hz_s")

@@ -20,10 +20,9 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.harness._common import machine, plots_dir, pyplot, write_json
+from benchmarks.harness.runner import add_runner_options
 from friction_env.params import G_MPS2
-
-from ._common import machine, plots_dir, pyplot, write_json
-from .runner import add_runner_options
 
 MPH55 = 55 * 0.44704
 #: the report's estimator (eqs. 4-7, 13 hypotheses 0.25-0.85, fixed P): the reproduction figures use it;
@@ -111,7 +110,7 @@ def rollout_task(system: str, figure: str, mu: Any, v0: float, tb: float = 12000
 
 def grid_tasks(g: dict[str, Any]) -> list[Any]:
     """The benchmark's episodes as runner tasks, in the order of the report's figures."""
-    from .runner import Task
+    from benchmarks.harness.runner import Task
 
     out = []
 
@@ -119,7 +118,7 @@ def grid_tasks(g: dict[str, Any]) -> list[Any]:
         pct = kw.get("pct", 100.0)
         key = (("figure", figure), ("system", system), ("mu", mu), ("v0_mps", v0), ("steer_rad", kw.get("steer", 0.0)),
                ("setpoint_pct", pct if system.startswith("pid") else None), ("seed", kw.get("seed", 0)))
-        out.append(Task("benchmarks.stopping_distance:rollout_task",
+        out.append(Task("benchmarks.experiments.stopping_distance:rollout_task",
                         {"system": system, "figure": figure, "mu": mu, "v0": v0, **kw}, key))
 
     names = [(n, k) for n, _a, k in systems()]
@@ -163,7 +162,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     ``workers`` / ``ray_address``; default in-process), FULL_GRID when ``args.full`` (the CLI's
     default) else QUICK_GRID. The Fig. 15 / 16 paths of the plots are rerun in this process
     (deterministic: the same rollouts)."""
-    from .runner import run_tasks, task_records
+    from benchmarks.harness.runner import run_tasks, task_records
 
     g = FULL_GRID if getattr(args, "full", False) else QUICK_GRID
     tasks = grid_tasks(g)
@@ -208,8 +207,7 @@ def learned_section(args: argparse.Namespace) -> dict[str, Any] | None:
     if not getattr(args, "learned", True):
         return None
     from agents.learned import available
-
-    from . import learned_braking
+    from benchmarks.experiments import learned_braking
 
     policies = list(getattr(args, "policy", None) or []) or [n for n in available() if n.startswith("braking-")]
     if not policies:

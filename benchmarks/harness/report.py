@@ -35,9 +35,9 @@ import traceback
 from dataclasses import dataclass, field
 from typing import Any
 
-from . import report_render as R
-from . import report_summary as S
-from ._common import machine_line
+from benchmarks.harness import report_render as R
+from benchmarks.harness import report_summary as S
+from benchmarks.harness._common import machine_line
 
 #: the report's budget for the default (quick) run on the project's 2-core machine [s]
 QUICK_BUDGET_S = 600.0
@@ -64,13 +64,14 @@ class Part:
 
     @property
     def module_name(self) -> str:
-        return self.module or f"benchmarks.{self.name}"
+        return self.module or f"benchmarks.experiments.{self.name}"
 
     @property
     def cli_name(self) -> str:
         """The ``python -m benchmarks <name>`` subcommand that runs it."""
         m = self.module_name
-        return m.split(".", 1)[1] if m.startswith("benchmarks.") and m.count(".") == 1 else self.name
+        pre = "benchmarks.experiments."
+        return m[len(pre):] if m.startswith(pre) and "." not in m[len(pre):] else self.name
 
 
 #: the report's parts, in page order; a new benchmark is one entry (no renderer: the generic one)
@@ -85,7 +86,7 @@ PARTS: list[Part] = [
          R.render_following),
     Part("highway", "Highway traffic: Highway-v0 (friction-limited traffic, the estimator-in-the-loop ego)"),
     Part("highway_braking_lead", "Highway traffic with a braking lead: what estimation costs in safety",
-         module="benchmarks.highway", options={"lead_brake_s": 15.0}),
+         module="benchmarks.experiments.highway", options={"lead_brake_s": 15.0}),
     Part("mu_calibration", "Friction-estimate calibration", R.render_mu_calibration),
     Part("throughput", "Throughput", R.render_throughput),
 ]
@@ -210,7 +211,7 @@ def _git(*cmd: str) -> str | None:
 
 
 def run_info() -> dict[str, Any]:
-    from ._common import machine
+    from benchmarks.harness._common import machine
 
     commit = _git("rev-parse", "HEAD")
     dirty = _git("status", "--porcelain", "--untracked-files=no")
@@ -243,7 +244,7 @@ class _Heartbeat:
         self._thread = threading.Thread(target=self._beat, name=f"report heartbeat: {label}", daemon=True)
 
     def _beat(self) -> None:
-        from .runner import bar_active
+        from benchmarks.harness.runner import bar_active
 
         t0 = time.perf_counter()
         wait = HEARTBEAT_FIRST_S
@@ -259,7 +260,7 @@ class _Heartbeat:
                 return
 
     def __enter__(self) -> _Heartbeat:
-        from .runner import progress_label
+        from benchmarks.harness.runner import progress_label
 
         self._label = progress_label(self.label)
         self._label.__enter__()
@@ -273,7 +274,7 @@ class _Heartbeat:
 
 
 def _strict(obj: Any) -> Any:
-    from ._common import _default, _finite
+    from benchmarks.harness._common import _default, _finite
 
     return json.loads(json.dumps(_finite(obj), default=_default, allow_nan=False))
 
@@ -468,7 +469,7 @@ def _select(parts: list[Part], only: str | None) -> list[Part]:
 
 
 def run(args: argparse.Namespace, parts: list[Part] | None = None) -> int:
-    from .runner import TableError, writable_dir
+    from benchmarks.harness.runner import TableError, writable_dir
 
     out = pathlib.Path(args.out)
     try:  # before any part runs: --out a file, under a file, or not writable is one line, exit 2

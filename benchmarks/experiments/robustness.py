@@ -9,8 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from ._common import machine, plots_dir, pyplot, write_json
-from ._est import metrics, plot_case, run_case
+from benchmarks.harness._common import machine, plots_dir, pyplot, write_json
+from benchmarks.harness._est import metrics, plot_case, run_case
 
 REPORT = ("longitudinal forces tracked, lateral forces modestly biased; mu error up to 0.15 without a static "
           "load sensor, within one hypothesis (0.05) with it; worst case 0.10 quoted in the summary")

@@ -216,7 +216,7 @@ def offline_cli_timing(hours: float = 1.0, outputs: tuple[str, ...] = ("csv", "p
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    from ._common import machine, write_json
+    from benchmarks.harness._common import machine, write_json
 
     ap = argparse.ArgumentParser(prog="python -m benchmarks.estimation_timing", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -273,7 +273,7 @@ def _commit() -> str:
 
 def write_page(path: str, res: dict[str, Any]) -> None:
     """The offline CLI's cost as a results page (generated: do not edit by hand)."""
-    from ._common import machine_line
+    from benchmarks.harness._common import machine_line
 
     r, g, m = res["offline_cli"], res["offline_cli"]["gap"], res["machine"]
     rows = []

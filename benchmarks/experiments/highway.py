@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from ._common import machine, plots_dir, pyplot, write_json
-from .runner import Task, add_runner_options, run_tasks
+from benchmarks.harness._common import machine, plots_dir, pyplot, write_json
+from benchmarks.harness.runner import Task, add_runner_options, run_tasks
 
 ENV_ID = "friction_env/Highway-v0"
 #: surfaces: a library surface across all lanes, a stretch across all lanes, a stretch in one lane
@@ -141,10 +141,10 @@ def sweep_episode(config: dict[str, Any], agent: Any, seed: int) -> dict[str, An
 
 
 def _register() -> None:
-    from .sweep import register_adapter
+    from benchmarks.harness.sweep import register_adapter
 
     factories: dict[str, Any] = {a: functools.partial(make_agent, a) for a in AGENTS}
-    register_adapter(ENV_ID, factories, "benchmarks.highway:sweep_episode",
+    register_adapter(ENV_ID, factories, "benchmarks.experiments.highway:sweep_episode",
                      METRICS, check_sweep_config, config_keys=SWEEP_CONFIG_KEYS,
                      description="highway-env traffic around the 8-DOF ego (LaneAccelAction, 5 Hz policy)")
 
@@ -235,7 +235,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     if lead_brake is not None and not 0.0 < float(lead_brake) < duration:
         raise ValueError(f"--lead-brake-s = {lead_brake!r}: must lie in (0, --duration-s = {duration:g})")
     extra = {} if lead_brake is None else {"lead_brake_s": float(lead_brake)}
-    tasks = [Task("benchmarks.highway:episode",
+    tasks = [Task("benchmarks.experiments.highway:episode",
                   {"surface": s, "agent": a, "obs_mode": m, "seed": k, "duration_s": duration, **extra},
                   (("surface", s), ("agent", a), ("obs_mode", m), ("seed", k)))
              for s in surfaces for a in agents for m in modes for k in seeds]

@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 #: the report parts recorded by default (throughput: timings only)
 DEFAULT_PARTS = ("vehicle_core", "mu_tracking", "robustness", "decision_params", "stopping_distance", "following",
                  "highway", "highway_braking_lead", "mu_calibration")

@@ -1,0 +1,1 @@
+"""The machinery that runs, records and compares the experiments (see :mod:`benchmarks`)."""
