@@ -6,6 +6,8 @@ import argparse
 import importlib
 import sys
 
+from friction_env._validate import ConfigError
+
 SUBCOMMANDS = ["throughput", "vehicle_core", "mu_tracking", "robustness", "decision_params", "stopping_distance",
                "soak", "mu_calibration", "following", "learned_braking", "report", "sweep", "highway"]
 #: the subcommands that are machinery (benchmarks.harness); the others are experiments
@@ -25,6 +27,9 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         args.func(args)
+    except ConfigError as exc:  # a bad option value: one line naming it, exit 2 (as argparse's own errors)
+        print(f"python -m benchmarks {args.command}: {exc}", file=sys.stderr, flush=True)
+        raise SystemExit(2) from None
     except KeyboardInterrupt:  # a subcommand that has no line of its own for Ctrl-C: one line, no traceback
         print(f"python -m benchmarks {args.command}: interrupted (Ctrl-C)", file=sys.stderr, flush=True)
         raise SystemExit(130) from None

@@ -5,17 +5,33 @@ its prediction error against simulated controlled (PID/ideal) stops, and the bra
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from benchmarks.harness._common import machine, plots_dir, pyplot, write_json
+from benchmarks.harness.config import check_path, from_args, option
+
+
+@dataclass(frozen=True)
+class Config:
+    """Stopping distance, its prediction error and the brake ratio (Fig. 17).
+
+    ``json``: the result file, ``plots``: the figures' folder (None: neither is written)."""
+
+    json: str | None = option(None, "--json")
+    plots: str | None = option(None, "--plots")
+
+    def __post_init__(self) -> None:
+        check_path(self, "json", "plots")
+
 
 MPH = 0.44704
 REPORT = {"max_prediction_error_m": 0.93, "br_mu0.3_dx75": (0.77, 1.05), "br_mu0.3_large_gap": (0.46, 0.63)}
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
+def run_experiment(cfg: Config) -> dict[str, Any]:
     from agents.slip_control import controlled_stop
     from friction_env.estimation import decision as dec
 
@@ -52,7 +68,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     res = {"machine": machine(), "stopping_distance_curves": curves, "controlled_stops": stops,
            "max_prediction_error_m": max_err, "brake_ratio_mu0.3": br, "report": REPORT,
            "report_implied_decel_mps2": d_implied}
-    p = plots_dir(args)
+    p = plots_dir(cfg)
     if p is not None:
         plt = pyplot()
         fig, ax = plt.subplots(1, 2, figsize=(12, 5))
@@ -79,7 +95,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         fig.savefig(out, dpi=100)
         plt.close(fig)
         res["figures"] = [str(out)]
-    write_json(args.json, res)
+    write_json(cfg.json, res)
     return res
 
 
@@ -88,3 +104,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json")
     p.add_argument("--plots")
     p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """The command line's entry: :func:`run_experiment` with the config of ``args``."""
+    return run_experiment(from_args(Config, args))

@@ -7,8 +7,8 @@ physical-feasibility reference of each case. Figures: CCRb on wet asphalt in the
 modes; collision rate and impact speed by surface and agent; the Fig. 17b rollouts.
 
 Grids (docs/sweeps.md): the CLI runs FULL_GRID by default (11 scenarios x 6 surfaces x 4 agents x
-4 obs modes x 5 seeds = 5280 episodes, 8-15 min on one core); ``--quick``, or a namespace whose
-``full`` is False or absent (the report), runs QUICK_GRID: ccrs, ccrm, ccrb_d2_g12, ccrb_d6_g12 x
+4 obs modes x 5 seeds = 5280 episodes, 8-15 min on one core); ``--quick``, or a config whose
+``full`` is False (the report's), runs QUICK_GRID: ccrs, ccrm, ccrb_d2_g12, ccrb_d6_g12 x
 wet_asphalt, snow x every agent x every obs mode x 2 seeds = 256 episodes (128 cells), plus
 Fig. 17b (2 seeds). Each cell is one task of :func:`benchmarks.runner.run_tasks`
 (``--backend/--workers/--ray-address``; default in-process).
@@ -19,12 +19,22 @@ from __future__ import annotations
 import argparse
 import functools
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from agents.following import IDM, BrakeRatioLogic, Gipps, StraightLineStop, TimeGapACC
 from benchmarks.harness._common import machine, plots_dir, pyplot, write_json
+from benchmarks.harness.config import (
+    RunnerConfig,
+    check_bool,
+    check_int,
+    check_path,
+    check_strings,
+    from_args,
+    option,
+)
 from benchmarks.harness.runner import add_runner_options
 from friction_env.envs.following import SCENARIOS, FollowingEpisodeStats, FollowingVectorEnv
 from friction_env.estimation import decision as dec
@@ -52,6 +62,37 @@ NCAP_CCRM = {80: ((50, 35, 20, 5), _PTS4), 75: ((45, 30, 15, 5), _PTS4), 70: ((4
              65: ((35, 25, 15, 5), _PTS4), 60: ((35, 25, 15, 5), _PTS4), 55: ((25, 15, 5), _PTS4[1:]),
              50: ((25, 15, 5), _PTS4[1:]), 45: ((15, 5), (0.5, 1.0)), 40: ((15, 5), (0.5, 1.0)),
              35: ((5,), (1.0,)), 30: ((5,), (1.0,))}
+
+
+@dataclass(frozen=True)
+class Config(RunnerConfig):
+    """The car-following benchmark: FULL_GRID when ``full`` (the default), else QUICK_GRID; a
+    ``scenarios`` / ``surfaces`` / ``agents`` / ``obs_modes`` (comma-separated) or ``seeds`` given
+    replaces that dimension; seeds from ``seed``; ``policy``: learned policies run beside the agents
+    (on ``policy_obs_modes``, default the obs modes); ``no_fig17b`` skips Fig. 17b; ``json`` /
+    ``plots``: the result file and the figures' folder (None: not written)."""
+
+    seeds: int | None = option(None, "--seeds")
+    seed: int = option(0, "--seed")
+    scenarios: str | None = option(None, "--scenarios")
+    surfaces: str | None = option(None, "--surfaces")
+    agents: str | None = option(None, "--agents")
+    obs_modes: str | None = option(None, "--obs-modes")
+    no_fig17b: bool = option(False, "--no-fig17b", "store_true")
+    policy: tuple[str, ...] = option((), "--policy", "append")
+    trust_pickle: bool = option(False, "--trust-pickle", "store_true")
+    policy_obs_modes: str | None = option(None, "--policy-obs-modes")
+    full: bool = option(True, "--quick", "store_false")
+    json: str | None = option(None, "--json")
+    plots: str | None = option(None, "--plots")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_int(self, "seeds", 1, optional=True, todo="omit it for the grid's seeds")
+        check_int(self, "seed", 0)
+        check_path(self, "scenarios", "surfaces", "agents", "obs_modes", "policy_obs_modes", "json", "plots")
+        check_bool(self, "no_fig17b", "trust_pickle", "full")
+        check_strings(self, "policy")
 
 
 def parse_scenario(spec: str) -> tuple[str, dict[str, Any]]:
@@ -338,7 +379,7 @@ def fig17b(seeds: list[int]) -> list[dict[str, Any]]:
 #: 4 agents x 4 obs modes x 5 seeds = 5280 episodes, 8-15 min on one core)
 FULL_GRID: dict[str, Any] = {"scenarios": SCENARIO_SET, "surfaces": SURFACES, "agents": tuple(AGENTS),
                              "obs_modes": OBS_MODES, "seeds": 5}
-#: the quick grid (the report's default, ``args.full`` False; the CLI's ``--quick``): the Euro NCAP
+#: the quick grid (the report's default, ``cfg.full`` False; the CLI's ``--quick``): the Euro NCAP
 #: CCRs / CCRm / CCRb cases (the CCRb wet-asphalt figure's cell included) on wet asphalt and snow,
 #: every agent and obs mode, 2 seeds: 4 x 2 x 4 x 4 x 2 = 256 episodes, plus Fig. 17b (about 1 min)
 QUICK_GRID: dict[str, Any] = {"scenarios": ("ccrs", "ccrm", "ccrb_d2_g12", "ccrb_d6_g12"),
@@ -352,18 +393,18 @@ RECORD_COLUMNS = ("scenario", "surface", "surface_mu", "mu", "ego_min_mu", "agen
 SERIES_CELL = ("ccrb_d6_g12", "wet_asphalt", "brake_ratio_logic")  #: the cell whose car-0 series is plotted
 
 
-def grid(args: argparse.Namespace) -> dict[str, Any]:
-    """The run's grid: FULL_GRID when ``args.full`` (the CLI's default), else QUICK_GRID; a
+def grid(cfg: Config) -> dict[str, Any]:
+    """The run's grid: FULL_GRID when ``cfg.full`` (the CLI's default), else QUICK_GRID; a
     ``--scenarios`` / ``--surfaces`` / ``--agents`` / ``--obs-modes`` / ``--seeds`` option given
     replaces that dimension."""
-    g = dict(FULL_GRID if getattr(args, "full", False) else QUICK_GRID)
+    g = dict(FULL_GRID if cfg.full else QUICK_GRID)
     for opt, dim in (("scenarios", "scenarios"), ("surfaces", "surfaces"), ("agents", "agents"),
                      ("obs_modes", "obs_modes")):
-        v = getattr(args, opt, None)
+        v = getattr(cfg, opt)
         if v:
             g[dim] = tuple(v.split(","))
-    if getattr(args, "seeds", None) is not None:
-        g["seeds"] = int(args.seeds)
+    if cfg.seeds is not None:
+        g["seeds"] = int(cfg.seeds)
     return g
 
 
@@ -383,14 +424,14 @@ def cell_task(scenario: str, surface: str, agent: str, obs_mode: str, seeds: lis
     return recs
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
+def run_experiment(cfg: Config) -> dict[str, Any]:
     """The benchmark over :func:`grid`'s cells, each one task of :func:`benchmarks.runner.run_tasks`
-    (``args.backend`` / ``workers`` / ``ray_address``; default in-process)."""
+    (``cfg.backend`` / ``workers`` / ``ray_address``; default in-process)."""
     from benchmarks.harness.runner import Task, run_tasks, task_records
 
     t0 = time.perf_counter()
-    g = grid(args)
-    first_seed = int(getattr(args, "seed", 0) or 0)
+    g = grid(cfg)
+    first_seed = int(cfg.seed or 0)
     seeds = list(range(first_seed, first_seed + g["seeds"]))
     scen, surfs, agents, modes = list(g["scenarios"]), list(g["surfaces"]), list(g["agents"]), list(g["obs_modes"])
     unknown = [a for a in agents if a not in AGENTS]
@@ -400,8 +441,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                                 list(SCENARIOS)), ("--obs-modes", [v for v in modes if v not in OBS_MODES], OBS_MODES)):
         if bad:  # before any episode runs
             raise SystemExit(f"{dim}: unknown {bad}; allowed: {list(allowed)} (scenarios may take @<VUT km/h>)")
-    policies = list(getattr(args, "policy", None) or [])
-    trust = bool(getattr(args, "trust_pickle", False))
+    policies = list(cfg.policy or [])
+    trust = bool(cfg.trust_pickle)
     learned: dict[str, str] = {}
     if policies:
         import pathlib
@@ -411,7 +452,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         for name in policies:
             _learned(name, trust)
         policies = list(learned)
-    pol_modes = (getattr(args, "policy_obs_modes", None) or "").split(",") if getattr(args, "policy_obs_modes", None) \
+    pol_modes = (cfg.policy_obs_modes or "").split(",") if cfg.policy_obs_modes \
         else modes
     tasks: list[Task] = []
     for sc in scen:
@@ -426,8 +467,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                         params["trust_pickle"] = True
                 tasks.append(Task("benchmarks.experiments.following:cell_task", params,
                                   (("scenario", sc), ("surface", sf), ("agent", ag), ("obs_mode", m))))
-    df = run_tasks(tasks, backend=getattr(args, "backend", "local"), workers=getattr(args, "workers", None),
-                   ray_address=getattr(args, "ray_address", None), progress=getattr(args, "progress", True))
+    df = run_tasks(tasks, **cfg.runner_options())
     records = task_records(df, tasks, RECORD_COLUMNS)
     series: dict[str, Any] = {}
     if SERIES_CELL[0] in scen and SERIES_CELL[1] in surfs and SERIES_CELL[2] in agents:
@@ -444,12 +484,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "policies": {name: _learned(path, trust).metadata.get("command") for name, path in learned.items()},
         "learned_checks": learned_checks(records, policies) if policies else {},
         "in_distribution": IN_DISTRIBUTION, "grid": {k: list(v) if isinstance(v, tuple) else v for k, v in g.items()},
-        "full": bool(getattr(args, "full", False)),
-        "fig17b": fig17b(seeds[:2]) if not getattr(args, "no_fig17b", False) else [],
+        "full": bool(cfg.full),
+        "fig17b": fig17b(seeds[:2]) if not cfg.no_fig17b else [],
         "ccrb_wet_series": series, "records": records, "wall_s": time.perf_counter() - t0,
     }
-    write_json(args.json, out)
-    pdir = plots_dir(args)
+    write_json(cfg.json, out)
+    pdir = plots_dir(cfg)
     if pdir is not None:
         plot(out, pdir)
     _print(out)
@@ -565,3 +605,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", help="write results to this JSON file")
     p.add_argument("--plots", help="write figures to this folder")
     p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """The command line's entry: :func:`run_experiment` with the config of ``args``."""
+    return run_experiment(from_args(Config, args))

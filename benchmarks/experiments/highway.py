@@ -21,12 +21,23 @@ from __future__ import annotations
 import argparse
 import functools
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from benchmarks.harness._common import machine, plots_dir, pyplot, write_json
+from benchmarks.harness.config import (
+    RunnerConfig,
+    check_bool,
+    check_int,
+    check_number,
+    check_path,
+    from_args,
+    option,
+)
 from benchmarks.harness.runner import Task, add_runner_options, run_tasks
+from friction_env._validate import ConfigError
 
 ENV_ID = "friction_env/Highway-v0"
 #: surfaces: a library surface across all lanes, a stretch across all lanes, a stretch in one lane
@@ -38,6 +49,40 @@ ICE_FROM_M, ICE_TO_M = 400.0, 800.0  # the ego starts near x = 200 m (highway-en
 METRICS = ("crashed", "collided", "unstable", "distance_m", "time_s", "mean_speed_mps", "min_ttc_s",
            "ttc_exposure_s", "lane_changes", "mean_abs_mu_error", "mean_mu_true", "steps", "episode_wall_s",
            "lead_braking", "lead_brake_gap_m")
+
+
+@dataclass(frozen=True)
+class Config(RunnerConfig):
+    """Highway-v0 over surfaces x agents x obs modes x seeds: the full grid when ``full`` (the
+    default; 5 seeds), else the quick one (1 seed); ``surfaces`` / ``agents`` / ``obs_modes``
+    (comma-separated) replace that dimension, ``seeds`` the seed count, from ``seed``;
+    ``duration_s`` per episode; ``lead_brake_s``: the lead brakes hard this long in (None: never);
+    ``json`` / ``plots``: the result file and the figures' folder (None: not written)."""
+
+    seeds: int | None = option(None, "--seeds")
+    seed: int = option(0, "--seed")
+    surfaces: str | None = option(None, "--surfaces")
+    agents: str | None = option(None, "--agents")
+    obs_modes: str | None = option(None, "--obs-modes")
+    duration_s: float = option(40.0, "--duration-s")
+    lead_brake_s: float | None = option(None, "--lead-brake-s")
+    full: bool = option(True, "--quick", "store_false")
+    json: str | None = option(None, "--json")
+    plots: str | None = option(None, "--plots")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_int(self, "seeds", 1, optional=True, todo="omit it for the grid's seeds")
+        check_int(self, "seed", 0)
+        check_path(self, "surfaces", "agents", "obs_modes", "json", "plots")
+        check_number(self, "duration_s", 0.0, lo_open=True)
+        check_number(self, "lead_brake_s", 0.0, optional=True, lo_open=True,
+                     todo="omit it for no braking lead")
+        if self.lead_brake_s is not None and not self.lead_brake_s < self.duration_s:
+            raise ConfigError(f"highway: lead_brake_s (--lead-brake-s) = {self.lead_brake_s!r}; allowed: a time "
+                              f"in (0, duration_s = {self.duration_s:g}) (--duration-s); brake within the episode "
+                              "or omit it")
+        check_bool(self, "full")
 
 
 def road_for(surface: str) -> Any:
@@ -209,14 +254,14 @@ def cost_of_estimation(summary: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def grid(args: argparse.Namespace) -> tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...], list[int]]:
-    full = bool(getattr(args, "full", False))  # a namespace without ``full`` runs the quick grid (the CLI: full)
-    surfaces = tuple(args.surfaces.split(",")) if getattr(args, "surfaces", None) else (
+def grid(cfg: Config) -> tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...], list[int]]:
+    full = bool(cfg.full)
+    surfaces = tuple(cfg.surfaces.split(",")) if cfg.surfaces else (
         SURFACES if full else QUICK_SURFACES)
-    agents = tuple(args.agents.split(",")) if getattr(args, "agents", None) else AGENTS
-    modes = tuple(args.obs_modes.split(",")) if getattr(args, "obs_modes", None) else OBS_MODES
-    n_seeds = int(getattr(args, "seeds", None) or (5 if full else 1))
-    seeds = list(range(int(getattr(args, "seed", 0) or 0), int(getattr(args, "seed", 0) or 0) + n_seeds))
+    agents = tuple(cfg.agents.split(",")) if cfg.agents else AGENTS
+    modes = tuple(cfg.obs_modes.split(",")) if cfg.obs_modes else OBS_MODES
+    n_seeds = int(cfg.seeds or (5 if full else 1))
+    seeds = list(range(int(cfg.seed or 0), int(cfg.seed or 0) + n_seeds))
     for s in surfaces:
         road_for(s)
     for m in modes:
@@ -228,20 +273,18 @@ def grid(args: argparse.Namespace) -> tuple[tuple[str, ...], tuple[str, ...], tu
     return surfaces, agents, modes, seeds
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
-    surfaces, agents, modes, seeds = grid(args)
-    duration = float(getattr(args, "duration_s", 40.0) or 40.0)
-    lead_brake = getattr(args, "lead_brake_s", None)
-    if lead_brake is not None and not 0.0 < float(lead_brake) < duration:
-        raise ValueError(f"--lead-brake-s = {lead_brake!r}: must lie in (0, --duration-s = {duration:g})")
+def run_experiment(cfg: Config) -> dict[str, Any]:
+    surfaces, agents, modes, seeds = grid(cfg)
+    duration = float(cfg.duration_s or 40.0)
+    lead_brake = cfg.lead_brake_s  # within (0, duration_s): Config checks it
     extra = {} if lead_brake is None else {"lead_brake_s": float(lead_brake)}
     tasks = [Task("benchmarks.experiments.highway:episode",
                   {"surface": s, "agent": a, "obs_mode": m, "seed": k, "duration_s": duration, **extra},
                   (("surface", s), ("agent", a), ("obs_mode", m), ("seed", k)))
              for s in surfaces for a in agents for m in modes for k in seeds]
     t0 = time.perf_counter()
-    df = run_tasks(tasks, backend=getattr(args, "backend", "local") or "local", workers=getattr(args, "workers", None),
-                   ray_address=getattr(args, "ray_address", None), progress=True,
+    df = run_tasks(tasks, backend=cfg.backend or "local", workers=cfg.workers,
+                   ray_address=cfg.ray_address, progress=cfg.progress,
                    metadata={"benchmark": "highway", "surfaces": surfaces, "agents": agents, "obs_modes": modes,
                              "seeds": seeds, "duration_s": duration, "lead_brake_s": lead_brake})
     wall = time.perf_counter() - t0
@@ -251,12 +294,12 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     by_agent = summarise(records, ("agent", "obs_mode"))
     out = {"machine": machine(), "wall_s": wall, "n_episodes": len(records), "failed": failed,
            "grid": {"surfaces": surfaces, "agents": agents, "obs_modes": modes, "seeds": seeds, "duration_s": duration,
-                    "full": bool(getattr(args, "full", False)), "lead_brake_s": lead_brake},
+                    "full": bool(cfg.full), "lead_brake_s": lead_brake},
            "summary": by_agent, "by_surface": summarise(records, ("surface", "agent", "obs_mode")),
            "cost_of_estimation": cost_of_estimation(by_agent), "records": records}
     _print(out)
-    write_json(getattr(args, "json", None), out)
-    folder = plots_dir(args)
+    write_json(cfg.json, out)
+    folder = plots_dir(cfg)
     if folder is not None:
         plot(out, folder)
     if failed:  # recorded in the JSON; the summaries would be over fewer episodes: not a silent success
@@ -334,3 +377,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plots", help="write figures to this folder")
     add_runner_options(p)
     p.set_defaults(func=run, full=True)
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """The command line's entry: :func:`run_experiment` with the config of ``args``."""
+    return run_experiment(from_args(Config, args))

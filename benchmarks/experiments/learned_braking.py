@@ -3,9 +3,9 @@ PID/ideal, in the env the policies were trained for (the envs' default estimator
 actions), on the Fig. 14 cells (55 mph, mu 0.3 / 0.5 / 0.85, noise seeds), the stopping-distance
 sweep (mu x speed, seed 0) and four held-out conditions (from 25 m/s, noise seeds).
 
-Grids (docs/learned-policies.md): the CLI runs FULL_GRID by default (``--full``; a namespace whose
-``full`` is True or absent): the Fig. 14 cells over 10 seeds, the sweep at mu 0.2-1.0 (step 0.1) x
-10-35 m/s (step 5), the held-out cases over 5 seeds. ``--quick`` (a namespace whose ``full`` is
+Grids (docs/learned-policies.md): the CLI runs FULL_GRID by default (``--full``; a config whose
+``full`` is True, its default): the Fig. 14 cells over 10 seeds, the sweep at mu 0.2-1.0 (step 0.1) x
+10-35 m/s (step 5), the held-out cases over 5 seeds. ``--quick`` (a config whose ``full`` is
 False: ``stopping_distance``'s ``learned`` section in the report) runs QUICK_GRID: the Fig. 14
 cells over 3 seeds, the sweep at mu 0.2-1.0 step 0.2 x 15, 25, 35 m/s, the held-out cases over 3
 seeds (seeds 0-2 hold an unstable stop of the estimated policy on the patch and on the downhill
@@ -27,11 +27,21 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from benchmarks.harness._common import machine, plots_dir, pyplot, write_json
+from benchmarks.harness.config import (
+    RunnerConfig,
+    check_bool,
+    check_int,
+    check_path,
+    check_strings,
+    from_args,
+    option,
+)
 from benchmarks.harness.runner import add_runner_options
 
 MPH55 = 55 * 0.44704
@@ -75,6 +85,30 @@ class ConstantSlip:
 #: the constant baseline's slip: the middle of the slip set-point action range (0-0.3), i.e. what
 #: an untrained Gaussian policy with zero mean commands
 CONSTANT_SLIP = 0.15
+
+
+@dataclass(frozen=True)
+class Config(RunnerConfig):
+    """The learned braking policies ``policy`` (empty: every shipped braking-* policy) beside PID/EKF
+    and PID/ideal: FULL_GRID when ``full`` (the default), else QUICK_GRID, with ``seeds`` noise seeds
+    per Fig. 14 cell (None: the grid's); ``sweep`` / ``ood``: the mu x speed sweep and the held-out
+    cases; ``json`` / ``plots``: the result file and the figures' folder (None: not written)."""
+
+    seeds: int | None = option(None, "--seeds")
+    full: bool = option(True, "--quick", "store_false")
+    policy: tuple[str, ...] = option((), "--policy", "append")
+    trust_pickle: bool = option(False, "--trust-pickle", "store_true")
+    sweep: bool = option(True, "--no-sweep", "store_false")
+    ood: bool = option(True, "--no-ood", "store_false")
+    json: str | None = option(None, "--json")
+    plots: str | None = option(None, "--plots")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_int(self, "seeds", 1, optional=True, todo="omit it for the grid's seeds")
+        check_bool(self, "full", "trust_pickle", "sweep", "ood")
+        check_strings(self, "policy")
+        check_path(self, "json", "plots")
 
 
 def _systems(policies: list[str], cross: bool = True, trust_pickle: bool = False) -> list[tuple[str, Any, Any]]:
@@ -240,36 +274,35 @@ def grid_tasks(policies: list[str], names: list[str], seeds: int, grid: dict[str
 RECORD_COLUMNS = ("figure", "case", "system", "mu", "v0_mps", "seed", "stopping_distance_m", "stable", "stopped")
 
 
-def grid_of(args: argparse.Namespace) -> tuple[dict[str, Any], int]:
-    """The namespace's grid (FULL_GRID unless ``full`` is False) and its Fig. 14 seeds (``seeds``
+def grid_of(cfg: Config) -> tuple[dict[str, Any], int]:
+    """The config's grid (FULL_GRID unless ``full`` is False) and its Fig. 14 seeds (``seeds``
     when given)."""
-    g = QUICK_GRID if getattr(args, "full", True) is False else FULL_GRID
-    seeds = getattr(args, "seeds", None)
+    g = QUICK_GRID if cfg.full is False else FULL_GRID
+    seeds = cfg.seeds
     seeds = g["seeds"] if seeds is None else int(seeds)
     if seeds < 1:
         raise SystemExit(f"--seeds = {seeds}: must be at least 1")
     return g, seeds
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
-    """Every episode as a :func:`benchmarks.runner.run_tasks` task (``args.backend`` / ``workers``
+def run_experiment(cfg: Config) -> dict[str, Any]:
+    """Every episode as a :func:`benchmarks.runner.run_tasks` task (``cfg.backend`` / ``workers``
     / ``ray_address``; default in-process) over :func:`grid_of`'s grid; the records in the order of
     :func:`grid_tasks`."""
     from agents.learned import available
     from benchmarks.harness.runner import run_tasks, task_records
 
-    g, seeds = grid_of(args)
+    g, seeds = grid_of(cfg)
     t0 = time.perf_counter()
-    policies = list(getattr(args, "policy", None) or []) or [p for p in available() if p.startswith("braking-")]
+    policies = list(cfg.policy or []) or [p for p in available() if p.startswith("braking-")]
     if not policies:
         raise SystemExit("no braking policy: none shipped (agents/policies/braking-*) and no --policy given")
-    trust = bool(getattr(args, "trust_pickle", False))
+    trust = bool(cfg.trust_pickle)
     systems = cached_systems(policies, trust)
     names = [s[0] for s in systems]
-    sweep = getattr(args, "sweep", True)
-    tasks = grid_tasks(policies, names, seeds, g, sweep=sweep, ood=getattr(args, "ood", True), trust_pickle=trust)
-    df = run_tasks(tasks, backend=getattr(args, "backend", "local"), workers=getattr(args, "workers", None),
-                   ray_address=getattr(args, "ray_address", None), progress=getattr(args, "progress", True))
+    sweep = cfg.sweep
+    tasks = grid_tasks(policies, names, seeds, g, sweep=sweep, ood=cfg.ood, trust_pickle=trust)
+    df = run_tasks(tasks, **cfg.runner_options())
     records = task_records(df, tasks, RECORD_COLUMNS)
     for r in records:  # as the records always were: a held-out case names its case, the cells do not
         if r["figure"] != "ood":
@@ -280,7 +313,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
            "seeds": seeds, "full": g is FULL_GRID,
            "grid": {"fig14_mu": list(FIG14_MU), "fig14_seeds": seeds, "sweep_mu": list(g["sweep_mu"]) if sweep else [],
                     "sweep_v0": list(g["sweep_v0"]) if sweep else [],
-                    "ood_seeds": min(seeds, OOD_MAX_SEEDS) if getattr(args, "ood", True) else 0},
+                    "ood_seeds": min(seeds, OOD_MAX_SEEDS) if cfg.ood else 0},
            "records": records, "summary": summary, "wall_s": time.perf_counter() - t0}
     for name, s in summary["fig14"].items():
         print(f"{name:28s} " + ", ".join(f"mu {mu}: {d['mean_m']:.1f} m (sd {d['sd_m']:.1f})"
@@ -292,10 +325,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         print(f"held out: {case:28s} " + ", ".join(
             f"{n} {d['mean_m']:.1f} m{'' if d['all_stable'] and d['all_stopped'] else ' (NOT all stable stops)'}"
             for n, d in rows.items()))
-    p = plots_dir(args)
+    p = plots_dir(cfg)
     if p is not None and sweep:
         plot(records, names, p, g)
-    write_json(args.json, res)
+    write_json(cfg.json, res)
     return res
 
 
@@ -401,3 +434,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plots", help="write figures to this folder")
     add_runner_options(p)
     p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """The command line's entry: :func:`run_experiment` with the config of ``args``."""
+    return run_experiment(from_args(Config, args))

@@ -18,8 +18,8 @@ on matched runs past the peak slip (any wheel's true slip at or above the true p
 median interval width and the mean absolute error of mu_hat. The true mu of a sample is the mean
 over the wheels of the truth's mu (a surface's curve peak at the current speed).
 
-Grids (docs/sweeps.md): the CLI runs FULL_RUNS = 320 runs by default; ``--quick``, or a namespace
-whose ``full`` is False or absent (the report), runs QUICK_RUNS = 160 (the first 160 of the full
+Grids (docs/sweeps.md): the CLI runs FULL_RUNS = 320 runs by default; ``--quick``, or a config
+whose ``full`` is False (the report's), runs QUICK_RUNS = 160 (the first 160 of the full
 grid's); ``--runs`` overrides both. Each run is one task of :func:`benchmarks.runner.run_tasks`
 (``--backend/--workers/--ray-address``; default in-process).
 """
@@ -29,11 +29,20 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from benchmarks.harness._common import machine, plots_dir, pyplot, write_json
+from benchmarks.harness.config import (
+    RunnerConfig,
+    check_bool,
+    check_int,
+    check_path,
+    from_args,
+    option,
+)
 from benchmarks.harness.runner import add_runner_options
 
 GOALS = {"coverage_90": (">=", 0.85), "confidently_wrong_fraction": ("<=", 0.01),
@@ -52,6 +61,25 @@ VEHICLE = "taurus-1994-field"
 ESTIMATORS = ("before", "robust_tyre", "after", "after_holdout")
 #: the records' description of a column where it is not its keywords
 ESTIMATOR_LABELS = {"before": "report: eqs. 4-7, 13 hypotheses 0.25-0.85"}
+
+
+@dataclass(frozen=True)
+class Config(RunnerConfig):
+    """``runs`` random runs (None: FULL_RUNS when ``full``, the default, else QUICK_RUNS) drawn from
+    ``seed``; ``json`` / ``plots``: the result file and the figures' folder (None: not written)."""
+
+    runs: int | None = option(None, "--runs")
+    full: bool = option(True, "--quick", "store_false")
+    seed: int = option(0, "--seed")
+    json: str | None = option(None, "--json")
+    plots: str | None = option(None, "--plots")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_int(self, "runs", 1, optional=True, todo="omit it for the grid's runs")
+        check_bool(self, "full")
+        check_int(self, "seed", 0)
+        check_path(self, "json", "plots")
 
 
 def estimator_kw(name: str) -> dict[str, Any]:
@@ -220,7 +248,7 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-#: runs of the full grid (the CLI's default) and of the quick grid (the report's default, ``args.full``
+#: runs of the full grid (the CLI's default) and of the quick grid (the report's default, ``cfg.full``
 #: False; the CLI's ``--quick``): the quick runs are the first QUICK_RUNS of the full grid's (run k's
 #: scenario depends on k and the seed only)
 FULL_RUNS = 320
@@ -246,26 +274,25 @@ def run_task(k: int, seed: int) -> list[dict[str, Any]]:
     return rows
 
 
-def n_runs(args: argparse.Namespace) -> int:
-    """``args.runs`` when given, else FULL_RUNS when ``args.full`` (the CLI's default) or QUICK_RUNS."""
-    if getattr(args, "runs", None) is not None:
-        return int(args.runs)
-    return FULL_RUNS if getattr(args, "full", False) else QUICK_RUNS
+def n_runs(cfg: Config) -> int:
+    """``cfg.runs`` when given, else FULL_RUNS when ``cfg.full`` (the CLI's default) or QUICK_RUNS."""
+    if cfg.runs is not None:
+        return int(cfg.runs)
+    return FULL_RUNS if cfg.full else QUICK_RUNS
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
-    """Every run as one :func:`benchmarks.runner.run_tasks` task (``args.backend`` / ``workers`` /
+def run_experiment(cfg: Config) -> dict[str, Any]:
+    """Every run as one :func:`benchmarks.runner.run_tasks` task (``cfg.backend`` / ``workers`` /
     ``ray_address``; default in-process)."""
     from benchmarks.harness.runner import Task, run_tasks, task_records
 
     t0 = time.perf_counter()
-    seed = int(getattr(args, "seed", 0) or 0)
-    nr = n_runs(args)
+    seed = int(cfg.seed or 0)
+    nr = n_runs(cfg)
     runs = [draw_run(k, seed) for k in range(nr)]
     tasks = [Task("benchmarks.experiments.mu_calibration:run_task", {"k": k, "seed": seed}, (("run", k),))
              for k in range(nr)]
-    df = run_tasks(tasks, backend=getattr(args, "backend", "local"), workers=getattr(args, "workers", None),
-                   ray_address=getattr(args, "ray_address", None), progress=getattr(args, "progress", True))
+    df = run_tasks(tasks, **cfg.runner_options())
     records: dict[str, list[dict[str, Any]]] = {k: [] for k in ESTIMATORS}
     for row in task_records(df, tasks, ("run", "estimator", *SCORE_FIELDS)):
         rec = dict(runs[row["run"]])
@@ -294,10 +321,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
               f"{s['median_interval_width_matched']}, MAE {s['mean_abs_error_matched']}")
         for k, g in s["goals"].items():
             print(f"    {k}: {g['goal']} -> {'met' if g['met'] else 'MISSED'}")
-    p = plots_dir(args)
+    p = plots_dir(cfg)
     if p is not None:
         plot(res, p)
-    write_json(args.json, res)
+    write_json(cfg.json, res)
     return res
 
 
@@ -344,3 +371,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", help="write results to this JSON file")
     p.add_argument("--plots", help="write figures to this folder")
     p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """The command line's entry: :func:`run_experiment` with the config of ``args``."""
+    return run_experiment(from_args(Config, args))

@@ -5,12 +5,28 @@ use (``ENV_MU_DEFAULTS``: interval mode, fine grid, library shapes) side by side
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from benchmarks.harness._common import machine, plots_dir, pyplot, write_json
 from benchmarks.harness._est import metrics, plot_case, run_case
+from benchmarks.harness.config import check_path, from_args, option
+
+
+@dataclass(frozen=True)
+class Config:
+    """The EKF and friction identification against the truth (Figs. 2/3/8, 7, 10).
+
+    ``json``: the result file, ``plots``: the figures' folder (None: neither is written)."""
+
+    json: str | None = option(None, "--json")
+    plots: str | None = option(None, "--plots")
+
+    def __post_init__(self) -> None:
+        check_path(self, "json", "plots")
+
 
 REPORT = {
     "fig2": "each mu step followed 'nearly instantly'; converges to the two hypotheses around mu",
@@ -39,11 +55,11 @@ def cases() -> list[dict[str, Any]]:
     ]
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
+def run_experiment(cfg: Config) -> dict[str, Any]:
     import friction_env as fe
     from friction_env.estimation import ENV_MU_DEFAULTS, MuIdConfig
 
-    plots = plots_dir(args)
+    plots = plots_dir(cfg)
     plt = pyplot() if plots is not None else None
     records = []
     for c in cases():
@@ -78,7 +94,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     print(f"ours (fixed P): Fig. 10-style within 0.05 in {summary['fig10_fixed_within_0.05']}/{len(f10)} cases; "
           f"worst 5 % settling {summary['fig10_fixed_worst_settling_s']}")
     res = {"machine": machine(), "records": records, "summary": summary}
-    write_json(args.json, res)
+    write_json(cfg.json, res)
     return res
 
 
@@ -87,3 +103,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json")
     p.add_argument("--plots")
     p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """The command line's entry: :func:`run_experiment` with the config of ``args``."""
+    return run_experiment(from_args(Config, args))

@@ -5,24 +5,40 @@ for identification, without and with a static load sensor."""
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from benchmarks.harness._common import machine, plots_dir, pyplot, write_json
 from benchmarks.harness._est import metrics, plot_case, run_case
+from benchmarks.harness.config import check_path, from_args, option
+
+
+@dataclass(frozen=True)
+class Config:
+    """Tyre-model and load mismatch, the static load sensor (Figs. 11-12).
+
+    ``json``: the result file, ``plots``: the figures' folder (None: neither is written)."""
+
+    json: str | None = option(None, "--json")
+    plots: str | None = option(None, "--plots")
+
+    def __post_init__(self) -> None:
+        check_path(self, "json", "plots")
+
 
 REPORT = ("longitudinal forces tracked, lateral forces modestly biased; mu error up to 0.15 without a static "
           "load sensor, within one hypothesis (0.05) with it; worst case 0.10 quoted in the summary")
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
+def run_experiment(cfg: Config) -> dict[str, Any]:
     import friction_env as fe
     from friction_env.params import G_MPS2, TAURUS_1990_SIM_FULL_LOAD
     from friction_env.sensors import SensorConfig
 
     truth = fe.simulate(road=fe.FIG2_ROAD, brake_torque_Nm=3000.0, steer_rad=0.15, duration_s=3.0)
-    plots = plots_dir(args)
+    plots = plots_dir(cfg)
     plt = pyplot() if plots is not None else None
     from friction_env.estimation import ENV_MU_DEFAULTS, MuIdConfig
 
@@ -59,7 +75,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
               f"{max(seg_err):.3f}  force corr {', '.join(f'{k} {v:.2f}' for k, v in rec['force_corr'].items())}")
     print("report:", REPORT)
     res = {"machine": machine(), "records": records, "report": REPORT}
-    write_json(args.json, res)
+    write_json(cfg.json, res)
     return res
 
 
@@ -68,3 +84,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json")
     p.add_argument("--plots")
     p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """The command line's entry: :func:`run_experiment` with the config of ``args``."""
+    return run_experiment(from_args(Config, args))

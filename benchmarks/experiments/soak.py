@@ -6,18 +6,35 @@ from __future__ import annotations
 import argparse
 import itertools
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from benchmarks.harness._common import machine, write_json
+from benchmarks.harness.config import check_int, check_path, from_args, option
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
+@dataclass(frozen=True)
+class Config:
+    """``steps`` random-action steps (spread over the road x mode combinations), drawn from ``seed``;
+    ``json`` the result file (None: not written)."""
+
+    json: str | None = option(None, "--json")
+    steps: int = option(1_000_000, "--steps")
+    seed: int = option(0, "--seed")
+
+    def __post_init__(self) -> None:
+        check_path(self, "json")
+        check_int(self, "steps", 1, todo="pass --steps N with N >= 1")
+        check_int(self, "seed", 0, todo="pass --seed N with N >= 0")
+
+
+def run_experiment(cfg: Config) -> dict[str, Any]:
     import friction_env as fe
     from friction_env.envs.braking import BrakingVectorEnv
 
-    total = int(args.steps)
+    total = cfg.steps
     roads: list[dict[str, Any]] = [
         {"road_mu_range": (0.1, 1.2)},
         {"road": fe.FIG2_ROAD},
@@ -29,7 +46,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     combos = [(r, m) for r in roads for m in modes]
     per = total // len(combos) + 1
     n_envs = 32
-    rng = np.random.default_rng(args.seed)
+    rng = np.random.default_rng(cfg.seed)
     bad_obs = bad_rew = bad_info = 0
     steps = episodes = diverged = 0
     t0 = time.perf_counter()
@@ -37,7 +54,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         steer = float(rng.uniform(-0.2, 0.2))
         v = BrakingVectorEnv(num_envs=n_envs, obs_mode=om, action_mode=am, v0_mps=(3.0, 45.0), steer=steer,
                              max_time_s=20.0, **road)
-        obs, _ = v.reset(seed=args.seed + 1000 * k)
+        obs, _ = v.reset(seed=cfg.seed + 1000 * k)
         done_here = 0
         while done_here < per:
             a = rng.uniform(-1, 1, v.action_space.shape)
@@ -59,7 +76,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     print(f"soak: {steps} random-action steps ({episodes} episodes ended) over {len(combos)} road x mode combinations "
           f"in {wall:.0f} s: non-finite obs {bad_obs}, reward {bad_rew}, info {bad_info}; EKF-diverged flags "
           f"{diverged}")
-    write_json(args.json, res)
+    write_json(cfg.json, res)
     return res
 
 
@@ -69,3 +86,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=int, default=1_000_000)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """The command line's entry: :func:`run_experiment` with the config of ``args``."""
+    return run_experiment(from_args(Config, args))

@@ -4,7 +4,7 @@ Fig. 15 (Tb 4700 N m with 0.15 rad steer on mu 0.85) and Fig. 16 (set-point 40-1
 
 Grids (docs/sweeps.md): the CLI runs FULL_GRID by default (Fig. 14 over 10 noise seeds, 3 seeds per
 surface run, the mu 0.2-1.0 step 0.1 x 10-35 m/s sweep, Fig. 16 at 40-100 %); ``--quick``, or a
-namespace whose ``full`` is False or absent (the report), runs QUICK_GRID (Fig. 14 over 5 seeds,
+config whose ``full`` is False (the report's), runs QUICK_GRID (Fig. 14 over 5 seeds,
 the sweep at mu 0.2-1.0 step 0.2 x 10, 20, 30 m/s, the rest as full). Every rollout is one task
 of :func:`benchmarks.runner.run_tasks` (``--backend/--workers/--ray-address``; default in-process).
 The ``learned`` section (:mod:`benchmarks.learned_braking`, its tasks through the same runner
@@ -16,11 +16,21 @@ from __future__ import annotations
 
 import argparse
 import pathlib
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from benchmarks.harness._common import machine, plots_dir, pyplot, write_json
+from benchmarks.harness.config import (
+    RunnerConfig,
+    check_bool,
+    check_int,
+    check_path,
+    check_strings,
+    from_args,
+    option,
+)
 from benchmarks.harness.runner import add_runner_options
 from friction_env.params import G_MPS2
 
@@ -40,6 +50,29 @@ REPORT = {
     "fig16": "continuous trade-off between longitudinal and lateral acceleration; PID/EKF close to PID/ideal",
     "fig13": "estimated peak slip follows the actual one until the last 0.5 s",
 }
+
+
+@dataclass(frozen=True)
+class Config(RunnerConfig):
+    """The braking-systems benchmark: FULL_GRID when ``full`` (the default), else QUICK_GRID; the
+    learned section (``learned``) over ``policy`` (empty: every shipped braking-* policy) with
+    ``learned_seeds`` noise seeds per Fig. 14 cell (None: its grid's); ``json`` / ``plots``: the
+    result file and the figures' folder (None: not written); the runner fields: where the grid runs."""
+
+    json: str | None = option(None, "--json")
+    plots: str | None = option(None, "--plots")
+    policy: tuple[str, ...] = option((), "--policy", "append")
+    trust_pickle: bool = option(False, "--trust-pickle", "store_true")
+    learned_seeds: int | None = option(None, "--learned-seeds")
+    learned: bool = option(True, "--no-learned", "store_false")
+    full: bool = option(True, "--quick", "store_false")
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_path(self, "json", "plots")
+        check_strings(self, "policy")
+        check_bool(self, "trust_pickle", "learned", "full")
+        check_int(self, "learned_seeds", 1, optional=True, todo="omit it for the grid's seeds")
 
 
 def systems(tb: float = 12000.0, pct: float = 100.0) -> list[tuple[str, Any, dict[str, Any]]]:
@@ -90,7 +123,7 @@ FULL_GRID: dict[str, Any] = {"fig14_seeds": FIG14_SEEDS, "surface_seeds": 3,
                              "sweep_mu": tuple(float(m) for m in np.round(np.arange(0.2, 1.0001, 0.1), 2)),
                              "sweep_v0": (10.0, 15.0, 20.0, 25.0, 30.0, 35.0),
                              "fig16_pct": (40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0)}
-#: the quick grid (the report's default, ``args.full`` False; the CLI's ``--quick``): Fig. 14 over 5
+#: the quick grid (the report's default, ``cfg.full`` False; the CLI's ``--quick``): Fig. 14 over 5
 #: noise seeds, the sweep at mu 0.2, 0.4, 0.6, 0.8, 1.0 x 10, 20, 30 m/s; the rest as the full grid
 QUICK_GRID: dict[str, Any] = {**FULL_GRID, "fig14_seeds": 5, "sweep_mu": (0.2, 0.4, 0.6, 0.8, 1.0),
                               "sweep_v0": (10.0, 20.0, 30.0)}
@@ -157,19 +190,18 @@ def grid_tasks(g: dict[str, Any]) -> list[Any]:
     return out
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
-    """Every figure's rollouts as :func:`benchmarks.runner.run_tasks` tasks (``args.backend`` /
-    ``workers`` / ``ray_address``; default in-process), FULL_GRID when ``args.full`` (the CLI's
+def run_experiment(cfg: Config) -> dict[str, Any]:
+    """Every figure's rollouts as :func:`benchmarks.runner.run_tasks` tasks (``cfg.backend`` /
+    ``workers`` / ``ray_address``; default in-process), FULL_GRID when ``cfg.full`` (the CLI's
     default) else QUICK_GRID. The Fig. 15 / 16 paths of the plots are rerun in this process
     (deterministic: the same rollouts)."""
     from benchmarks.harness.runner import run_tasks, task_records
 
-    g = FULL_GRID if getattr(args, "full", False) else QUICK_GRID
+    g = FULL_GRID if cfg.full else QUICK_GRID
     tasks = grid_tasks(g)
-    df = run_tasks(tasks, backend=getattr(args, "backend", "local"), workers=getattr(args, "workers", None),
-                   ray_address=getattr(args, "ray_address", None), progress=getattr(args, "progress", True))
+    df = run_tasks(tasks, **cfg.runner_options())
     records = task_records(df, tasks, RECORD_COLUMNS)
-    p = plots_dir(args)
+    p = plots_dir(cfg)
     paths: dict[str, Any] = {}
     if p is not None:
         for t in tasks:
@@ -190,39 +222,36 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     summary = summarise(records, match_pct, fig13)
     print_summary(summary)
     res: dict[str, Any] = {"machine": machine(), "records": records, "summary": summary, "report": REPORT,
-                           "fig13": fig13, "full": bool(getattr(args, "full", False)),
+                           "fig13": fig13, "full": bool(cfg.full),
                            "grid": {k: list(v) if isinstance(v, tuple) else v for k, v in g.items()}}
     if p is not None:
         plot(records, paths, fig13, p)
-    res["learned"] = learned_section(args)
-    write_json(args.json, res)
+    res["learned"] = learned_section(cfg)
+    write_json(cfg.json, res)
     return res
 
 
-def learned_section(args: argparse.Namespace) -> dict[str, Any] | None:
+def learned_section(cfg: Config) -> dict[str, Any] | None:
     """The learned braking policies beside PID/EKF and PID/ideal on the Fig. 14 cells and the sweep
-    (:mod:`benchmarks.learned_braking`, in the policies' own env: the report's estimator above has
-    another observation layout). ``--policy`` names them (default: every shipped braking-* policy;
-    ``--no-learned`` skips the section)."""
-    if not getattr(args, "learned", True):
+    (:mod:`benchmarks.experiments.learned_braking`, in the policies' own env: the report's estimator
+    above has another observation layout). ``cfg.policy`` names them (default: every shipped braking-*
+    policy; ``cfg.learned`` False skips the section)."""
+    if not cfg.learned:
         return None
     from agents.learned import available
     from benchmarks.experiments import learned_braking
 
-    policies = list(getattr(args, "policy", None) or []) or [n for n in available() if n.startswith("braking-")]
+    policies = list(cfg.policy or []) or [n for n in available() if n.startswith("braking-")]
     if not policies:
         print("learned policies: none shipped and no --policy given; section skipped")
         return None
     print(f"\n--- learned braking policies {policies} ---")
     # the grid follows the section's: learned_braking.FULL_GRID with ``full``, else its QUICK_GRID
     # (the report); ``--learned-seeds`` replaces the grid's Fig. 14 seeds
-    seeds = getattr(args, "learned_seeds", None)
-    ns = argparse.Namespace(seeds=None if seeds is None else int(seeds), policy=policies, sweep=True, ood=True,
-                            trust_pickle=bool(getattr(args, "trust_pickle", False)),
-                            full=bool(getattr(args, "full", False)), json=None, plots=getattr(args, "plots", None),
-                            backend=getattr(args, "backend", "local"), workers=getattr(args, "workers", None),
-                            ray_address=getattr(args, "ray_address", None), progress=getattr(args, "progress", True))
-    return learned_braking.run(ns)
+    lcfg = learned_braking.Config(seeds=cfg.learned_seeds, policy=tuple(policies), sweep=True, ood=True,
+                                  trust_pickle=cfg.trust_pickle, full=cfg.full, json=None, plots=cfg.plots,
+                                  **cfg.runner_options())
+    return learned_braking.run_experiment(lcfg)
 
 
 def fig13_series() -> dict[str, Any]:
@@ -387,3 +416,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="the quick grid (QUICK_GRID: the report's default) instead of the full one (the CLI's default)")
     add_runner_options(p)
     p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """The command line's entry: :func:`run_experiment` with the config of ``args``."""
+    return run_experiment(from_args(Config, args))

@@ -5,11 +5,23 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from benchmarks.harness._common import best_of, machine, write_json
+from benchmarks.harness.config import check_path, from_args, option
+
+
+@dataclass(frozen=True)
+class Config:
+    """The real-time factors of the compiled core: ``json`` the result file (None: not written)."""
+
+    json: str | None = option(None, "--json")
+
+    def __post_init__(self) -> None:
+        check_path(self, "json")
 
 
 def _truth_rtf(maneuver: dict[str, Any], duration_s: float) -> dict[str, float]:
@@ -63,7 +75,7 @@ def _commonroad_rtf(duration_s: float, accel_mps2: float) -> dict[str, Any]:
     return out
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
+def run_experiment(cfg: Config) -> dict[str, Any]:
     import friction_env as fe
 
     duration = 3.0
@@ -134,7 +146,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         print(f"ratio truth / CommonRoad on the same maneuver: {res['truth_over_commonroad_same_maneuver']:.0f}x")
     else:
         print(f"CommonRoad: {cr}")
-    write_json(args.json, res)
+    write_json(cfg.json, res)
     return res
 
 
@@ -142,3 +154,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("throughput", help="real-time factors of the compiled core (and CommonRoad MB)")
     p.add_argument("--json", help="write results to this JSON file")
     p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """The command line's entry: :func:`run_experiment` with the config of ``args``."""
+    return run_experiment(from_args(Config, args))

@@ -5,11 +5,27 @@ from __future__ import annotations
 
 import argparse
 import pathlib
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from benchmarks.harness._common import machine, plots_dir, pyplot, write_json
+from benchmarks.harness.config import check_path, from_args, option
+
+
+@dataclass(frozen=True)
+class Config:
+    """The Fig. 2 maneuver on the truth model.
+
+    ``json``: the result file, ``plots``: the figures' folder (None: neither is written)."""
+
+    json: str | None = option(None, "--json")
+    plots: str | None = option(None, "--plots")
+
+    def __post_init__(self) -> None:
+        check_path(self, "json", "plots")
+
 
 WHEELS = ("fl", "fr", "rl", "rr")
 
@@ -60,7 +76,7 @@ def plot_fig2(df, plots: pathlib.Path) -> list[str]:
     return [str(out)]
 
 
-def run(args: argparse.Namespace) -> dict[str, Any]:
+def run_experiment(cfg: Config) -> dict[str, Any]:
     df, segs = fig2_truth()
     res: dict[str, Any] = {"machine": machine(), "fig2_segments": segs}
     for s in segs:
@@ -68,10 +84,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                           else f"{w} max slip {s[f'max_slip_{w}']:.2f}" for w in WHEELS)
         print(f"Fig. 2 segment {s['segment']} (mu {s['mu']}, {s['t0_s']}-{s['t1_s']} s): {locks}")
     print("report: 'all four wheels lock' on the mu = 0.3 parts")
-    p = plots_dir(args)
+    p = plots_dir(cfg)
     if p is not None:
         res["figures"] = plot_fig2(df, p)
-    write_json(args.json, res)
+    write_json(cfg.json, res)
     return res
 
 
@@ -80,3 +96,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json")
     p.add_argument("--plots")
     p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """The command line's entry: :func:`run_experiment` with the config of ``args``."""
+    return run_experiment(from_args(Config, args))

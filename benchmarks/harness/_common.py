@@ -94,11 +94,11 @@ def write_json(path: str | None, obj: dict[str, Any]) -> None:
     print(f"wrote {p}")
 
 
-def plots_dir(args: Any) -> pathlib.Path | None:
-    """The --plots folder (created), or None when no plots were asked for."""
-    if not getattr(args, "plots", None):
+def plots_dir(cfg: Any) -> pathlib.Path | None:
+    """The config's ``plots`` folder (--plots; created), or None when no plots were asked for."""
+    if not getattr(cfg, "plots", None):
         return None
-    p = pathlib.Path(args.plots)
+    p = pathlib.Path(cfg.plots)
     p.mkdir(parents=True, exist_ok=True)
     return p
 

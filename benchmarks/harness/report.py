@@ -12,17 +12,21 @@ and while no bar shows, a line ``part k of N: name running, <elapsed>`` is print
 rows miss a floor on this machine (the throughput figures) says so in its heading instead of "ok",
 with the measured values; that does not fail the job.
 
-By default each part runs its quick grid (the namespace carries ``full=False``; a part without a
-quick grid of its own gets the report's declared ``Part.quick`` options instead), ``--full`` runs
-the full grids; ``--backend/--workers/--ray-address`` are forwarded to the parts whose CLI accepts
-them. A part that fails is shown as failed with its error; the job then exits non-zero.
-``--render-only`` re-renders the page from DIR's JSON and ``DIR/report.json`` (the run's manifest).
+Each part is an experiment module's ``run_experiment(Config)``: the report builds the part's config
+itself (:func:`part_config`) and writes the command that reproduces it from the config's fields
+(:func:`benchmarks.harness.config.command_words`). By default each part runs its quick grid (its
+config's ``full=False``; a part without a quick grid of its own — no ``full`` field — gets the
+report's declared ``Part.quick`` options instead), ``--full`` runs the full grids;
+``--backend/--workers/--ray-address`` are forwarded to the parts whose config has them. A part
+that fails is shown as failed with its error; the job then exits non-zero. ``--render-only``
+re-renders the page from DIR's JSON and ``DIR/report.json`` (the run's manifest).
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import importlib
 import json
 import pathlib
@@ -38,6 +42,16 @@ from typing import Any
 from benchmarks.harness import report_render as R
 from benchmarks.harness import report_summary as S
 from benchmarks.harness._common import machine_line
+from benchmarks.harness.config import (
+    check_bool,
+    check_choice,
+    check_int,
+    check_path,
+    command_words,
+    field_names,
+    from_args,
+    option,
+)
 
 #: the report's budget for the default (quick) run on the project's 2-core machine [s]
 QUICK_BUDGET_S = 600.0
@@ -48,11 +62,11 @@ HEARTBEAT_EVERY_S = 30.0
 
 @dataclass(frozen=True)
 class Part:
-    """One benchmark of the report: ``benchmarks.<name>`` (or ``module``) with ``run(args)`` and
-    ``add_parser(sub)``; ``render`` turns its JSON into the section's blocks (None: the generic
-    renderer); ``quick`` are the report's options for a part that has no quick grid of its own
-    (applied unless ``--full`` or ``--part-defaults``, and only while the part's CLI has no
-    ``--full``); ``options`` are applied always (a second view of one module, e.g. the highway grid
+    """One benchmark of the report: ``benchmarks.experiments.<name>`` (or ``module``) with ``Config``
+    and ``run_experiment(cfg)``; ``render`` turns its JSON into the section's blocks (None: the generic
+    renderer); ``quick`` are the report's options (config fields) for a part that has no quick grid of
+    its own (applied unless ``--full`` or ``--part-defaults``, and only while the part's config has no
+    ``full``); ``options`` are applied always (a second view of one module, e.g. the highway grid
     with a braking lead: its JSON, log and section under the part's name)."""
 
     name: str
@@ -91,96 +105,92 @@ PARTS: list[Part] = [
     Part("throughput", "Throughput", R.render_throughput),
 ]
 
-#: report options forwarded to the parts whose CLI has them (when given)
+#: report options forwarded to the parts whose config has them (when given)
 FORWARDED = ("backend", "workers", "ray_address")
 
 
-# ---------------------------------------------------------------- namespaces and commands
+@dataclass(frozen=True)
+class ReportConfig:
+    """The report's options: ``out`` the folder; ``full`` the full grids (default each part's quick
+    grid); ``backend`` / ``workers`` / ``ray_address`` forwarded to the parts that have them (None:
+    the parts' own defaults); ``parts`` a comma-separated subset of :data:`PARTS`;
+    ``part_defaults`` each part with its own defaults; ``render_only`` re-render DIR's page."""
+
+    out: str = option("out/report", "--out")
+    full: bool = option(False, "--full", "store_true")
+    backend: str | None = option(None, "--backend")
+    workers: int | None = option(None, "--workers")
+    ray_address: str | None = option(None, "--ray-address")
+    parts: str | None = option(None, "--parts")
+    part_defaults: bool = option(False, "--part-defaults", "store_true")
+    render_only: bool = option(False, "--render-only", "store_true")
+
+    def __post_init__(self) -> None:
+        check_path(self, "out")
+        check_bool(self, "full", "part_defaults", "render_only")
+        if self.backend is not None:
+            check_choice(self, "backend", ("local", "ray"), todo="or omit it for the parts' default (local)")
+        check_int(self, "workers", 1, optional=True, todo="omit it for the parts' default")
+        check_path(self, "ray_address", "parts")
 
 
-def part_parser(mod: Any) -> argparse.ArgumentParser | None:
-    """The part's own CLI parser (what ``python -m benchmarks <name>`` parses), or None."""
-    if not hasattr(mod, "add_parser"):
-        return None
-    top = argparse.ArgumentParser(add_help=False)
-    sub = top.add_subparsers(dest="command")
-    mod.add_parser(sub)
-    return next(iter(sub.choices.values()))
+# ---------------------------------------------------------------- configs and commands
 
 
-def _dests(parser: argparse.ArgumentParser | None) -> set[str]:
-    return {a.dest for a in parser._actions} if parser is not None else set()
-
-
-def part_namespace(part: Part, parser: argparse.ArgumentParser | None, args: argparse.Namespace,
-                   out: pathlib.Path) -> tuple[argparse.Namespace, dict[str, Any]]:
-    """The namespace a part runs with: its own CLI defaults, ``--json``/``--plots`` into ``out``,
-    ``full`` (``args.full``; with ``--part-defaults`` the part's own default where its CLI has one),
-    the forwarded options its CLI accepts, and — for a quick run of a part without a quick grid of
-    its own — the report's ``part.quick``. Returns it and the overrides applied."""
-    ns = parser.parse_args([]) if parser is not None else argparse.Namespace()
-    dests = _dests(parser)
-    ns.json = str(out / f"{part.name}.json")
-    ns.plots = str(out / "figures")
-    if not (getattr(args, "part_defaults", False) and "full" in dests):
-        ns.full = bool(args.full)
+def part_config(part: Part, config_cls: type, cfg: ReportConfig,
+                out: pathlib.Path) -> tuple[Any, dict[str, Any]]:
+    """The config a part runs with: its defaults, ``json``/``plots`` into ``out``, ``full``
+    (``cfg.full``; with ``--part-defaults`` the part's own default), the forwarded options it has,
+    ``part.options`` and — for a quick run of a part without a quick grid of its own (no ``full``
+    field) — the report's ``part.quick``. Returns it and the options applied."""
+    names = set(field_names(config_cls))
+    part_defaults = bool(cfg.part_defaults)
+    kw: dict[str, Any] = {}
+    if "json" in names:
+        kw["json"] = str(out / f"{part.name}.json")
+    if "plots" in names:
+        kw["plots"] = str(out / "figures")
+    if "full" in names and not part_defaults:
+        kw["full"] = bool(cfg.full)
     for k in FORWARDED:
-        v = getattr(args, k, None)
-        if v is not None and k in dests:
-            setattr(ns, k, v)
+        v = getattr(cfg, k, None)
+        if v is not None and k in names:
+            kw[k] = v
     applied: dict[str, Any] = {}
-    unknown = [k for k in part.options if parser is None or k not in dests]
+    unknown = [k for k in part.options if k not in names]
     if unknown:
         raise ValueError(f"{part.name}: options {unknown} are not options of {part.module_name}")
-    for k, v in part.options.items():
-        setattr(ns, k, v)
+    kw.update(part.options)
     applied.update(part.options)
-    if part.quick and not args.full and not getattr(args, "part_defaults", False) and "full" not in dests:
-        unknown = [k for k in part.quick if parser is not None and k not in dests]
+    if part.quick and not cfg.full and not part_defaults and "full" not in names:
+        unknown = [k for k in part.quick if k not in names]
         if unknown:
             raise ValueError(f"{part.name}: the report's quick options {unknown} are not options of the part")
-        for k, v in part.quick.items():
-            setattr(ns, k, v)
+        kw.update(part.quick)
         applied.update(part.quick)
-    return ns, applied
+    return config_cls(**kw), applied
 
 
-def part_command(name: str, parser: argparse.ArgumentParser | None, ns: argparse.Namespace) -> str:
-    """The ``python -m benchmarks <name> ...`` command that runs the part with ``ns``."""
-    words = ["python", "-m", "benchmarks", name]
-    if parser is None:
-        return " ".join(words)
-    for a in parser._actions:
-        if not a.option_strings or a.dest == "help" or not hasattr(ns, a.dest):
-            continue
-        v, opt = getattr(ns, a.dest), a.option_strings[-1]
-        if v == a.default:
-            continue
-        if a.nargs == 0:  # store_true / store_false / store_const
-            if v == a.const:
-                words.append(opt)
-        elif isinstance(a, argparse._AppendAction):
-            for item in v or []:
-                words += [opt, str(item)]
-        else:
-            words += [opt, str(v)]
+def part_command(name: str, cfg: Any) -> str:
+    """The ``python -m benchmarks <name> ...`` command that runs the part with ``cfg``."""
+    words = ["python", "-m", "benchmarks", name, *command_words(cfg)]
     return " ".join(shlex.quote(w) for w in words)
 
 
-def report_command(args: argparse.Namespace, only: str | None = None) -> str:
-    words = ["python", "-m", "benchmarks", "report", "--out", str(args.out)]
-    if args.full:
+def report_command(cfg: ReportConfig, only: str | None = None) -> str:
+    words = ["python", "-m", "benchmarks", "report", "--out", str(cfg.out)]
+    if cfg.full:
         words.append("--full")
     for k in FORWARDED:
-        v = getattr(args, k, None)
+        v = getattr(cfg, k, None)
         if v is not None:
             words += [f"--{k.replace('_', '-')}", str(v)]
-    if getattr(args, "part_defaults", False):
+    if cfg.part_defaults:
         words.append("--part-defaults")
     if only:
         words += ["--parts", only]
-    elif getattr(args, "parts", None):
-        words += ["--parts", args.parts]
+    elif cfg.parts:
+        words += ["--parts", cfg.parts]
     return " ".join(shlex.quote(w) for w in words)
 
 
@@ -279,7 +289,7 @@ def _strict(obj: Any) -> Any:
     return json.loads(json.dumps(_finite(obj), default=_default, allow_nan=False))
 
 
-def run_part(part: Part, args: argparse.Namespace, out: pathlib.Path, label: str | None = None,
+def run_part(part: Part, cfg: ReportConfig, out: pathlib.Path, label: str | None = None,
              job_t0: float | None = None) -> dict[str, Any]:
     """Run one part; its manifest entry (status, error, wall time, figures written, command). ``label``
     (e.g. "part 3 of 10: robustness"): the progress bar's label and heartbeat while it runs."""
@@ -295,21 +305,21 @@ def run_part(part: Part, args: argparse.Namespace, out: pathlib.Path, label: str
     j_before = jpath.stat().st_mtime_ns if jpath.exists() else None
     try:
         mod = importlib.import_module(part.module_name)
-        parser = part_parser(mod)
-        ns, applied = part_namespace(part, parser, args, out)
+        part_cfg, applied = part_config(part, mod.Config, cfg, out)
         entry["quick_options"] = applied
-        entry["command"] = part_command(part.cli_name, parser, ns)
-        entry["grid"] = ("full" if args.full else "quick: the part's own" if "full" in _dests(parser)
+        entry["command"] = part_command(part.cli_name, part_cfg)
+        entry["grid"] = ("full" if cfg.full else "quick: the part's own" if "full" in field_names(part_cfg)
                          else "quick: the report's options " + json.dumps(applied) if applied
                          else "the part's defaults (it has no quick grid)")
         beat = (_Heartbeat(label, t0 if job_t0 is None else job_t0) if label is not None
                 else contextlib.nullcontext())
         with open(logs / f"{part.name}.log", "w") as log, contextlib.redirect_stdout(_Tee(sys.stdout, log)), beat:
-            res = mod.run(ns)
+            res = mod.run_experiment(part_cfg)
         written = jpath.exists() and jpath.stat().st_mtime_ns != j_before
         if not written:  # a part that returned its result without writing it
             if not isinstance(res, dict):
-                raise RuntimeError(f"{part.name}.run returned {type(res).__name__} and wrote no {jpath.name}")
+                raise RuntimeError(f"{part.name}.run_experiment returned {type(res).__name__} and wrote no "
+                                   f"{jpath.name}")
             jpath.write_text(json.dumps(_strict(res), indent=2) + "\n")
         entry["status"] = "ok"
     except (Exception, SystemExit):  # noqa: BLE001 - shown on the page; the job exits non-zero
@@ -324,9 +334,9 @@ def run_part(part: Part, args: argparse.Namespace, out: pathlib.Path, label: str
 # ---------------------------------------------------------------- the page
 
 
-def _part_section(part: Part, entry: dict[str, Any], out: pathlib.Path, args: argparse.Namespace) -> R.Section:
+def _part_section(part: Part, entry: dict[str, Any], out: pathlib.Path, cfg: ReportConfig) -> R.Section:
     sec = R.Section(part.name, part.title, status=entry["status"], wall_s=entry.get("wall_s"))
-    sec.commands = [report_command(args, only=part.name)]
+    sec.commands = [report_command(cfg, only=part.name)]
     if entry.get("command"):
         sec.commands.append(entry["command"])
     if entry.get("grid"):
@@ -351,19 +361,19 @@ def _part_section(part: Part, entry: dict[str, Any], out: pathlib.Path, args: ar
     return sec
 
 
-def _summary_section(parts: dict[str, dict[str, Any]], failed: set[str], args: argparse.Namespace,
+def _summary_section(parts: dict[str, dict[str, Any]], failed: set[str], cfg: ReportConfig,
                      run: dict[str, Any], out: pathlib.Path) -> tuple[R.Section, bool]:
     values = S.extract(parts, failed)
     table = S.rows(values)
     meta = {"date_utc": run["machine"]["date_utc"], "commit": run["commit"][:12] + ("+" if run["commit_dirty"]
                                                                                     else ""),
-            "grid": "full" if args.full else "quick", "command": report_command(args),
+            "grid": "full" if cfg.full else "quick", "command": report_command(cfg),
             "machine": machine_line(run["machine"])}
     (out / "reproduction_values.json").write_text(json.dumps({"run": meta, "values": values}, indent=1) + "\n")
     # a row is allowed to be unavailable only because its part is not in this run (--parts)
     ok = not any(v.get("kind") in ("failed", "key") for v in values.values())
     sec = R.Section("reproduction", "The report's numbers beside ours", status="ok" if ok else "failed")
-    sec.commands = [report_command(args), f"python -m benchmarks.report_summary --from {shlex.quote(str(out))}"]
+    sec.commands = [report_command(cfg), f"python -m benchmarks.report_summary --from {shlex.quote(str(out))}"]
     sec.blocks = [
         R.Text("One row per headline result of Ray (1995). The report's numbers are literature constants "
                "(`benchmarks.report_summary.REFERENCE`, with the report's figure and section); ours come from "
@@ -393,7 +403,7 @@ def _df(rows: list[dict[str, Any]]) -> Any:
     return pd.DataFrame(rows)
 
 
-def build_page(manifest: dict[str, Any], out: pathlib.Path, args: argparse.Namespace,
+def build_page(manifest: dict[str, Any], out: pathlib.Path, cfg: ReportConfig,
                parts: list[Part]) -> tuple[R.Page, bool]:
     """The page from the manifest and DIR's JSON; also whether every section is ok."""
     run = manifest["run"]
@@ -410,8 +420,8 @@ def build_page(manifest: dict[str, Any], out: pathlib.Path, args: argparse.Names
     sections = []
     for e in entries:
         part = by_name.get(e["name"]) or Part(e["name"], e.get("title") or e["name"])
-        sections.append(_part_section(part, e, out, args))
-    summary, summary_ok = _summary_section(datas, failed_parts, args, run, out)
+        sections.append(_part_section(part, e, out, cfg))
+    summary, summary_ok = _summary_section(datas, failed_parts, cfg, run, out)
     sections.insert(0, summary)
     claimed = {f for e in entries for f in e.get("figures", [])}
     stale = sorted(p.name for p in (out / "figures").glob("*.png") if p.name not in claimed) \
@@ -419,7 +429,7 @@ def build_page(manifest: dict[str, Any], out: pathlib.Path, args: argparse.Names
     m = run["machine"]
     wall = manifest.get("wall_s")
     budget = ""
-    if wall is not None and not args.full:
+    if wall is not None and not cfg.full:
         budget = (f" — quick-run budget {QUICK_BUDGET_S / 60:.0f} min: "
                   f"{'met' if wall <= QUICK_BUDGET_S else 'MISSED'}")
     failed = [s.title for s in sections if s.status != "ok"]
@@ -430,8 +440,8 @@ def build_page(manifest: dict[str, Any], out: pathlib.Path, args: argparse.Names
     meta = [
         ("run (UTC)", f"{manifest.get('started_utc', m['date_utc'])} – {manifest.get('finished_utc', '?')}"),
         ("wall time", (f"{wall:.0f} s ({wall / 60:.1f} min){budget}" if wall is not None else "?")),
-        ("command", f"`{manifest.get('command', report_command(args))}`"),
-        ("grids", "full" if args.full else "quick (the default; `--full` for the full grids)"),
+        ("command", f"`{manifest.get('command', report_command(cfg))}`"),
+        ("grids", "full" if cfg.full else "quick (the default; `--full` for the full grids)"),
         ("commit", run["commit"] + (" + uncommitted changes in tracked files" if run["commit_dirty"] else "")),
         ("package", f"friction_env {run.get('package_version', '?')}"),
         ("machine", machine_line(m)),
@@ -469,23 +479,29 @@ def _select(parts: list[Part], only: str | None) -> list[Part]:
 
 
 def run(args: argparse.Namespace, parts: list[Part] | None = None) -> int:
+    """The command line's entry: :func:`run_report` with the config of ``args``."""
+    return run_report(from_args(ReportConfig, args), parts)
+
+
+def run_report(cfg: ReportConfig, parts: list[Part] | None = None) -> int:
+    """Run ``parts`` (default :data:`PARTS`, ``cfg.parts`` selecting) and write the page."""
     from benchmarks.harness.runner import TableError, writable_dir
 
-    out = pathlib.Path(args.out)
+    out = pathlib.Path(cfg.out)
     try:  # before any part runs: --out a file, under a file, or not writable is one line, exit 2
         writable_dir(out, "--out")
     except TableError as exc:
         print(f"report: {exc}", file=sys.stderr, flush=True)
         raise SystemExit(2) from None
     out.mkdir(parents=True, exist_ok=True)
-    parts = _select(PARTS if parts is None else parts, getattr(args, "parts", None))
-    if getattr(args, "render_only", False):
+    parts = _select(PARTS if parts is None else parts, cfg.parts)
+    if cfg.render_only:
         if not (out / "report.json").exists():
             raise SystemExit(f"{out / 'report.json'}: no manifest to re-render; run the report first")
         manifest = json.loads((out / "report.json").read_text())
-        args.full = bool(manifest.get("full", args.full))
+        cfg = dataclasses.replace(cfg, full=bool(manifest.get("full", cfg.full)))
         keep = {p.name for p in parts}
-        manifest["parts"] = [e for e in manifest["parts"] if e["name"] in keep or not getattr(args, "parts", None)]
+        manifest["parts"] = [e for e in manifest["parts"] if e["name"] in keep or not cfg.parts]
     else:
         t0 = time.perf_counter()
         started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
@@ -496,7 +512,7 @@ def run(args: argparse.Namespace, parts: list[Part] | None = None) -> int:
             print(f"\n=== {label} [{'#' * (k - 1)}{'.' * (n - k + 1)}] {part.title} "
                   f"(job {clock(time.perf_counter() - t0)})", flush=True)
             try:
-                e = run_part(part, args, out, label=label, job_t0=t0)
+                e = run_part(part, cfg, out, label=label, job_t0=t0)
             except KeyboardInterrupt:
                 rest = ",".join(p.name for p in parts[k - 1:])
                 done = (f"the {k - 1} part{'s' if k > 2 else ''} before it wrote {'their' if k > 2 else 'its'} JSON "
@@ -510,10 +526,10 @@ def run(args: argparse.Namespace, parts: list[Part] | None = None) -> int:
             entries.append(e)
         manifest = {"run": run_info(), "started_utc": started,
                     "finished_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                    "wall_s": time.perf_counter() - t0, "command": report_command(args), "full": bool(args.full),
-                    "backend": {k: getattr(args, k) for k in FORWARDED if getattr(args, k, None) is not None},
+                    "wall_s": time.perf_counter() - t0, "command": report_command(cfg), "full": bool(cfg.full),
+                    "backend": {k: getattr(cfg, k) for k in FORWARDED if getattr(cfg, k, None) is not None},
                     "parts": entries}
-    page, ok = build_page(manifest, out, args, parts)
+    page, ok = build_page(manifest, out, cfg, parts)
     (out / "report.json").write_text(json.dumps(manifest, indent=1, default=str) + "\n")
     write_page(page, out)
     failed = [s.id for s in page.sections if s.status != "ok"]

@@ -7,6 +7,7 @@ import pytest
 
 from benchmarks import highway as H
 from benchmarks import sweep
+from friction_env._validate import ConfigError
 
 
 def test_tiny_sweep_through_the_runner_has_every_metric():
@@ -59,16 +60,14 @@ def test_bad_highway_spec_names_the_key(grid, agents, expected, monkeypatch):
 
 
 def test_benchmark_grid_errors_name_the_option():
-    import argparse
 
     with pytest.raises(ValueError, match="obs-modes"):
-        H.grid(argparse.Namespace(full=False, surfaces=None, agents=None, obs_modes="prior", seeds=None, seed=0))
+        H.grid(H.Config(full=False, obs_modes="prior"))
     with pytest.raises(ValueError, match="surface"):
-        H.grid(argparse.Namespace(full=False, surfaces="mud", agents=None, obs_modes=None, seeds=None, seed=0))
+        H.grid(H.Config(full=False, surfaces="mud"))
 
 
 def test_a_failed_episode_is_recorded_and_the_run_fails_loudly(tmp_path, monkeypatch):
-    import argparse
     import json
 
     real = H.episode
@@ -79,10 +78,10 @@ def test_a_failed_episode_is_recorded_and_the_run_fails_loudly(tmp_path, monkeyp
         return real(surface, agent, obs_mode, seed, duration_s=5.0, policy_hz=policy_hz)
 
     monkeypatch.setattr(H, "episode", flaky)
-    ns = argparse.Namespace(full=False, surfaces="snow", agents="idm_mobil", obs_modes="oracle", seeds=2, seed=0,
-                            duration_s=5.0, json=str(tmp_path / "hw.json"), plots=None)
+    cfg = H.Config(full=False, surfaces="snow", agents="idm_mobil", obs_modes="oracle", seeds=2, seed=0,
+                   duration_s=5.0, json=str(tmp_path / "hw.json"))
     with pytest.raises(RuntimeError, match="1 of 2 highway episodes failed"):
-        H.run(ns)
+        H.run_experiment(cfg)
     out = json.loads((tmp_path / "hw.json").read_text())
     assert len(out["failed"]) == 1 and "injected" in out["failed"][0]["error"] and out["summary"][0]["episodes"] == 1
 
@@ -123,7 +122,9 @@ def test_braking_lead_crash_rate_and_its_cost_of_estimation():
 def test_lead_brake_option_is_checked_before_any_episode():
     import argparse
 
-    with pytest.raises(ValueError, match="lead-brake-s"):
+    with pytest.raises(ConfigError, match=r"lead_brake_s \(--lead-brake-s\) = 50.0; allowed: a time in \(0, "):
+        H.Config(lead_brake_s=50.0, duration_s=40.0)
+    with pytest.raises(ValueError, match="lead-brake-s"):  # the command line's way in: the same check
         H.run(argparse.Namespace(lead_brake_s=50.0, duration_s=40.0, surfaces="snow", agents="idm_mobil",
                                  obs_modes="oracle", seeds=1))
     with pytest.raises(ValueError, match="lead_brake_s"):

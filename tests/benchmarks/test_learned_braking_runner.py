@@ -10,6 +10,9 @@ import pytest
 
 from benchmarks import learned_braking as LB
 from benchmarks import stopping_distance as SD
+from benchmarks.harness.config import from_args
+from benchmarks.harness.runner import stable_fn
+from friction_env._validate import ConfigError
 
 POLICY = "braking-ppo-estimated"
 
@@ -50,9 +53,7 @@ def test_tasks_through_the_runner_equal_the_in_process_loops(monkeypatch):
     monkeypatch.setattr(LB, "QUICK_GRID", tiny)
     monkeypatch.setattr(LB, "OOD_CASES", ood)
     LB._SYSTEMS_CACHE.clear()
-    ns = argparse.Namespace(policy=[POLICY], full=False, seeds=None, json=None, plots=None, backend="local",
-                            workers=1, ray_address=None, progress=False)
-    res = LB.run(ns)
+    res = LB.run_experiment(LB.Config(policy=(POLICY,), full=False, workers=1, progress=False))
     ref = _reference([POLICY], 1, tiny, ood)
     names = [n for n, _a, _m in LB._systems([POLICY])]
     assert len(ref) == len(names) * (3 + 1 + 1)
@@ -65,12 +66,12 @@ def test_tasks_through_the_runner_equal_the_in_process_loops(monkeypatch):
 
 def test_grids_full_and_quick():
     names = ["a", "a@oracle", "pid_ekf", "pid_ideal", "constant_slip_0.15"]
-    g, seeds = LB.grid_of(argparse.Namespace())  # no ``full``: today's full grid
+    g, seeds = LB.grid_of(LB.Config())  # the default: the full grid
     assert g is LB.FULL_GRID and seeds == 10
-    assert LB.grid_of(argparse.Namespace(full=False)) == (LB.QUICK_GRID, 3)
-    assert LB.grid_of(argparse.Namespace(full=False, seeds=2)) == (LB.QUICK_GRID, 2)
-    with pytest.raises(SystemExit, match="at least 1"):
-        LB.grid_of(argparse.Namespace(seeds=0))
+    assert LB.grid_of(LB.Config(full=False)) == (LB.QUICK_GRID, 3)
+    assert LB.grid_of(LB.Config(full=False, seeds=2)) == (LB.QUICK_GRID, 2)
+    with pytest.raises(ConfigError, match=r"seeds \(--seeds\) = 0; allowed: an integer >= 1"):
+        LB.Config(seeds=0)
     n = len(names)
     full = LB.grid_tasks(["a"], names, 10, LB.FULL_GRID)
     assert len(full) == 3 * n * 10 + 9 * 6 * n + 4 * n * 5
@@ -78,7 +79,8 @@ def test_grids_full_and_quick():
     assert len(quick) == 3 * n * 3 + 5 * 3 * n + 4 * n * 3
     assert len({t.key for t in full}) == len(full)
     t = next(t for t in quick if t.params["figure"] == "ood")
-    assert t.fn == "benchmarks.learned_braking:episode_task" and t.params["case"] == LB.OOD_CASES[0][0]
+    assert t.fn == "benchmarks.experiments.learned_braking:episode_task" and t.params["case"] == LB.OOD_CASES[0][0]
+    assert stable_fn(t.fn) == "benchmarks.learned_braking:episode_task"  # what task_id hashes: ids kept
     assert dict(t.key)["mu"] is None and t.params["policies"] == ["a"]
     assert len(LB.grid_tasks(["a"], names, 2, LB.FULL_GRID, sweep=False, ood=False)) == 3 * n * 2
 
@@ -95,19 +97,16 @@ def test_cli_has_the_runner_options_and_the_grids():
 
 def test_stopping_distance_forwards_backend_and_grid(monkeypatch):
     seen = []
-    monkeypatch.setattr(LB, "run", lambda ns: seen.append(ns) or {})
-    base = dict(learned=True, policy=[POLICY], plots=None, learned_seeds=None)
-    SD.learned_section(argparse.Namespace(**base, full=False, backend="ray", workers=2, ray_address="auto"))
-    SD.learned_section(argparse.Namespace(**{**base, "learned_seeds": 4}, full=True, backend="local", workers=None,
-                                          ray_address=None))
+    monkeypatch.setattr(LB, "run_experiment", lambda cfg: seen.append(cfg) or {})
+    SD.learned_section(SD.Config(policy=(POLICY,), full=False, backend="ray", workers=2, ray_address="auto"))
+    SD.learned_section(SD.Config(policy=(POLICY,), learned_seeds=4, full=True))
     a, b = seen
     assert (a.backend, a.workers, a.ray_address, a.full, a.seeds) == ("ray", 2, "auto", False, None)
     assert LB.grid_of(a) == (LB.QUICK_GRID, 3)
     assert (b.full, b.seeds) == (True, 4) and LB.grid_of(b) == (LB.FULL_GRID, 4)
-    # the report's namespace of the part (its CLI defaults, full False) gets the quick grid
+    # the CLI's defaults are the config's; the report's config of the part (full False) gets the quick grid
     top = argparse.ArgumentParser()
     SD.add_parser(top.add_subparsers())
-    ns = top.parse_args(["stopping_distance"])
-    ns.full = False
-    SD.learned_section(ns)
+    assert from_args(SD.Config, top.parse_args(["stopping_distance"])) == SD.Config()
+    SD.learned_section(SD.Config(full=False))
     assert LB.grid_of(seen[-1]) == (LB.QUICK_GRID, 3)

@@ -16,6 +16,7 @@ import struct
 import sys
 import types
 import zlib
+from typing import Any
 
 import pandas as pd
 import pytest
@@ -23,6 +24,7 @@ import pytest
 from benchmarks import report as rep
 from benchmarks import report_render as R
 from benchmarks import report_summary as S
+from benchmarks.harness.config import from_args, option
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 FIXTURE = ROOT / "tests" / "benchmarks" / "data" / "reproduction_values.json"
@@ -174,11 +176,21 @@ G = 9.81
 
 def _module(name: str, data: dict | None, error: str | None = None, figures: tuple[str, ...] = (),
             options: tuple[str, ...] = (), extra: tuple[str, ...] = ()) -> types.ModuleType:
-    """A benchmark module: ``add_parser`` (--json, --plots, --seeds, and ``options``: "full" adds the
-    other helper's ``--quick`` / dest full, "backend" the runner's options) and ``run`` writing ``data``
-    (or raising ``error``); it records the namespace it was given."""
+    """A benchmark module: ``Config`` (json, plots, seeds, extra, and ``options``: "full" adds the
+    other experiments' ``full`` (``--quick``), "backend" the runner's fields), ``run_experiment``
+    writing ``data`` (or raising ``error``; it records the config it was given) and ``add_parser``,
+    the command line whose defaults are the config's."""
     mod = types.ModuleType(name)
     mod.calls = []  # type: ignore[attr-defined]
+    fields: list[tuple[str, Any, Any]] = [
+        ("json", Any, option(None, "--json")), ("plots", Any, option(None, "--plots")),
+        ("seeds", int, option(5, "--seeds")), ("extra", bool, option(True, "--no-extra", "store_false"))]
+    fields += [(k, Any, option(None, f"--{k}")) for k in extra if k != "seeds"]
+    if "full" in options:
+        fields.append(("full", bool, option(True, "--quick", "store_false")))
+    if "backend" in options:
+        fields += [("backend", str, option("local", "--backend")), ("workers", Any, option(None, "--workers"))]
+    mod.Config = dataclasses.make_dataclass("Config", fields, frozen=True)  # type: ignore[attr-defined]
 
     def add_parser(sub):
         p = sub.add_parser(name.rsplit(".", 1)[-1])
@@ -196,19 +208,32 @@ def _module(name: str, data: dict | None, error: str | None = None, figures: tup
             p.add_argument("--workers", type=int, default=None)
         return p
 
-    def run(args):
-        mod.calls.append(copy.copy(args))  # type: ignore[attr-defined]
+    def run_experiment(cfg):
+        mod.calls.append(cfg)  # type: ignore[attr-defined]
         print(f"{name} running")
         for f in figures:
-            _png(pathlib.Path(args.plots) / f)
+            _png(pathlib.Path(cfg.plots) / f)
         if error:
             raise RuntimeError(error)
-        pathlib.Path(args.json).write_text(json.dumps(data))
+        pathlib.Path(cfg.json).write_text(json.dumps(data))
         return data
 
     mod.add_parser = add_parser  # type: ignore[attr-defined]
-    mod.run = run  # type: ignore[attr-defined]
+    mod.run_experiment = run_experiment  # type: ignore[attr-defined]
     return mod
+
+
+def _parse(mod: types.ModuleType, words: list[str]) -> Any:
+    """The config the module's command line gives for ``words`` (its options)."""
+    top = argparse.ArgumentParser()
+    sub = top.add_subparsers(dest="command")
+    mod.add_parser(sub)
+    name = next(iter(sub.choices))
+    return from_args(mod.Config, top.parse_args([name, *words]))
+
+
+def _cfg(out, **kw) -> rep.ReportConfig:
+    return rep.ReportConfig(out=str(out), **kw)
 
 
 def _args(out, **kw) -> argparse.Namespace:
@@ -367,70 +392,73 @@ def test_summary_rows_follow_the_json():
     assert all(r.section for r in S.REFERENCE.values())
 
 
-def test_quick_and_full_namespaces(tmp_path, monkeypatch):
+def test_quick_and_full_configs(tmp_path, monkeypatch):
     out = tmp_path
     own = _module("_fake_ns.own", {}, options=("full", "backend"))
     bare = _module("_fake_ns.bare", {})
     part_own = rep.Part("own", "own", quick={"seeds": 1}, module="_fake_ns.own")
     part_bare = rep.Part("bare", "bare", quick={"seeds": 1}, module="_fake_ns.bare")
     # a part without a quick grid of its own: the report's quick options, unless --full / --part-defaults
-    ns, applied = rep.part_namespace(part_bare, rep.part_parser(bare), _args(out), out)
-    assert ns.seeds == 1 and applied == {"seeds": 1} and ns.full is False and not hasattr(ns, "backend")
-    ns, applied = rep.part_namespace(part_bare, rep.part_parser(bare), _args(out, full=True), out)
-    assert ns.seeds == 5 and not applied and ns.full is True
-    ns, _ = rep.part_namespace(part_bare, rep.part_parser(bare), _args(out, part_defaults=True), out)
-    assert ns.seeds == 5
-    # a part with its own quick grid (a `full` option): full passed, no report options, runner options forwarded
-    ns, applied = rep.part_namespace(part_own, rep.part_parser(own), _args(out, backend="ray", workers=2,
-                                                                           ray_address="x:1"), out)
-    assert ns.full is False and ns.seeds == 5 and not applied
-    assert ns.backend == "ray" and ns.workers == 2 and not hasattr(ns, "ray_address")
-    # --part-defaults: the part's own default (its CLI runs full unless --quick)
-    ns_d, _ = rep.part_namespace(part_own, rep.part_parser(own), _args(out, part_defaults=True), out)
-    assert ns_d.full is True
-    # the command reproduces the namespace through the part's own parser
-    cmd = rep.part_command("own", rep.part_parser(own), ns)
+    cfg, applied = rep.part_config(part_bare, bare.Config, _cfg(out), out)
+    assert cfg.seeds == 1 and applied == {"seeds": 1} and not hasattr(cfg, "full") and not hasattr(cfg, "backend")
+    assert cfg.json == str(out / "bare.json") and cfg.plots == str(out / "figures")
+    cfg, applied = rep.part_config(part_bare, bare.Config, _cfg(out, full=True), out)
+    assert cfg.seeds == 5 and not applied
+    cfg, _ = rep.part_config(part_bare, bare.Config, _cfg(out, part_defaults=True), out)
+    assert cfg.seeds == 5
+    # a part with its own quick grid (a `full` field): full passed, no report options, runner options forwarded
+    cfg, applied = rep.part_config(part_own, own.Config, _cfg(out, backend="ray", workers=2, ray_address="x:1"), out)
+    assert cfg.full is False and cfg.seeds == 5 and not applied
+    assert cfg.backend == "ray" and cfg.workers == 2 and not hasattr(cfg, "ray_address")
+    # --part-defaults: the part's own default (it runs full unless --quick)
+    cfg_d, _ = rep.part_config(part_own, own.Config, _cfg(out, part_defaults=True), out)
+    assert cfg_d.full is True
+    # the command reproduces the config through the part's own command line
+    cmd = rep.part_command("own", cfg)
     assert cmd == (f"python -m benchmarks own --json {out}/own.json --plots {out}/figures --quick "
                    "--backend ray --workers 2")
-    back = rep.part_parser(own).parse_args(cmd.split()[4:])
-    assert vars(back) == {k: v for k, v in vars(ns).items() if k in vars(back)}
-    ns.extra = False
-    assert "--no-extra" in rep.part_command("own", rep.part_parser(own), ns)
+    assert _parse(own, cmd.split()[4:]) == cfg
+    cfg = dataclasses.replace(cfg, extra=False)
+    assert "--no-extra" in rep.part_command("own", cfg) and _parse(own, rep.part_command("own", cfg).split()[4:]) == cfg
     # a declared quick option the part does not have fails loudly
     with pytest.raises(ValueError, match="nope"):
-        rep.part_namespace(rep.Part("bare", "bare", quick={"nope": 1}, module="_fake_ns.bare"),
-                           rep.part_parser(bare), _args(out), out)
+        rep.part_config(rep.Part("bare", "bare", quick={"nope": 1}, module="_fake_ns.bare"), bare.Config, _cfg(out),
+                        out)
     # end to end: the module received them
     monkeypatch.setitem(sys.modules, "_fake_ns.own", own)
     monkeypatch.setitem(sys.modules, "_fake_ns.bare", bare)
     rep.run(_args(out / "r", full=True, workers=3), parts=[part_own, part_bare])
-    assert own.calls[-1].full is True and own.calls[-1].workers == 3 and bare.calls[-1].full is True
+    assert own.calls[-1].full is True and own.calls[-1].workers == 3 and bare.calls[-1].seeds == 5
 
 
 def test_the_report_parts_table():
     names = [p.name for p in rep.PARTS]
     assert names[:5] == ["vehicle_core", "mu_tracking", "robustness", "decision_params", "stopping_distance"]
     assert "following" in names and "mu_calibration" in names and "throughput" in names
-    # every part's module and CLI exist; the declared quick options are options of the part
+    # every part's module and config exist; the declared quick options are fields of its config
     import importlib
 
+    from benchmarks.harness.config import field_names
+
     for p in rep.PARTS:
-        parser = rep.part_parser(importlib.import_module(p.module_name))
-        assert parser is not None
-        dests = {a.dest for a in parser._actions}
-        assert set(p.quick) <= dests, p.name
-        assert set(p.options) <= dests, p.name
+        mod = importlib.import_module(p.module_name)
+        assert callable(mod.run_experiment), p.name
+        fields = set(field_names(mod.Config))
+        assert set(p.quick) <= fields, p.name
+        assert set(p.options) <= fields, p.name
     # a second view of one module: run with its options always, its command names the module's CLI
     lead = next(p for p in rep.PARTS if p.name == "highway_braking_lead")
     assert lead.cli_name == "highway" and rep.Part("following", "f").cli_name == "following"
-    parser = rep.part_parser(importlib.import_module(lead.module_name))
+    assert lead.module_name == "benchmarks.experiments.highway"
+    H = importlib.import_module(lead.module_name)
     for full in (False, True):
-        ns, applied = rep.part_namespace(lead, parser, _args("/tmp/x", full=full), pathlib.Path("/tmp/x"))
-        assert ns.lead_brake_s == 15.0 and applied["lead_brake_s"] == 15.0
-    assert rep.part_command(lead.cli_name, parser, ns).startswith("python -m benchmarks highway --lead-brake-s 15.0")
+        cfg, applied = rep.part_config(lead, H.Config, _cfg("/tmp/x", full=full), pathlib.Path("/tmp/x"))
+        assert cfg.lead_brake_s == 15.0 and applied["lead_brake_s"] == 15.0
+    assert rep.part_command(lead.cli_name, cfg) == ("python -m benchmarks highway --lead-brake-s 15.0 "
+                                                     "--json /tmp/x/highway_braking_lead.json --plots /tmp/x/figures")
     with pytest.raises(ValueError, match="options"):
-        rep.part_namespace(rep.Part("x", "x", module="benchmarks.highway", options={"nope": 1}), parser,
-                           _args("/tmp/x"), pathlib.Path("/tmp/x"))
+        rep.part_config(rep.Part("x", "x", module="benchmarks.highway", options={"nope": 1}), H.Config,
+                        _cfg("/tmp/x"), pathlib.Path("/tmp/x"))
 
 
 def test_render_primitives():
@@ -557,15 +585,15 @@ def test_the_console_shows_part_k_of_n_elapsed_and_each_parts_progress(tmp_path,
     monkeypatch.setattr(rep, "HEARTBEAT_EVERY_S", 0.2)
     quick = _module("_fake_prog.quick", {"x": 1})
     slow = _module("_fake_prog.slow", {"x": 2})
-    real_run = slow.run
+    real_run = slow.run_experiment
 
     def slow_run(args):
         time.sleep(1.0)
         return real_run(args)
 
-    slow.run = slow_run
+    slow.run_experiment = slow_run
     grid = types.ModuleType("_fake_prog.grid")
-    grid.add_parser = _module("_fake_prog.g", {}).add_parser
+    grid.Config = _module("_fake_prog.g", {}).Config
 
     def grid_run(args):
         from benchmarks.runner import Task, run_tasks
@@ -573,7 +601,7 @@ def test_the_console_shows_part_k_of_n_elapsed_and_each_parts_progress(tmp_path,
         run_tasks([Task("benchmarks.runner:probe", {"i": i}, (("i", i),)) for i in range(3)], progress=True)
         pathlib.Path(args.json).write_text(json.dumps({"x": 3}))
 
-    grid.run = grid_run
+    grid.run_experiment = grid_run
     for m in (quick, slow, grid):
         monkeypatch.setitem(sys.modules, m.__name__, m)
     parts = [rep.Part("quick", "Q", module="_fake_prog.quick"), rep.Part("slow", "S", module="_fake_prog.slow"),
@@ -641,7 +669,7 @@ def test_ctrl_c_in_a_part_is_one_line_naming_the_part_and_the_rest(tmp_path, mon
     def interrupted(args):
         raise KeyboardInterrupt
 
-    second.run = interrupted
+    second.run_experiment = interrupted
     for m in (first, second, _module("_fake_int.third", {"x": 3})):
         monkeypatch.setitem(sys.modules, m.__name__, m)
     parts = [rep.Part(n, n, module=f"_fake_int.{n}") for n in ("first", "second", "third")]
