@@ -427,7 +427,7 @@ def cell_task(scenario: str, surface: str, agent: str, obs_mode: str, seeds: lis
 def run_experiment(cfg: Config) -> dict[str, Any]:
     """The benchmark over :func:`grid`'s cells, each one task of :func:`benchmarks.runner.run_tasks`
     (``cfg.backend`` / ``workers`` / ``ray_address``; default in-process)."""
-    from benchmarks.harness.runner import Task, run_tasks, task_records
+    from benchmarks.harness.runner import Job, run_tasks, task_records
 
     t0 = time.perf_counter()
     g = grid(cfg)
@@ -454,7 +454,7 @@ def run_experiment(cfg: Config) -> dict[str, Any]:
         policies = list(learned)
     pol_modes = (cfg.policy_obs_modes or "").split(",") if cfg.policy_obs_modes \
         else modes
-    tasks: list[Task] = []
+    tasks: list[Job] = []
     for sc in scen:
         for sf in surfs:
             cells: list[tuple[str, str, str | None]] = [(ag, m, None) for ag in agents for m in modes]
@@ -465,7 +465,7 @@ def run_experiment(cfg: Config) -> dict[str, Any]:
                     params["policy"] = path
                     if trust:
                         params["trust_pickle"] = True
-                tasks.append(Task("benchmarks.experiments.following:cell_task", params,
+                tasks.append(Job("benchmarks.experiments.following:cell_task", params,
                                   (("scenario", sc), ("surface", sf), ("agent", ag), ("obs_mode", m))))
     df = run_tasks(tasks, **cfg.runner_options())
     records = task_records(df, tasks, RECORD_COLUMNS)

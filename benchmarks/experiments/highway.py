@@ -36,7 +36,7 @@ from benchmarks.harness.config import (
     from_args,
     option,
 )
-from benchmarks.harness.runner import Task, add_runner_options, run_tasks
+from benchmarks.harness.runner import Job, add_runner_options, run_tasks
 from friction_env._validate import ConfigError
 
 ENV_ID = "friction_env/Highway-v0"
@@ -278,7 +278,7 @@ def run_experiment(cfg: Config) -> dict[str, Any]:
     duration = float(cfg.duration_s or 40.0)
     lead_brake = cfg.lead_brake_s  # within (0, duration_s): Config checks it
     extra = {} if lead_brake is None else {"lead_brake_s": float(lead_brake)}
-    tasks = [Task("benchmarks.experiments.highway:episode",
+    tasks = [Job("benchmarks.experiments.highway:episode",
                   {"surface": s, "agent": a, "obs_mode": m, "seed": k, "duration_s": duration, **extra},
                   (("surface", s), ("agent", a), ("obs_mode", m), ("seed", k)))
              for s in surfaces for a in agents for m in modes for k in seeds]

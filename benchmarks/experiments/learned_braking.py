@@ -239,7 +239,7 @@ def grid_tasks(policies: list[str], names: list[str], seeds: int, grid: dict[str
     """The benchmark's episodes as runner tasks, in the order of its records: the Fig. 14 cells
     (mu x system x seed), the sweep (mu x v0 x system, seed 0), the held-out cases (case x system
     x seed). Key: (figure, case, system, mu, v0_mps, seed)."""
-    from benchmarks.harness.runner import Task
+    from benchmarks.harness.runner import Job
 
     out = []
 
@@ -253,7 +253,7 @@ def grid_tasks(policies: list[str], names: list[str], seeds: int, grid: dict[str
             prm["mu"] = mu
         if trust_pickle:
             prm["trust_pickle"] = True
-        out.append(Task("benchmarks.experiments.learned_braking:episode_task", prm, key))
+        out.append(Job("benchmarks.experiments.learned_braking:episode_task", prm, key))
 
     for mu in FIG14_MU:
         for name in names:

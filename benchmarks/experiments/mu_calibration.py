@@ -284,13 +284,13 @@ def n_runs(cfg: Config) -> int:
 def run_experiment(cfg: Config) -> dict[str, Any]:
     """Every run as one :func:`benchmarks.runner.run_tasks` task (``cfg.backend`` / ``workers`` /
     ``ray_address``; default in-process)."""
-    from benchmarks.harness.runner import Task, run_tasks, task_records
+    from benchmarks.harness.runner import Job, run_tasks, task_records
 
     t0 = time.perf_counter()
     seed = int(cfg.seed or 0)
     nr = n_runs(cfg)
     runs = [draw_run(k, seed) for k in range(nr)]
-    tasks = [Task("benchmarks.experiments.mu_calibration:run_task", {"k": k, "seed": seed}, (("run", k),))
+    tasks = [Job("benchmarks.experiments.mu_calibration:run_task", {"k": k, "seed": seed}, (("run", k),))
              for k in range(nr)]
     df = run_tasks(tasks, **cfg.runner_options())
     records: dict[str, list[dict[str, Any]]] = {k: [] for k in ESTIMATORS}

@@ -143,7 +143,7 @@ def rollout_task(system: str, figure: str, mu: Any, v0: float, tb: float = 12000
 
 def grid_tasks(g: dict[str, Any]) -> list[Any]:
     """The benchmark's episodes as runner tasks, in the order of the report's figures."""
-    from benchmarks.harness.runner import Task
+    from benchmarks.harness.runner import Job
 
     out = []
 
@@ -151,7 +151,7 @@ def grid_tasks(g: dict[str, Any]) -> list[Any]:
         pct = kw.get("pct", 100.0)
         key = (("figure", figure), ("system", system), ("mu", mu), ("v0_mps", v0), ("steer_rad", kw.get("steer", 0.0)),
                ("setpoint_pct", pct if system.startswith("pid") else None), ("seed", kw.get("seed", 0)))
-        out.append(Task("benchmarks.experiments.stopping_distance:rollout_task",
+        out.append(Job("benchmarks.experiments.stopping_distance:rollout_task",
                         {"system": system, "figure": figure, "mu": mu, "v0": v0, **kw}, key))
 
     names = [(n, k) for n, _a, k in systems()]

@@ -1,7 +1,8 @@
 """The sweep runner: run independent tasks locally (in-process or a process pool) or on Ray, into
 one table of rows sorted by their key, with resume and per-task error records.
 
-A :class:`Task` names an importable function (``"package.module:function"``), its JSON-able
+A :class:`Job` — the runner's unit of work (``Task`` before; :class:`friction_env.envs.task.Task`
+is the env's task) — names an importable function (``"package.module:function"``), its JSON-able
 keyword arguments and its key (the episode key columns, unique in a sweep). ``fn(**params)``
 returns one row (a dict of scalars) or a list of rows (a task may batch several seeds in a native
 vector env; each row then carries its own extra columns such as ``seed``). :func:`run_tasks`
@@ -17,7 +18,7 @@ Backends: ``"local"`` (``workers`` None / 1: in this process, no pool; more: a s
 breaks the pool, which is rebuilt: the tasks in flight are rerun one at a time in a single-worker
 pool and only the one whose worker dies again is an error row, the others and the queue go on)
 and ``"ray"`` (``ray.init(address=ray_address)``, or a local cluster of ``num_cpus=workers``; one
-remote task per Task, gathered as they finish; only a cluster this call started is shut down;
+remote task per Job, gathered as they finish; only a cluster this call started is shut down;
 ``workers`` with ``ray_address``, or ``ray_address`` with the local backend, is ignored with a
 :class:`RunnerOptionWarning`). The result does not depend on the backend or the worker count.
 A crashed task's ``wall_s`` is the time from its submission until the crash was seen (finite).
@@ -92,7 +93,7 @@ RAY_MISSING = "the ray backend needs Ray: pip install 'friction_env[ray]'"
 
 
 @dataclass(frozen=True)
-class Task:
+class Job:
     """One unit of work: ``fn(**params)`` in a worker process.
 
     fn: ``"package.module:function"``, importable in a worker process.
@@ -103,6 +104,16 @@ class Task:
     fn: str
     params: dict
     key: tuple[tuple[str, Any], ...]
+
+
+def __getattr__(name: str) -> Any:
+    """``Task``, the old name of :class:`Job` (``friction_env.envs.task.Task`` is the env's task):
+    still importable, with a DeprecationWarning."""
+    if name == "Task":
+        warnings.warn("benchmarks.harness.runner.Task is deprecated: it is called Job now (friction_env.envs.task."
+                      "Task is the env's task)", DeprecationWarning, stacklevel=2)
+        return Job
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class SweepInterrupted(RuntimeError):
@@ -260,7 +271,7 @@ def stable_fn(fn: str) -> str:
     return fn
 
 
-def task_id(task: Task) -> str:
+def task_id(task: Job) -> str:
     """A hash of the task's fn (its :func:`stable_fn` name) and params: a resumed table must have been
     made by the same tasks."""
     blob = json.dumps([stable_fn(task.fn), task.params], sort_keys=True, default=repr)
@@ -271,7 +282,7 @@ def task_id(task: Task) -> str:
 def resolve(fn: str) -> Any:
     """The function named ``"package.module:function"``."""
     if ":" not in fn:
-        raise ValueError(f"Task.fn = {fn!r}: expected 'package.module:function'")
+        raise ValueError(f"Job.fn = {fn!r}: expected 'package.module:function'")
     mod, name = fn.split(":", 1)
     obj: Any = importlib.import_module(mod)
     for part in name.split("."):
@@ -612,7 +623,7 @@ def _terminate(ex: cf.ProcessPoolExecutor) -> None:
             proc.terminate()
 
 
-def _iter_local(items: list[tuple[int, Task]], workers: int | None, key_names: list[str]) -> Iterator[Any]:
+def _iter_local(items: list[tuple[int, Job]], workers: int | None, key_names: list[str]) -> Iterator[Any]:
     """In this process (workers None / 1) or on a spawn-context process pool.
 
     A worker that dies breaks a ProcessPoolExecutor and fails every future in it. So the pool is
@@ -631,10 +642,10 @@ def _iter_local(items: list[tuple[int, Task]], workers: int | None, key_names: l
     todo = list(reversed(items))  # a stack: pop() gives the next task in order
     window = 2 * workers
     while todo:
-        suspects: list[tuple[int, Task, float]] = []
+        suspects: list[tuple[int, Job, float]] = []
         ex = _pool(min(workers, len(todo)), ctx)
         try:
-            inflight: dict[cf.Future, tuple[int, Task, float]] = {}
+            inflight: dict[cf.Future, tuple[int, Job, float]] = {}
             while todo or inflight:
                 while todo and len(inflight) < window and not suspects:
                     i, t = todo.pop()
@@ -665,7 +676,7 @@ def _iter_local(items: list[tuple[int, Task]], workers: int | None, key_names: l
             yield from _isolate(sorted(suspects, key=lambda s: s[0]), ctx)
 
 
-def _isolate(suspects: list[tuple[int, Task, float]], ctx: Any) -> Iterator[Any]:
+def _isolate(suspects: list[tuple[int, Job, float]], ctx: Any) -> Iterator[Any]:
     """Rerun the tasks in flight when a pool broke, one at a time in a single-worker pool (a fresh
     one after each death): the task whose worker dies is the culprit."""
     from concurrent.futures.process import BrokenProcessPool
@@ -694,7 +705,7 @@ def _isolate(suspects: list[tuple[int, Task, float]], ctx: Any) -> Iterator[Any]
             ex.shutdown(wait=True, cancel_futures=True)
 
 
-def _iter_ray(items: list[tuple[int, Task]], workers: int | None, address: str | None,
+def _iter_ray(items: list[tuple[int, Job]], workers: int | None, address: str | None,
               key_names: list[str]) -> Iterator[Any]:
     try:
         import ray
@@ -732,7 +743,7 @@ def _iter_ray(items: list[tuple[int, Task]], workers: int | None, address: str |
 
 
 # ---------------------------------------------------------------------------- the entry point
-def run_tasks(tasks: Sequence[Task], *, backend: str = "local", workers: int | None = None,
+def run_tasks(tasks: Sequence[Job], *, backend: str = "local", workers: int | None = None,
               ray_address: str | None = None, table: str | os.PathLike | None = None,
               metadata: dict | None = None, progress: bool = True, stop_after: int | None = None) -> pd.DataFrame:
     """Run the tasks; the rows of every task (with those kept from ``table``) sorted by key.
@@ -770,7 +781,7 @@ def run_tasks(tasks: Sequence[Task], *, backend: str = "local", workers: int | N
     if store.old_meta.get("key_columns") not in (None, key_names) and store.rows:
         raise TableError(f"table {table}: its key columns {store.old_meta['key_columns']} differ from the tasks' "
                          f"{key_names}: it was made by other tasks; use another --out (table) or delete {table}")
-    todo: list[tuple[int, Task]] = []
+    todo: list[tuple[int, Job]] = []
     for i, (t, k) in enumerate(zip(tasks, keys)):
         st, tid = store.status(k)
         if st == "ok":
@@ -818,7 +829,7 @@ def run_tasks(tasks: Sequence[Task], *, backend: str = "local", workers: int | N
     return frame(rows_out, key_names)
 
 
-def _run_loop(tasks: Sequence[Task], todo: list[tuple[int, Task]], keys: list[tuple], store: _Store, bar: Any,
+def _run_loop(tasks: Sequence[Job], todo: list[tuple[int, Job]], keys: list[tuple], store: _Store, bar: Any,
               backend: str, workers: int | None, ray_address: str | None, key_names: list[str],
               stop_after: int | None, counts: list[int]) -> None:
     """Run ``todo`` and store each task's rows as it finishes. ``counts`` = [rows written, tasks ok, tasks
@@ -907,7 +918,7 @@ def probe(i: int, fail: bool = False, n_rows: int = 1, sleep_s: float = 0.0,
     return [{"sub": j, "value": i * 10 + j, "half": (i * 10 + j) / 2.0} for j in range(n_rows)]
 
 
-def task_records(df: pd.DataFrame, tasks: Sequence[Task], columns: Sequence[str] | None = None) -> list[dict[str, Any]]:
+def task_records(df: pd.DataFrame, tasks: Sequence[Job], columns: Sequence[str] | None = None) -> list[dict[str, Any]]:
     """:func:`records` in the order of ``tasks`` (each task's rows in their returned order): a
     benchmark's records as its own loops produced them. With ``columns``, a non-runner column of
     the frame missing from them is an error (nothing is dropped silently)."""

@@ -3,7 +3,7 @@
 A TOML spec names an env id, a grid over its config keys, the agents, the seeds and the metrics
 (format: docs/sweeps.md; examples in ``benchmarks/specs/``). The whole spec is validated before
 any episode runs (:class:`SpecError` names the key); the Cartesian product grid x agents x seeds
-becomes one :class:`~benchmarks.runner.Task` per episode, run by :func:`benchmarks.runner.run_tasks`
+becomes one :class:`~benchmarks.runner.Job` per episode, run by :func:`benchmarks.runner.run_tasks`
 into ``DIR/episodes.parquet`` (resumable: rerun the same command to finish an interrupted sweep).
 
 Each env id has an *adapter* (:func:`register_adapter`): its agents (name -> factory), its episode
@@ -35,10 +35,10 @@ import numpy as np
 
 from benchmarks.harness.runner import (
     RUNNER_COLUMNS,
+    Job,
     RunInterrupted,
     RunnerOptionWarning,
     TableError,
-    Task,
     option_conflicts,
     positive_int_arg,
     resolve,
@@ -317,7 +317,7 @@ def env_error(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}"
 
 
-def tasks(spec: Spec) -> list[Task]:
+def tasks(spec: Spec) -> list[Job]:
     """The spec's episodes: grid point x agent x seed, key (grid keys..., agent, seed)."""
     ad = get_adapter(spec.env)
     out = []
@@ -325,7 +325,7 @@ def tasks(spec: Spec) -> list[Task]:
         for a in spec.agents:
             cfg = episode_config(spec, ad, point, a)
             for s in spec.seeds:
-                out.append(Task("benchmarks.harness.sweep:run_episode",
+                out.append(Job("benchmarks.harness.sweep:run_episode",
                                 {"env_id": spec.env, "config": cfg, "agent": a, "seed": s,
                                  "metrics": list(spec.metrics)},
                                 (*point.items(), ("agent", a), ("seed", s))))
@@ -497,9 +497,9 @@ def scaling(spec: Spec, *, noop_tasks: int = 200, ray_workers: int = 2, with_ray
         slopes, startups = [], []
         for _ in range(repeats):
             w1 = timed(label, "no-op", n1,
-                       tasks=[Task("benchmarks.harness.runner:noop", {"i": i}, (("i", i),)) for i in range(n1)], **kw)
+                       tasks=[Job("benchmarks.harness.runner:noop", {"i": i}, (("i", i),)) for i in range(n1)], **kw)
             w2 = timed(label, "no-op", n2,
-                       tasks=[Task("benchmarks.harness.runner:noop", {"i": i}, (("i", i),)) for i in range(n2)], **kw)
+                       tasks=[Job("benchmarks.harness.runner:noop", {"i": i}, (("i", i),)) for i in range(n2)], **kw)
             slopes.append((w2 - w1) / (n2 - n1))
             startups.append(w1 - slopes[-1] * n1)
         ms = [1000 * x for x in slopes]
@@ -527,7 +527,7 @@ def scaling(spec: Spec, *, noop_tasks: int = 200, ray_workers: int = 2, with_ray
         out.append({"what": "ray.init", "backend": f"ray, {ray_workers} CPUs", "wall_s": start})
         print(f"ray.init of a local cluster: {start:.2f} s", flush=True)
         try:
-            run_tasks([Task("benchmarks.harness.runner:noop", {"i": i}, (("i", i),)) for i in range(20)], backend="ray",
+            run_tasks([Job("benchmarks.harness.runner:noop", {"i": i}, (("i", i),)) for i in range(20)], backend="ray",
                       progress=False)  # start the workers
             overhead(f"ray, {ray_workers} CPUs (running)", backend="ray")
             timed(f"ray, {ray_workers} CPUs (running, warm)", "episodes", len(ts), tasks=ts, backend="ray")

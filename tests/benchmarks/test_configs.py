@@ -113,3 +113,13 @@ def test_the_old_entry_points_run():
         r = subprocess.run([sys.executable, "-m", f"benchmarks.{m}", "--help"], capture_output=True, text=True,
                            cwd=ROOT, timeout=300)
         assert r.returncode == 0 and r.stdout.startswith("usage:"), (m, r.stderr)
+
+
+def test_the_runners_unit_of_work_is_a_job_and_task_still_imports_with_a_warning():
+    from benchmarks.harness import runner
+
+    with pytest.warns(DeprecationWarning, match="called Job now"):
+        from benchmarks.runner import Task
+    assert Task is runner.Job
+    with pytest.raises(AttributeError):
+        runner.NoSuchThing  # noqa: B018

@@ -596,9 +596,9 @@ def test_the_console_shows_part_k_of_n_elapsed_and_each_parts_progress(tmp_path,
     grid.Config = _module("_fake_prog.g", {}).Config
 
     def grid_run(args):
-        from benchmarks.runner import Task, run_tasks
+        from benchmarks.runner import Job, run_tasks
 
-        run_tasks([Task("benchmarks.runner:probe", {"i": i}, (("i", i),)) for i in range(3)], progress=True)
+        run_tasks([Job("benchmarks.runner:probe", {"i": i}, (("i", i),)) for i in range(3)], progress=True)
         pathlib.Path(args.json).write_text(json.dumps({"x": 3}))
 
     grid.run_experiment = grid_run
