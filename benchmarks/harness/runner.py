@@ -55,41 +55,69 @@ tasks are done; rerunning the same tasks resumes.
 written, :class:`SweepInterrupted` is raised out of :func:`run_tasks` (the remaining tasks are
 cancelled, in-flight ones lost).
 
+The code is in three modules: this one (:class:`Job`, :func:`run_tasks` and its loop, the options,
+the records), :mod:`benchmarks.harness.runner_table` (the frame, the Parquet table, its checks and
+the journalled store) and :mod:`benchmarks.harness.runner_backends` (the worker side and the local
+and Ray backends); every name of the other two is importable from here.
+
 ``progress_label(text)`` (a context manager) prefixes the progress bar of every run inside it
 (the report's ``part k of N: name``); :func:`bar_active` tells whether a bar is showing.
 """
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import contextlib
 import datetime as _dt
 import hashlib
-import importlib
 import json
-import logging
-import math
-import multiprocessing
 import os
 import pathlib
-import signal
-import subprocess
 import sys
-import tempfile
 import time
-import traceback
 import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
-#: columns the runner adds to every row (a task's row must not return these)
-RUNNER_COLUMNS = ("task_row", "status", "error", "wall_s", "task_id")
-METADATA_KEY = b"friction_env"
-RAY_MISSING = "the ray backend needs Ray: pip install 'friction_env[ray]'"
+from benchmarks.harness.runner_backends import (  # noqa: F401 - re-exported: the backends' names are the runner's
+    _POOL_DIED,
+    RAY_MISSING,
+    _crash_row,
+    _isolate,
+    _iter_local,
+    _iter_ray,
+    _pool,
+    _short_traceback,
+    _terminate,
+    _worker_init,
+    execute,
+    resolve,
+)
+from benchmarks.harness.runner_table import (  # noqa: F401 - re-exported: the table's names are the runner's
+    METADATA_KEY,
+    RUNNER_COLUMNS,
+    StaleTableError,
+    TableError,
+    _column_kinds,
+    _first_line,
+    _is_missing,
+    _key_of,
+    _read_existing,
+    _records,
+    _scalar,
+    _sorted_rows,
+    _Store,
+    check_table,
+    frame,
+    git_commit,
+    order_key,
+    package_version,
+    read_table,
+    writable_dir,
+    write_table,
+)
 
 
 @dataclass(frozen=True)
@@ -118,15 +146,6 @@ def __getattr__(name: str) -> Any:
 
 class SweepInterrupted(RuntimeError):
     """Raised by :func:`run_tasks` after ``stop_after`` rows were durably written."""
-
-
-class TableError(ValueError):
-    """The table cannot be used: its folder cannot be written, or the file is not a runner table, or it
-    was made by other tasks. The message is one line naming the path and what to do."""
-
-
-class StaleTableError(TableError):
-    """The table holds tasks the new task list does not cover (another spec's table)."""
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -210,56 +229,6 @@ def positive_int_arg(option: str, hint: str = "") -> Any:
 workers_arg = positive_int_arg("--workers", " (omit it to run in this process)")
 
 
-# ---------------------------------------------------------------------------- values and order
-def _scalar(name: str, v: Any) -> Any:
-    """A Parquet-friendly Python scalar (numpy scalars unwrapped); anything else is a TypeError."""
-    if v is None or isinstance(v, (bool, str)):
-        return v
-    if isinstance(v, np.bool_):
-        return bool(v)
-    if isinstance(v, (int, np.integer)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        return None if math.isnan(v) else float(v)  # a NaN is a missing value: None (Parquet null)
-    if isinstance(v, np.ndarray) and v.shape == ():
-        return _scalar(name, v.item())
-    raise TypeError(f"column {name!r}: {type(v).__name__} value {v!r:.80} is not a scalar "
-                    "(allowed: None, bool, int, float, str)")
-
-
-def _is_missing(v: Any) -> bool:
-    return v is None or v is pd.NA or (isinstance(v, (float, np.floating)) and math.isnan(v))
-
-
-def order_key(v: Any) -> tuple:
-    """Sort key of one value: a total order over mixed types (missing < bool < number < str < other)."""
-    if _is_missing(v):
-        return (0, 0)
-    if isinstance(v, (bool, np.bool_)):
-        return (1, int(v))
-    if isinstance(v, (int, float, np.integer, np.floating)):
-        return (2, float(v), repr(v))
-    if isinstance(v, str):
-        return (3, v)
-    return (4, repr(v))
-
-
-def _key_of(key: Sequence[tuple[str, Any]]) -> tuple:
-    """A hashable, type-faithful identity of a key ((name, kind, value), ...); 1 == 1.0 but "1" != 1."""
-    out: list[tuple[str, str, Any]] = []
-    for name, v in key:
-        v = _scalar(name, v)
-        if _is_missing(v):
-            out.append((name, "none", None))
-        elif isinstance(v, bool):
-            out.append((name, "bool", v))
-        elif isinstance(v, (int, float)):
-            out.append((name, "num", float(v)))
-        else:
-            out.append((name, "str", v))
-    return tuple(out)
-
-
 def stable_fn(fn: str) -> str:
     """``fn`` under the name it had before the benchmarks were split into ``benchmarks.experiments``
     and ``benchmarks.harness`` (``benchmarks.experiments.highway:episode`` -> ``benchmarks.highway:episode``,
@@ -276,470 +245,6 @@ def task_id(task: Job) -> str:
     made by the same tasks."""
     blob = json.dumps([stable_fn(task.fn), task.params], sort_keys=True, default=repr)
     return hashlib.sha1(blob.encode()).hexdigest()[:16]
-
-
-# ---------------------------------------------------------------------------- the worker side
-def resolve(fn: str) -> Any:
-    """The function named ``"package.module:function"``."""
-    if ":" not in fn:
-        raise ValueError(f"Job.fn = {fn!r}: expected 'package.module:function'")
-    mod, name = fn.split(":", 1)
-    obj: Any = importlib.import_module(mod)
-    for part in name.split("."):
-        obj = getattr(obj, part)
-    return obj
-
-
-def _short_traceback(exc: BaseException, limit: int = 6) -> str:
-    tb = traceback.format_exception(type(exc), exc, exc.__traceback__, limit=-limit)
-    return f"{type(exc).__name__}: {exc}\n" + "".join(tb[1:-1])[-2000:]
-
-
-def execute(fn: str, params: dict) -> dict[str, Any]:
-    """Run one task (in whatever process calls it): {"rows": [...] | None, "error": str | None, "wall_s"}.
-
-    Rows are normalised to Python scalars here, so that a row that is not Parquet-friendly is the
-    task's error (naming the column), not a failure of the whole sweep."""
-    t0 = time.perf_counter()
-    try:
-        out = resolve(fn)(**params)
-        rows_in = out if isinstance(out, list) else [out]
-        rows = []
-        for j, r in enumerate(rows_in):
-            if not isinstance(r, dict):
-                raise TypeError(f"{fn} returned {type(r).__name__} (row {j}); expected a dict or a list of dicts")
-            bad = [k for k in r if k in RUNNER_COLUMNS]
-            if bad:
-                raise ValueError(f"{fn}: row columns {bad} are reserved by the runner ({list(RUNNER_COLUMNS)})")
-            rows.append({str(k): _scalar(str(k), v) for k, v in r.items()})
-        if not rows:
-            raise ValueError(f"{fn} returned no rows")
-        return {"rows": rows, "error": None, "wall_s": time.perf_counter() - t0}
-    except Exception as exc:  # noqa: BLE001 - a failing task is a record, not the end of the sweep
-        return {"rows": None, "error": _short_traceback(exc), "wall_s": time.perf_counter() - t0}
-
-
-# ---------------------------------------------------------------------------- Parquet table
-def _column_kinds(values: list[Any]) -> set[str]:
-    kinds = set()
-    for v in values:
-        if _is_missing(v):
-            continue
-        kinds.add("bool" if isinstance(v, bool) else "num" if isinstance(v, (int, float)) else "str")
-    return kinds
-
-
-def _sorted_rows(rows: list[dict[str, Any]], key_names: Sequence[str]) -> list[dict[str, Any]]:
-    """Rows sorted by key then task_row (stable: rows equal in both keep their order)."""
-    return sorted(rows, key=lambda r: tuple(order_key(r.get(k)) for k in key_names) + (r.get("task_row", 0),))
-
-
-def frame(rows: list[dict[str, Any]], key_names: Sequence[str]) -> pd.DataFrame:
-    """Rows (dicts of scalars) as a DataFrame sorted by key then task_row: the key columns, the
-    rows' own columns (first seen first), the runner's columns. Every frame the runner returns or
-    reads is built here, so a table read back equals the frame of the run that wrote it."""
-    rows = _sorted_rows(rows, key_names)
-    cols: list[str] = list(key_names)
-    seen = set(cols) | set(RUNNER_COLUMNS)
-    for r in rows:
-        for c in r:
-            if c not in seen:
-                seen.add(c)
-                cols.append(c)
-    cols += [c for c in RUNNER_COLUMNS if any(c in r for r in rows)]
-    data = {}
-    for c in cols:
-        vals = [r.get(c) for r in rows]
-        kinds = _column_kinds(vals)
-        if len(kinds) > 1:  # mixed kinds (e.g. road 0.3 and "snow"): an object column of the values
-            data[c] = pd.Series(vals, dtype=object)
-        elif kinds == {"num"} and all(isinstance(v, int) for v in vals):
-            data[c] = pd.Series(vals, dtype="int64")
-        elif kinds == {"num"} and all(_is_missing(v) or isinstance(v, int) for v in vals):
-            data[c] = pd.Series([pd.NA if _is_missing(v) else v for v in vals], dtype="Int64")
-        elif kinds == {"num"}:
-            data[c] = pd.Series([np.nan if v is None else float(v) for v in vals], dtype="float64")
-        elif kinds == {"bool"} and all(isinstance(v, bool) for v in vals):
-            data[c] = pd.Series(vals, dtype=bool)
-        else:  # strings, bools with missing values, all missing
-            data[c] = pd.Series([None if _is_missing(v) else v for v in vals], dtype=object)
-    return pd.DataFrame(data, columns=cols, index=pd.RangeIndex(len(rows)))
-
-
-def _records(df: pd.DataFrame) -> list[dict[str, Any]]:
-    """A frame back to rows of Python scalars (missing values as None)."""
-    out = []
-    for rec in df.to_dict("records"):
-        out.append({k: None if _is_missing(v) else _scalar(k, v) for k, v in rec.items()})
-    return out
-
-
-def git_commit() -> str:
-    """``git rev-parse HEAD`` of this source tree ("unknown" outside a checkout)."""
-    try:
-        r = subprocess.run(["git", "rev-parse", "HEAD"], cwd=pathlib.Path(__file__).resolve().parent,
-                           capture_output=True, text=True, timeout=10)
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    return r.stdout.strip() if r.returncode == 0 and r.stdout.strip() else "unknown"
-
-
-def package_version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("friction_env")
-    except PackageNotFoundError:
-        return "unknown"
-
-
-def read_table(path: str | os.PathLike) -> tuple[pd.DataFrame, dict[str, Any]]:
-    """A runner table and its metadata (the ``friction_env`` JSON of the Parquet schema)."""
-    import pyarrow.parquet as pq
-
-    t = pq.read_table(path)
-    meta = json.loads((t.schema.metadata or {}).get(METADATA_KEY, b"{}"))
-    df = t.to_pandas()
-    for c in meta.get("json_columns", []):
-        df[c] = pd.Series([None if _is_missing(v) else json.loads(v) for v in df[c]], dtype=object)
-    return frame(_records(df), meta.get("key_columns", [])), meta
-
-
-def write_table(path: pathlib.Path, df: pd.DataFrame, meta: dict[str, Any]) -> None:
-    """Write atomically (temporary file, fsync, rename). Columns of mixed kinds are JSON text
-    (listed in the metadata's ``json_columns`` and decoded by :func:`read_table`)."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    df = df.copy()
-    json_cols = []
-    for c in df.columns:
-        if df[c].dtype == object and len(_column_kinds(list(df[c]))) > 1:
-            df[c] = [None if _is_missing(v) else json.dumps(v) for v in df[c]]
-            json_cols.append(c)
-    meta = {**meta, "json_columns": json_cols}
-    t = pa.Table.from_pandas(df, preserve_index=False)
-    t = t.replace_schema_metadata({**(t.schema.metadata or {}), METADATA_KEY: json.dumps(meta, default=repr)})
-    tmp = path.with_name(path.name + ".tmp")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    pq.write_table(t, tmp)
-    with open(tmp, "rb") as f:
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip().splitlines()
-    return f"{type(exc).__name__}: {text[0] if text else ''}".rstrip(": ")
-
-
-def writable_dir(folder: str | os.PathLike, what: str = "the output folder") -> pathlib.Path:
-    """Check that ``folder`` is (or can be made as) a folder this process can write, without creating it:
-    its first existing ancestor must be a folder in which a probe file can be created (and is removed
-    again). Returns that ancestor; a :class:`TableError` (one line: the path, what to do) otherwise."""
-    folder = pathlib.Path(folder)
-    anc = folder
-    while not anc.exists() and anc != anc.parent:
-        if anc.is_symlink():  # a dangling link: mkdir would fail on it
-            raise TableError(f"{anc}: a broken symbolic link in the path of {what} {folder}; remove it or choose "
-                             "another folder")
-        anc = anc.parent
-    if not anc.is_dir():
-        where = "is a file" if anc == folder else f"is a file, so {what} {folder} cannot be made under it"
-        raise TableError(f"{anc}: {where}; {what} must be a folder: choose another path (or move the file away)")
-    try:
-        fd, probe = tempfile.mkstemp(prefix=".write-probe-", dir=anc)
-    except OSError as exc:
-        raise TableError(f"{anc}: cannot write there ({exc.strerror or _first_line(exc)}), so {what} {folder} "
-                         "cannot be written; choose another folder or make it writable") from None
-    os.close(fd)
-    os.unlink(probe)
-    return anc
-
-
-def check_table(path: str | os.PathLike) -> None:
-    """Before any task runs: the table's folder can be written and what is already there is usable
-    (the table a runner table, not a folder; the journal a file). A :class:`TableError` otherwise."""
-    path = pathlib.Path(path)
-    writable_dir(path.parent, "the table's folder")
-    journal = path.with_name(path.name + ".journal.jsonl")
-    for p, what in ((path, "table"), (journal, "journal"), (path.with_name(path.name + ".tmp"), "temporary file")):
-        if p.is_dir():
-            raise TableError(f"{p}: a folder where the {what} {p.name} belongs; remove it or choose another "
-                             "output folder")
-    if path.exists() and not os.access(path, os.R_OK):
-        raise TableError(f"{path}: the table exists but cannot be read; make it readable, or delete it (its "
-                         "episodes rerun) or choose another output folder")
-    if journal.exists() and not os.access(journal, os.R_OK | os.W_OK):
-        raise TableError(f"{journal}: the journal of an interrupted run cannot be read and appended to; make it "
-                         "readable and writable, or delete it (its tasks rerun)")
-
-
-def _read_existing(path: pathlib.Path) -> tuple[pd.DataFrame, dict[str, Any]]:
-    """:func:`read_table` of a table already at ``path``, every failure a one-line :class:`TableError`."""
-    import pyarrow.parquet as pq
-
-    what_to_do = "delete it (or move it away) to start afresh (every task then reruns), or choose another output folder"
-    try:
-        schema_meta = pq.read_schema(path).metadata or {}
-    except Exception as exc:  # noqa: BLE001 - any failure to read it: not a usable table
-        raise TableError(f"{path}: not a readable Parquet table ({_first_line(exc)}); {what_to_do}") from None
-    if METADATA_KEY not in schema_meta:
-        raise TableError(f"{path}: a Parquet file without the sweep runner's metadata (key "
-                         f"{METADATA_KEY.decode()!r}): not a table the runner wrote; {what_to_do}")
-    try:
-        return read_table(path)
-    except Exception as exc:  # noqa: BLE001 - a damaged file or metadata: not a usable table
-        raise TableError(f"{path}: a damaged runner table ({_first_line(exc)}); {what_to_do}") from None
-
-
-class _Store:
-    """The table: rows by task key, an append-only journal, and the Parquet file."""
-
-    def __init__(self, path: pathlib.Path | None, key_names: list[str], meta: dict[str, Any]):
-        self.path = path
-        self.key_names = key_names
-        self.meta = meta
-        self.rows: dict[tuple, list[dict[str, Any]]] = {}
-        self.old_meta: dict[str, Any] = {}
-        self._journal: Any = None
-        if path is None:
-            return
-        self.journal_path = path.with_name(path.name + ".journal.jsonl")
-        if path.exists():
-            df, self.old_meta = _read_existing(path)
-            old_keys = self.old_meta.get("key_columns", list(df.columns[:0]))
-            recs = _records(df)
-            own = self.old_meta.get("row_columns")
-            if own and len(own.get("index", [])) == len(recs):  # each row's own columns, not the padded union
-                recs = [{c: r[c] for c in own["sets"][j] if c in r} for r, j in zip(recs, own["index"])]
-            for r in recs:
-                self._put(r, old_keys)
-        if self.journal_path.exists():  # a crashed run's rows: merged before anything else
-            n_tasks = n_rows = 0
-            for rows in self._read_journal():
-                n_tasks += 1
-                for r in rows:
-                    n_rows += 1
-                    self._put(r, self.old_meta.get("key_columns", key_names))
-            self.flush(runs_entry={"journal_merged": True, "merge_date": meta.get("run_date"),
-                                   "tasks_recovered": n_tasks, "rows_recovered": n_rows,
-                                   "note": "the journal of a run that ended without merging it (killed), merged "
-                                           "at the start of the next run; that run's own entry is missing"},
-                       new_meta=False)
-
-    def _read_journal(self) -> Iterator[list[dict[str, Any]]]:
-        """The journal's tasks (each a list of rows); one line holds one task's rows, so a torn last line (a killed run)
-        drops exactly the task being written."""
-        with open(self.journal_path, encoding="utf-8", errors="replace") as f:
-            for line in f:
-                try:
-                    rows = json.loads(line)
-                except json.JSONDecodeError:
-                    continue
-                if isinstance(rows, list) and rows and all(isinstance(r, dict) for r in rows):
-                    yield rows  # anything else is no task's rows (damage), dropped like a torn line
-
-    def _put(self, r: dict[str, Any], key_names: Sequence[str]) -> None:
-        k = _key_of([(n, r.get(n)) for n in key_names])
-        lst = self.rows.setdefault(k, [])
-        if r.get("task_row", 0) == 0:
-            lst.clear()  # a task's rows replace the previous attempt's (an error retried)
-        lst.append(r)
-
-    def status(self, key: tuple) -> tuple[str | None, str | None]:
-        rs = self.rows.get(key)
-        if not rs:
-            return None, None
-        return ("ok" if all(r.get("status") == "ok" for r in rs) else "error"), rs[0].get("task_id")
-
-    def add(self, key: tuple, rows: list[dict[str, Any]]) -> None:
-        self.rows[key] = rows
-        if self.path is None:
-            return
-        if self._journal is None:
-            self.journal_path.parent.mkdir(parents=True, exist_ok=True)
-            self._journal = open(self.journal_path, "a")
-        self._journal.write(json.dumps(rows) + "\n")
-        self._journal.flush()
-        os.fsync(self._journal.fileno())
-
-    def all_rows(self) -> list[dict[str, Any]]:
-        return [r for rs in self.rows.values() for r in rs]
-
-    def flush(self, runs_entry: dict[str, Any] | None, new_meta: bool = True) -> None:
-        """Merge everything into the Parquet file (atomic), then drop the journal. ``runs_entry`` is
-        appended to the ``runs`` history; ``new_meta`` False keeps the table's own metadata (a
-        journal merged at start-up: the rows are the old run's)."""
-        if self.path is None:
-            return
-        if self._journal is not None:
-            self._journal.close()
-            self._journal = None
-        runs = list(self.old_meta.get("runs", []))
-        if runs_entry is not None:
-            runs.append(runs_entry)
-        base = self.meta if new_meta else (self.old_meta or self.meta)
-        key_columns = self.key_names if new_meta else self.old_meta.get("key_columns", self.key_names)
-        rows = _sorted_rows(self.all_rows(), key_columns)
-        sets: dict[tuple[str, ...], int] = {}
-        index = [sets.setdefault(tuple(r), len(sets)) for r in rows]
-        meta = {**base, "runs": runs, "key_columns": key_columns,
-                "row_columns": {"sets": [list(c) for c in sets], "index": index}}
-        write_table(self.path, frame(rows, key_columns), meta)
-        self.old_meta = meta
-        if self.journal_path.exists():
-            self.journal_path.unlink()
-
-
-# ---------------------------------------------------------------------------- backends
-def _crash_row(exc: BaseException, t0: float, note: str) -> dict[str, Any]:
-    """The error record of a task whose worker process died; ``wall_s`` is the time from its
-    submission until the death was detected."""
-    return {"rows": None, "error": f"{type(exc).__name__}: {note} ({exc})", "wall_s": time.perf_counter() - t0}
-
-
-_POOL_DIED = "the worker process running this task died (a crash, os._exit or a kill: e.g. the OOM killer)"
-
-
-def _worker_init() -> None:
-    """A pool worker ignores SIGINT: Ctrl-C reaches the whole process group, and the main process
-    alone handles it (it terminates the workers), so no worker prints a KeyboardInterrupt traceback."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _pool(workers: int, ctx: Any) -> cf.ProcessPoolExecutor:
-    return cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
-
-
-def _terminate(ex: cf.ProcessPoolExecutor) -> None:
-    """Stop a pool's workers now (Ctrl-C: their tasks in flight are lost, as after a kill)."""
-    stop = getattr(ex, "terminate_workers", None)  # Python >= 3.14
-    if stop is not None:
-        stop()
-        return
-    for proc in list((getattr(ex, "_processes", None) or {}).values()):
-        with contextlib.suppress(Exception):
-            proc.terminate()
-
-
-def _iter_local(items: list[tuple[int, Job]], workers: int | None, key_names: list[str]) -> Iterator[Any]:
-    """In this process (workers None / 1) or on a spawn-context process pool.
-
-    A worker that dies breaks a ProcessPoolExecutor and fails every future in it. So the pool is
-    fed at most ``2 * workers`` tasks at a time (the in-flight window); when it breaks, the
-    window's unfinished tasks are the suspects and the not yet submitted ones are untouched. A
-    lone suspect is the culprit; several are rerun one at a time in a fresh single-worker pool
-    (a new one after each death), so that only a task that kills its own worker gets the error
-    record. The remaining tasks then continue on a new pool of ``workers``."""
-    if not workers or workers <= 1:
-        for i, t in items:
-            yield i, execute(t.fn, t.params)
-        return
-    from concurrent.futures.process import BrokenProcessPool
-
-    ctx = multiprocessing.get_context("spawn")
-    todo = list(reversed(items))  # a stack: pop() gives the next task in order
-    window = 2 * workers
-    while todo:
-        suspects: list[tuple[int, Job, float]] = []
-        ex = _pool(min(workers, len(todo)), ctx)
-        try:
-            inflight: dict[cf.Future, tuple[int, Job, float]] = {}
-            while todo or inflight:
-                while todo and len(inflight) < window and not suspects:
-                    i, t = todo.pop()
-                    inflight[ex.submit(execute, t.fn, t.params)] = (i, t, time.perf_counter())
-                if not inflight:
-                    break
-                done, _ = cf.wait(inflight, return_when=cf.FIRST_COMPLETED)
-                for f in done:
-                    i, t, t0 = inflight.pop(f)
-                    try:
-                        res = f.result()
-                    except BrokenProcessPool:
-                        suspects.append((i, t, t0))
-                        continue
-                    except Exception as exc:  # noqa: BLE001 - e.g. params that do not pickle: the task's error
-                        res = {"rows": None, "error": _short_traceback(exc), "wall_s": time.perf_counter() - t0}
-                    yield i, res
-        except KeyboardInterrupt:
-            _terminate(ex)
-            raise
-        finally:
-            ex.shutdown(wait=True, cancel_futures=True)
-        if len(suspects) == 1:
-            i, t, t0 = suspects[0]
-            yield i, _crash_row(BrokenProcessPool("the pool broke while it was the only task in flight"), t0,
-                                _POOL_DIED)
-        elif suspects:
-            yield from _isolate(sorted(suspects, key=lambda s: s[0]), ctx)
-
-
-def _isolate(suspects: list[tuple[int, Job, float]], ctx: Any) -> Iterator[Any]:
-    """Rerun the tasks in flight when a pool broke, one at a time in a single-worker pool (a fresh
-    one after each death): the task whose worker dies is the culprit."""
-    from concurrent.futures.process import BrokenProcessPool
-
-    ex = None
-    try:
-        for i, t, _t0 in suspects:
-            if ex is None:
-                ex = _pool(1, ctx)
-            t1 = time.perf_counter()
-            try:
-                res = ex.submit(execute, t.fn, t.params).result()
-            except BrokenProcessPool as exc:
-                res = _crash_row(exc, t1, _POOL_DIED + "; rerun alone in a fresh worker, it died again")
-                ex.shutdown(wait=True)
-                ex = None
-            except Exception as exc:  # noqa: BLE001
-                res = {"rows": None, "error": _short_traceback(exc), "wall_s": time.perf_counter() - t1}
-            yield i, res
-    except KeyboardInterrupt:
-        if ex is not None:
-            _terminate(ex)
-        raise
-    finally:
-        if ex is not None:
-            ex.shutdown(wait=True, cancel_futures=True)
-
-
-def _iter_ray(items: list[tuple[int, Job]], workers: int | None, address: str | None,
-              key_names: list[str]) -> Iterator[Any]:
-    try:
-        import ray
-    except ImportError as exc:
-        raise ImportError(RAY_MISSING) from exc
-    started = False
-    if not ray.is_initialized():
-        if address:
-            ray.init(address=address, logging_level=logging.ERROR, log_to_driver=False)
-        else:
-            ray.init(num_cpus=workers or os.cpu_count(), include_dashboard=False, logging_level=logging.ERROR,
-                     log_to_driver=False)
-        started = True
-    try:
-        remote = ray.remote(num_cpus=1, max_retries=0)(execute)
-        refs = {remote.remote(t.fn, t.params): i for i, t in items}
-        t_submit = time.perf_counter()
-        pending = list(refs)
-        try:
-            while pending:
-                done, pending = ray.wait(pending, num_returns=1)
-                for ref in done:
-                    try:
-                        res = ray.get(ref)
-                    except Exception as exc:  # noqa: BLE001 - a worker crash is the task's error
-                        # wall_s: from submission until the crash was seen (finite, an upper bound)
-                        res = {"rows": None, "error": _short_traceback(exc), "wall_s": time.perf_counter() - t_submit}
-                    yield refs[ref], res
-        finally:
-            for ref in pending:
-                ray.cancel(ref, force=True)
-    finally:
-        if started:
-            ray.shutdown()
 
 
 # ---------------------------------------------------------------------------- the entry point

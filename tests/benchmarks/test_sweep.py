@@ -703,7 +703,9 @@ def test_ctrl_c_with_a_pool_stops_its_workers_at_once(tmp_path, monkeypatch, whe
 
         monkeypatch.setattr(runner._Store, "add", add)
     else:  # raised where the main process waits for the pool
-        real_wait = runner.cf.wait
+        from benchmarks.harness import runner_backends
+
+        real_wait = runner_backends.cf.wait
 
         def wait(*a, **kw):
             if calls[0] >= 2:  # tasks 0 and 1 yielded (and stored): Ctrl-C while the 60 s ones run
@@ -712,7 +714,7 @@ def test_ctrl_c_with_a_pool_stops_its_workers_at_once(tmp_path, monkeypatch, whe
             calls[0] += len(done[0])
             return done
 
-        monkeypatch.setattr(runner.cf, "wait", wait)
+        monkeypatch.setattr(runner_backends.cf, "wait", wait)
     ts = [Job("benchmarks.runner:probe", {"i": i, "sleep_s": 0.0 if i < 2 else 60.0}, (("i", i),)) for i in range(6)]
     table = tmp_path / "t.parquet"
     t0 = time.perf_counter()
