@@ -5,15 +5,19 @@ Layout:
 * :mod:`benchmarks.experiments` — the experiments, one module each (``vehicle_core``, ``mu_tracking``,
   ``robustness``, ``decision_params``, ``stopping_distance``, ``learned_braking``, ``following``,
   ``highway``, ``mu_calibration``, ``soak``, ``throughput`` and the timings it is made of, ``env_timing``
-  and ``estimation_timing``). Each has a frozen, validated ``Config`` and ``run_experiment(cfg)``,
+  and ``estimation_timing``; ``following_figures``, the following benchmark's figures). Each of the
+  subcommands has a frozen, validated ``Config`` and ``run_experiment(cfg)``,
   which does the work and returns the result (a dict, the experiment's JSON); its ``add_parser``
   only turns the command line into that config.
 * :mod:`benchmarks.harness` — the machinery that runs, records and compares them: ``runner`` (a
-  grid of :class:`~benchmarks.harness.runner.Job` s, local or on Ray, resumable), ``sweep`` (TOML
-  sweep specs on the runner), ``report`` / ``report_render`` / ``report_summary`` (every experiment
-  into one page), ``compare_records`` / ``compare_timing`` (two commits' results and speeds),
-  ``config`` (the configs' shared validation and command lines), ``_common`` (JSON, the machine,
-  plots) and ``_est`` (the estimator runs that several experiments share).
+  grid of :class:`~benchmarks.harness.runner.Job` s, local or on Ray, resumable; with
+  ``runner_table``, its Parquet table, and ``runner_backends``, where the jobs run), ``sweep`` (TOML
+  sweep specs on the runner; ``sweep_spec``: the spec and the env adapters), ``report`` /
+  ``report_render`` / ``report_sections`` / ``report_summary`` (every experiment into one page: the
+  job, the page's primitives, each part's section, the report's numbers beside ours),
+  ``compare_records`` / ``compare_timing`` (two commits' results and speeds), ``config`` (the
+  configs' shared fields, checks and command lines), ``_common`` (JSON, the machine, plots) and
+  ``_est`` (the estimator runs that several experiments share).
 * :mod:`benchmarks.diagnostics` — one-off investigations (``python -m benchmarks.diagnostics.<name>``).
 
 The modules' old paths (``benchmarks.runner``, ``benchmarks.stopping_distance``, ...,

@@ -51,7 +51,6 @@ OVER_PARAMS = {
 
 OVER_LINES = {
     "agents/learned.py": 948,
-    "benchmarks/harness/report_render.py": 684,
     "friction_env/envs/following.py": 774,
     "friction_env/envs/following_core.py": 654,
     "friction_env/envs/highway.py": 1095,

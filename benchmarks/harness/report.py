@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from benchmarks.harness import report_render as R
+from benchmarks.harness import report_sections as RS
 from benchmarks.harness import report_summary as S
 from benchmarks.harness._common import machine_line
 from benchmarks.harness.config import (
@@ -90,19 +91,19 @@ class Part:
 
 #: the report's parts, in page order; a new benchmark is one entry (no renderer: the generic one)
 PARTS: list[Part] = [
-    Part("vehicle_core", "Vehicle core: the Fig. 2 maneuver on the truth model", R.render_vehicle_core),
-    Part("mu_tracking", "EKF and friction identification: Figs. 2/3/8, 7, 10", R.render_mu_tracking),
-    Part("robustness", "Robustness: Figs. 11-12", R.render_robustness),
-    Part("decision_params", "Decision parameters: Fig. 17", R.render_decision_params),
+    Part("vehicle_core", "Vehicle core: the Fig. 2 maneuver on the truth model", RS.render_vehicle_core),
+    Part("mu_tracking", "EKF and friction identification: Figs. 2/3/8, 7, 10", RS.render_mu_tracking),
+    Part("robustness", "Robustness: Figs. 11-12", RS.render_robustness),
+    Part("decision_params", "Decision parameters: Fig. 17", RS.render_decision_params),
     Part("stopping_distance", "Braking systems: Figs. 13-16, surfaces, learned braking policies",
-         R.render_stopping_distance),
+         RS.render_stopping_distance),
     Part("following", "Car following: the estimator-in-the-loop safety benchmark (Following-v0)",
-         R.render_following),
+         RS.render_following),
     Part("highway", "Highway traffic: Highway-v0 (friction-limited traffic, the estimator-in-the-loop ego)"),
     Part("highway_braking_lead", "Highway traffic with a braking lead: what estimation costs in safety",
          module="benchmarks.experiments.highway", options={"lead_brake_s": 15.0}),
-    Part("mu_calibration", "Friction-estimate calibration", R.render_mu_calibration),
-    Part("throughput", "Throughput", R.render_throughput),
+    Part("mu_calibration", "Friction-estimate calibration", RS.render_mu_calibration),
+    Part("throughput", "Throughput", RS.render_throughput),
 ]
 
 #: report options forwarded to the parts whose config has them (when given)
@@ -436,7 +437,7 @@ def build_page(manifest: dict[str, Any], out: pathlib.Path, cfg: ReportConfig,
     flagged = [s.title for s in sections if s.status == "ok" and s.flags]
     status = "every part ok" if not failed else "FAILED: " + ", ".join(failed)
     if flagged:
-        status += f"; {R.FLOOR_MISSED} in: " + ", ".join(flagged)
+        status += f"; {RS.FLOOR_MISSED} in: " + ", ".join(flagged)
     meta = [
         ("run (UTC)", f"{manifest.get('started_utc', m['date_utc'])} – {manifest.get('finished_utc', '?')}"),
         ("wall time", (f"{wall:.0f} s ({wall / 60:.1f} min){budget}" if wall is not None else "?")),

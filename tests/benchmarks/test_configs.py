@@ -108,6 +108,15 @@ def test_the_old_module_paths_are_the_moved_modules(old):
     assert importlib.import_module(moved.__name__) is moved
 
 
+def test_the_per_part_renderers_are_importable_from_report_render_too():
+    from benchmarks import report_render as R
+    from benchmarks.harness import report_sections
+
+    assert R.render_throughput is report_sections.render_throughput and R.FLOOR_MISSED == report_sections.FLOOR_MISSED
+    with pytest.raises(AttributeError):
+        R.render_nothing  # noqa: B018
+
+
 def test_the_old_entry_points_run():
     for m in ("compare_records", "compare_timing", "estimation_timing", "report_summary"):
         r = subprocess.run([sys.executable, "-m", f"benchmarks.{m}", "--help"], capture_output=True, text=True,
