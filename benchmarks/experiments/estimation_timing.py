@@ -16,9 +16,13 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from benchmarks.harness.config import check_bool, check_number, check_path, from_args, option
+from friction_env._validate import ConfigError
 
 
 def _peak_gflops() -> float:
@@ -215,9 +219,24 @@ def offline_cli_timing(hours: float = 1.0, outputs: tuple[str, ...] = ("csv", "p
     return res
 
 
-def main(argv: list[str] | None = None) -> dict[str, Any]:
-    from benchmarks.harness._common import machine, write_json
+@dataclass(frozen=True)
+class Config:
+    """``offline_cli``: time the offline CLI on a log of ``hours`` (and write its results page to
+    ``page``), else one estimator sample and one hour offline; ``json``: the result file."""
 
+    offline_cli: bool = option(False, "--offline-cli", "store_true")
+    hours: float = option(1.0, "--hours")
+    json: str | None = option(None, "--json")
+    page: str | None = option(None, "--page")
+
+    def __post_init__(self) -> None:
+        check_bool(self, "offline_cli")
+        check_number(self, "hours", 0.0, 10.0, lo_open=True, todo="pass --hours H with 0 < H <= 10")
+        check_path(self, "json", "page")
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    """The command line: :func:`run_experiment` with the config of ``argv``."""
     ap = argparse.ArgumentParser(prog="python -m benchmarks.estimation_timing", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--offline-cli", action="store_true", help="time the offline CLI (offline_cli_timing)")
@@ -225,12 +244,19 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--json", help="write the result here")
     ap.add_argument("--page", help="with --offline-cli: write the results page (Markdown) here, e.g. "
                                    "docs/results/offline-cli.md")
-    a = ap.parse_args(argv)
-    if not 0.0 < a.hours <= 10.0:
-        ap.error(f"--hours = {a.hours:g}: allowed (0, 10]")
+    try:
+        cfg = from_args(Config, ap.parse_args(argv))
+    except ConfigError as exc:
+        ap.error(str(exc))
+    return run_experiment(cfg)
+
+
+def run_experiment(cfg: Config) -> dict[str, Any]:
+    from benchmarks.harness._common import machine, write_json
+
     res: dict[str, Any] = {"machine": machine()}
-    if a.offline_cli:
-        r = offline_cli_timing(a.hours)
+    if cfg.offline_cli:
+        r = offline_cli_timing(cfg.hours)
         res["offline_cli"] = r
         print(f"{r['rows']} rows ({r['hours']:g} h at 40 Hz), in-process estimation "
               f"{r['in_process_estimation_s']:.2f} s")
@@ -245,12 +271,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         g = r["gap"]
         print(f"1e6 s gap ({g['minutes']:g} min log): CPU {g['gap_1e6_s_cpu_s']:.2f} s vs {g['no_gap_cpu_s']:.2f} s "
               f"without: {g['cpu_ratio']:.3f}x (wall {g['wall_ratio']:.3f}x)")
-        if a.page:
-            write_page(a.page, res)
+        if cfg.page:
+            write_page(cfg.page, res)
     else:
         res["estimation"] = measure()
         print(json.dumps(res["estimation"], indent=1))
-    write_json(a.json, res)
+    write_json(cfg.json, res)
     return res
 
 

@@ -132,3 +132,14 @@ def test_the_runners_unit_of_work_is_a_job_and_task_still_imports_with_a_warning
     assert Task is runner.Job
     with pytest.raises(AttributeError):
         runner.NoSuchThing  # noqa: B018
+
+
+def test_estimation_timing_has_a_config_too(capsys):
+    from benchmarks.experiments import estimation_timing as E
+
+    assert E.Config() == E.Config(offline_cli=False, hours=1.0, json=None, page=None)
+    assert command_words(E.Config(offline_cli=True, hours=2.0)) == ["--offline-cli", "--hours", "2.0"]
+    with pytest.raises(SystemExit) as e:
+        E.main(["--hours", "20"])
+    assert e.value.code == 2
+    assert "estimation_timing: hours (--hours) = 20.0; allowed: a number in (0, 10]" in capsys.readouterr().err
