@@ -52,10 +52,7 @@ OVER_PARAMS = {
 
 OVER_LINES = {
     "agents/learned.py": 949,
-    "benchmarks/report_render.py": 684,
-    "benchmarks/runner.py": 940,
-    "benchmarks/sweep.py": 643,
-    "friction_env/envs/following.py": 774,
+    "friction_env/envs/following.py": 773,
     "friction_env/envs/following_core.py": 654,
     "friction_env/envs/highway.py": 1095,
     "friction_env/estimation/estimator.py": 644,
