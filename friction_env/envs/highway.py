@@ -94,7 +94,7 @@ from .task import check_actions
 try:  # highway-env is an optional dependency (the ``rl`` and ``dev`` extras)
     from highway_env.envs.common.action import ContinuousAction
     from highway_env.envs.highway_env import HighwayEnvFast
-    from highway_env.road.road import Road
+    from highway_env.road.road import Road, RoadNetwork
     from highway_env.vehicle.behavior import IDMVehicle
     from highway_env.vehicle.controller import ControlledVehicle, MDPVehicle
     from highway_env.vehicle.kinematics import Vehicle
@@ -703,10 +703,12 @@ class FrictionIDMVehicle(IDMVehicle):
 
 class _FrameRoad(Road):
     """highway-env's Road, calling the env back after each simulation frame (all vehicles moved,
-    collisions handled): the ego's radars measure there. Set as the class of the road highway-env
-    builds (``_create_road``), so that nothing of highway-env's road is re-implemented."""
+    collisions handled): the ego's radars measure there. Highway-v0's ``_create_road`` builds it
+    with highway-env's own arguments; nothing of highway-env's road is re-implemented."""
 
-    on_frame: Any = None
+    def __init__(self, *args: Any, on_frame: Any = None, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.on_frame = on_frame
 
     def step(self, dt: float) -> None:
         super().step(dt)
@@ -829,9 +831,13 @@ class FrictionHighwayEnv(HighwayEnvFast):
         check_actions(action, tuple(sp.shape), f"{name} action {what}")
 
     def _create_road(self) -> None:
-        super()._create_road()
-        self.road.__class__ = _FrameRoad  # highway-env's road, with the per-frame callback
-        self.road.on_frame = self._on_frame
+        # highway-env's hook for an env's road (highway_env/envs/highway_env.py, HighwayEnv._create_road,
+        # called by HighwayEnv._reset): the same straight network and arguments, built as _FrameRoad
+        self.road = _FrameRoad(
+            network=RoadNetwork.straight_road_network(self.config["lanes_count"], speed_limit=30),
+            np_random=self.np_random, record_history=self.config["show_trajectories"],
+            neighbour_vehicles_connected_lanes=self.config["neighbour_vehicles_connected_lanes"],
+            on_frame=self._on_frame)
 
     def _create_vehicles(self) -> None:
         f = self.friction
