@@ -54,9 +54,9 @@ OVER_LINES = {
     "benchmarks/report_render.py": 684,
     "benchmarks/runner.py": 940,
     "benchmarks/sweep.py": 643,
-    "friction_env/envs/following.py": 774,
-    "friction_env/envs/following_core.py": 654,
-    "friction_env/envs/highway.py": 1095,
+    "friction_env/envs/following.py": 766,
+    "friction_env/envs/following_core.py": 652,
+    "friction_env/envs/highway.py": 784,
     "friction_env/estimate.py": 750,
     "friction_env/estimation/estimator.py": 644,
 }

@@ -88,7 +88,6 @@ from gymnasium import spaces
 from .. import dynamics as D
 from .. import maneuver as M
 from .._validate import ConfigError, check_mu, check_range
-from ..estimation import core as EC
 from ..params import G_MPS2
 from ..profiles import Profile
 from ..road import RandomSurfaceRoad, as_road
@@ -451,23 +450,16 @@ def following_layout() -> ObsLayout:
 def following_params(cfg: FollowingConfig, st: VehicleStack) -> FP.FollowingParams:
     """The kernels' parameters of a resolved config on its stack: the one place where config
     values become the compiled kernels' constants."""
-    prior_prob = st.est.prob / st.est.prob.sum()  # the identification's prior (equal priors)
-    hy = st.hyps
-    m = float(prior_prob @ hy)
-    lo, hi = EC.credible_set(prior_prob, hy, 0.9)
     r = cfg.radar
     assert cfg.max_time_s is not None  # filled by the scenario
     return FP.FollowingParams(
-        mode=_MODE_CODE[cfg.obs_mode], assumed_mu=float(cfg.assumed_mu),
+        obs=FP.obs_mode_params(_MODE_CODE[cfg.obs_mode], cfg.assumed_mu, st),
         front_off=float(st.vehicle.L_f_m + cfg.ego_front_overhang_m), max_accel=float(cfg.max_accel_mps2),
         max_decel=float(cfg.max_decel_mps2), obs_scale=FP.FEATURES.scales(),
         radar=FP.RadarParams(range_sigma=float(r.range_noise_m), range_rate_sigma=float(r.range_rate_noise_mps),
                              max_range=float(r.max_range_m), accel_var_step=float(r.accel_walk_var * st.dt),
                              dt=float(st.dt)),
-        decision=FP.DecisionParams(hyps=hy, tables=FP.Tables(*st.tables), g=G_MPS2,
-                                   tau=float(st.vehicle.brake_time_constant_s), cdrag=float(st.cdrag)),
-        prior=FP.MuPrior(mean=m, std=math.sqrt(float(prior_prob @ (hy - m) ** 2)), lo90=float(lo), hi90=float(hi),
-                         prob=prior_prob),
+        decision=FP.decision_params(st),
         reward=FP.RewardParams(w=RewardWeights(*(float(getattr(cfg, k)) for k in REWARD_WEIGHT_KEYS)),
                                time_gap=float(cfg.time_gap_s), step_factor=st.dt / 0.025),
         ends=FP.EndParams(max_sideslip=float(cfg.max_sideslip_rad), max_yaw_rate=float(cfg.max_yaw_rate_radps),

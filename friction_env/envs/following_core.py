@@ -257,16 +257,62 @@ def radar_kf(rr_m, x, P, dt, r_var, q_var):
     P[1, 1] = p11 - k1 * p01
 
 
-def decision_features(f, v, a, gap, rr, valid, al, al_std, mu, mstd, mlo, mhi, point, pr, hyps, eta_tab, ps_tab, mus,
-                      fzs, g, tau, cdrag):
-    """:func:`features_into` from positional values (Python callers; Highway-v0's per-step path).
-    Returns the relative-motion required deceleration a_req [m/s^2]."""
-    ob = P.Observed(v=float(v), a=float(a), gap=float(gap), rr=float(rr), valid=bool(valid), al=float(al),
-                    al_std=float(al_std), mu=float(mu), mu_std=float(mstd), mu_lo=float(mlo), mu_hi=float(mhi),
-                    point=bool(point))
-    dp = P.DecisionParams(hyps=hyps, tables=P.Tables(eta_tab, ps_tab, mus, fzs), g=float(g), tau=float(tau),
-                          cdrag=float(cdrag))
-    return features_into(f, ob, pr, dp)
+@jit(fastmath=False)
+def radar_measure(kx, kp, gap_t, rr_t, n1, n2, keep, rd):
+    """The forward radar on the vehicle ahead at the true gap gap_t [m] and range rate rr_t [m/s]
+    (Following-v0's lead, Highway-v0's vehicle ahead in the lane), n1, n2 its standard normal draws,
+    rd its :class:`~friction_env.envs.following_params.RadarParams`: returns (gap_m, rr_m, valid),
+    a target being valid within (0, max range]. The range-rate Kalman filter kx (2,), kp (2, 2) takes
+    one :func:`radar_kf` step of ``rd.dt`` when ``keep`` (the target is the one of the previous
+    measurement) and the target is valid; otherwise it restarts on this measurement."""
+    srr, rmax = rd.range_rate_sigma, rd.max_range
+    valid = gap_t > 0.0 and gap_t <= rmax
+    if valid:
+        gap_m = gap_t + rd.range_sigma * n1
+        rr_m = rr_t + srr * n2
+    else:
+        gap_m = rmax
+        rr_m = 0.0
+    if keep and valid:
+        radar_kf(rr_m, kx, kp, rd.dt, srr * srr, rd.accel_var_step)
+    else:  # restart; (2 m/s^2)^2: the lead's acceleration is not known at first sight
+        kx[0], kx[1] = rr_m, 0.0
+        kp[0, 0], kp[0, 1], kp[1, 0], kp[1, 1] = srr * srr, 0.0, 0.0, 4.0
+    return gap_m, rr_m, valid
+
+
+@jit(fastmath=False)
+def observed(c, om, tg, mu_true, kx, kp, ego, pr):
+    """Car c's :class:`~friction_env.envs.following_params.Observed` in the obs mode om
+    (:class:`~friction_env.envs.following_params.ObsModeParams`): oracle: the truth (the target tg,
+    a :class:`~friction_env.envs.following_params.Target`, and mu_true); else the EKF's speed and
+    acceleration (ego: the stack's :class:`~friction_env.envs.following_params.EgoView`), the
+    radar's measurement, the lead's acceleration from its Kalman filter kx, kp, and the mode's mu:
+    the posterior (copied into pr), a point at the assumed mu, or the prior (into pr)."""
+    valid, out = tg.valid, ego.OUT
+    if om.mode == MODE_ORACLE:
+        v, a = ego.X[c, D.X_VX], ego.DG[c, D.D_AX]
+        gap, rr = (tg.gap_t, tg.rr_t) if valid else (tg.gap_m, 0.0)
+        al, al_std = (tg.al_t if valid else 0.0), 0.0
+    else:
+        v, a = ego.XA[c, E_VX], out[c, EC.O_AX]
+        gap, rr = tg.gap_m, tg.rr_m
+        al = (kx[1] + a) if valid else 0.0
+        al_std = math.sqrt(max(kp[1, 1], 0.0)) if valid else 0.0
+    point = om.mode == MODE_ORACLE or om.mode == MODE_ASSUMED
+    if om.mode == MODE_ORACLE:
+        mu, mstd, mlo, mhi = mu_true, 0.0, mu_true, mu_true
+    elif om.mode == MODE_ASSUMED:
+        mu, mstd, mlo, mhi = om.assumed_mu, 0.0, om.assumed_mu, om.assumed_mu
+    elif om.mode == MODE_PRIOR:
+        pri = om.prior
+        mu, mstd, mlo, mhi = pri.mean, pri.std, pri.lo90, pri.hi90
+        pr[:] = pri.prob
+    else:
+        mu, mstd, mlo, mhi = out[c, EC.O_MU_HAT], out[c, EC.O_MU_STD], out[c, EC.O_MU_LO90], out[c, EC.O_MU_HI90]
+        pr[:] = ego.PROB[c]
+    return P.Observed(v=v, a=a, gap=gap, rr=rr, valid=valid, al=al, al_std=al_std, mu=mu, mu_std=mstd, mu_lo=mlo,
+                      mu_hi=mhi, point=point)
 
 
 @jit(fastmath=False)
@@ -368,7 +414,7 @@ def post_step(idx, advanced, p, s, ego):
     :class:`~friction_env.envs.following_params.FollowingState`, ego: the stack's arrays
     (:class:`~friction_env.envs.following_params.EgoView`; its roads give the friction under the lead).
     """
-    X, DG, XA, OUT, PROB, HS, t = ego.X, ego.DG, ego.XA, ego.OUT, ego.PROB, ego.HS, ego.t
+    X, DG, OUT, HS, t = ego.X, ego.DG, ego.OUT, ego.HS, ego.t
     RA, RB, RL, RR, RY = ego.roads.RA, ego.roads.RB, ego.roads.RL, ego.roads.RR, ego.roads.RY
     LX, LV, LA = s.lead.x, s.lead.v, s.lead.a
     RS, KX, KP, AXP, VSET, F, INFO = s.radar_stream, s.kf_x, s.kf_p, s.ax_prev, s.v_set, s.feat, s.info
@@ -381,13 +427,10 @@ def post_step(idx, advanced, p, s, ego):
     eta_tab, ps_tab, mus, fzs = tb.eta, tb.peak_slip, tb.mus, tb.fzs
     g = d.g
     rd = p.radar
-    sr, srr, rmax, q_acc, dt = rd.range_sigma, rd.range_rate_sigma, rd.max_range, rd.accel_var_step, rd.dt
+    rmax, dt = rd.max_range, rd.dt
     w = p.reward.w
     t_gap, kf = p.reward.time_gap, p.reward.step_factor
     en = p.ends
-    mode = p.mode
-    mu_ass = p.assumed_mu
-    pri = p.prior
     J = dp.hyps.shape[0]
     pr = np.empty(J)
     for c in idx:
@@ -400,59 +443,14 @@ def post_step(idx, advanced, p, s, ego):
         gap_t = LX[c] - front
         rr_t = LV[c] - vxg
         v_t = X[c, D.X_VX]
-        mu_true = 0.25 * (DG[c, D.D_MU] + DG[c, D.D_MU + 1] + DG[c, D.D_MU + 2] + DG[c, D.D_MU + 3])
+        mu_true = D.mean_mu(DG, c)
         # ---------------- radar (always drawn: one stream position per control step)
         n1, n2 = SC.next_normal_pair(RS, c)
-        valid = gap_t > 0.0 and gap_t <= rmax
-        if valid:
-            gap_m = gap_t + sr * n1
-            rr_m = rr_t + srr * n2
-        else:
-            gap_m = rmax
-            rr_m = 0.0
         inf = INFO[c]
-        if (not advanced) or (not valid) or inf[I_VALID] < 0.5:
-            KX[c, 0] = rr_m
-            KX[c, 1] = 0.0
-            KP[c, 0, 0] = srr * srr
-            KP[c, 0, 1] = 0.0
-            KP[c, 1, 0] = 0.0
-            KP[c, 1, 1] = 4.0  # (2 m/s^2)^2: the lead's acceleration is not known at first sight
-        else:
-            radar_kf(rr_m, KX[c], KP[c], dt, srr * srr, q_acc)
+        gap_m, rr_m, valid = radar_measure(KX[c], KP[c], gap_t, rr_t, n1, n2, advanced and inf[I_VALID] >= 0.5, rd)
         # ---------------- ego and mu in the chosen mode
-        if mode == MODE_ORACLE:
-            v = v_t
-            a = DG[c, D.D_AX]
-            gap = gap_t if valid else rmax
-            rr = rr_t if valid else 0.0
-            al = LA[c] if valid else 0.0
-            al_std = 0.0
-        else:
-            v = XA[c, E_VX]
-            a = OUT[c, EC.O_AX]
-            gap = gap_m
-            rr = rr_m
-            al = (KX[c, 1] + a) if valid else 0.0
-            al_std = math.sqrt(max(KP[c, 1, 1], 0.0)) if valid else 0.0
-        point = True
-        if mode == MODE_ORACLE:
-            mu, mstd, mlo, mhi = mu_true, 0.0, mu_true, mu_true
-        elif mode == MODE_ASSUMED:
-            mu, mstd, mlo, mhi = mu_ass, 0.0, mu_ass, mu_ass
-        elif mode == MODE_PRIOR:
-            mu, mstd, mlo, mhi = pri.mean, pri.std, pri.lo90, pri.hi90
-            point = False
-            for j in range(J):
-                pr[j] = pri.prob[j]
-        else:
-            mu, mstd = OUT[c, EC.O_MU_HAT], OUT[c, EC.O_MU_STD]
-            mlo, mhi = OUT[c, EC.O_MU_LO90], OUT[c, EC.O_MU_HI90]
-            point = False
-            for j in range(J):
-                pr[j] = PROB[c, j]
-        ob = P.Observed(v=v, a=a, gap=gap, rr=rr, valid=valid, al=al, al_std=al_std, mu=mu, mu_std=mstd, mu_lo=mlo,
-                        mu_hi=mhi, point=point)
+        tg = P.Target(gap_t=gap_t, rr_t=rr_t, al_t=LA[c], gap_m=gap_m, rr_m=rr_m, valid=valid)
+        ob = observed(c, p.obs, tg, mu_true, KX[c], KP[c], ego, pr)
         a_req = features_into(F[c], ob, pr, dp)
         # ---------------- truth metrics, reward, termination
         closing = -rr_t

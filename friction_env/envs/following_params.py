@@ -5,17 +5,24 @@ the info columns, the reward terms and the named bundles the kernels of
 Each order is declared once here: the kernels find a column by its name (``FEATURES.index(...)``,
 :func:`info_col`), the env builds its info and its docs from the same tuples, and the bundles
 are NamedTuples (numba reads their fields by name). :func:`friction_env.envs.following.following_params`
-builds the parameter bundle from a frozen config; :meth:`FollowingState.allocate` the per-car state.
+builds the parameter bundle from a frozen config (with :func:`obs_mode_params` and
+:func:`decision_params`, Highway-v0's too); :meth:`FollowingState.allocate` the per-car state.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+import math
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
+from ..estimation import core as EC
+from ..params import G_MPS2
 from ..stack import Feature, ObsLayout
 from ..stack.kernels import Roads
+
+if TYPE_CHECKING:
+    from ..stack import VehicleStack
 
 # ---------------------------------------------------------------------------- observation features
 F = Feature
@@ -129,9 +136,11 @@ INFO_KEYS: tuple[InfoKey, ...] = (
 del _K
 
 
-def _info_offsets() -> dict[str, int]:
+def info_offsets(keys: tuple[InfoKey, ...] = INFO_KEYS) -> dict[str, int]:
+    """The first column of each key in an info row laid out in the order of ``keys`` (the
+    multi-column entries last)."""
     off, k, wide = {}, 0, False
-    for key in INFO_KEYS:
+    for key in keys:
         if wide and key.width == 1:
             raise ValueError(f"info key {key.name!r}: the multi-column entries come last")
         wide = wide or key.width > 1
@@ -140,7 +149,7 @@ def _info_offsets() -> dict[str, int]:
     return off
 
 
-_INFO_OFF = _info_offsets()
+_INFO_OFF = info_offsets()
 #: columns of the kernel's info row
 N_INFO = sum(k.width for k in INFO_KEYS)
 
@@ -153,19 +162,19 @@ def info_col(name: str) -> int:
         raise KeyError(f"no info key {name!r}; keys: {list(_INFO_OFF)}") from None
 
 
-def info_table() -> str:
-    """The docs table of the info keys (the env docstring's)."""
+def info_table(keys: tuple[InfoKey, ...] = INFO_KEYS) -> str:
+    """The docs table of the info keys (the env docstring's; Highway-v0's from its own keys)."""
     rows = ["| key | unit | meaning |", "|---|---|---|"]
-    for k in INFO_KEYS:
+    for k in keys:
         kind = " (bool)" if k.flag else (f" ({k.width} values)" if k.width > 1 else "")
         doc = k.doc.replace("|", "\\|")  # inside a table cell
         rows.append(f"| ``{k.name}`` | {k.unit} | {doc}{kind} |")
     return "\n".join(rows)
 
 
-def reward_table() -> str:
-    """The docs list of the reward terms (the env docstring's)."""
-    return "\n".join(f"- ``reward_{t.name}``: {t.doc}" for t in REWARD_TERMS)
+def reward_table(terms: tuple[RewardTerm, ...] = REWARD_TERMS) -> str:
+    """The docs list of the reward terms (the env docstring's; Highway-v0's from its own terms)."""
+    return "\n".join(f"- ``reward_{t.name}``: {t.doc}" for t in terms)
 
 
 # ---------------------------------------------------------------------------- parameter bundles
@@ -198,12 +207,22 @@ class MuPrior(NamedTuple):
     prob: np.ndarray
 
 
+class ObsModeParams(NamedTuple):
+    """The observation mode (:func:`following_core.observed`)."""
+
+    mode: int  #: MODE_* of following_core
+    assumed_mu: float  #: the ``assumed`` mode's mu
+    prior: MuPrior  #: the ``prior`` mode's distribution
+
+
 class RadarParams(NamedTuple):
+    """The forward radar and its range-rate Kalman filter (:func:`following_core.radar_measure`)."""
+
     range_sigma: float  #: [m]
     range_rate_sigma: float  #: [m/s]
     max_range: float  #: [m]
     accel_var_step: float  #: the Kalman filter's acceleration variance per step [(m/s^2)^2]
-    dt: float  #: control period [s]
+    dt: float  #: the measurement period [s] (Following-v0: the control period; Highway-v0: the frame)
 
 
 class LeadParams(NamedTuple):
@@ -231,6 +250,17 @@ class EndParams(NamedTuple):
     ttc_cost: float  #: [s]
 
 
+class Target(NamedTuple):
+    """What the forward radar looks at (:func:`following_core.observed`): the truth and the measurement."""
+
+    gap_t: float  #: true bumper-to-bumper gap [m] (inf: nothing ahead)
+    rr_t: float  #: true range rate [m/s]
+    al_t: float  #: the target's true acceleration [m/s^2]
+    gap_m: float  #: measured gap [m] (max range without a valid target)
+    rr_m: float  #: measured range rate [m/s] (0 without)
+    valid: bool  #: a target within range
+
+
 class Observed(NamedTuple):
     """One car's observed inputs of the decision features (:func:`following_core.features_into`)."""
 
@@ -248,18 +278,33 @@ class Observed(NamedTuple):
     point: bool  #: the mu distribution is a point (no posterior)
 
 
+def obs_mode_params(mode: int, assumed_mu: float, st: VehicleStack) -> ObsModeParams:
+    """The observation mode's bundle (``mode``: a MODE_* code) with the identification's prior of st."""
+    prior_prob = st.est.prob / st.est.prob.sum()  # the identification's prior (equal priors)
+    hy = st.hyps
+    m = float(prior_prob @ hy)
+    lo, hi = EC.credible_set(prior_prob, hy, 0.9)
+    prior = MuPrior(mean=m, std=math.sqrt(float(prior_prob @ (hy - m) ** 2)), lo90=float(lo), hi90=float(hi),
+                    prob=prior_prob)
+    return ObsModeParams(mode=int(mode), assumed_mu=float(assumed_mu), prior=prior)
+
+
+def decision_params(st: VehicleStack) -> DecisionParams:
+    """What the decision features read of the stack st: its hypotheses, tables, brake lag and drag."""
+    return DecisionParams(hyps=st.hyps, tables=Tables(*st.tables), g=G_MPS2,
+                          tau=float(st.vehicle.brake_time_constant_s), cdrag=float(st.cdrag))
+
+
 class FollowingParams(NamedTuple):
     """Everything Following-v0's kernels read that is fixed for the env's lifetime."""
 
-    mode: int  #: MODE_* of following_core
-    assumed_mu: float  #: the ``assumed`` mode's mu
+    obs: ObsModeParams
     front_off: float  #: ego CG to front bumper [m]
     max_accel: float  #: ``accel`` action scale for a > 0 [m/s^2]
     max_decel: float  #: ``accel`` action scale for a < 0 [m/s^2]
     obs_scale: np.ndarray  #: per-feature divisor of the observation
     radar: RadarParams
     decision: DecisionParams
-    prior: MuPrior
     reward: RewardParams
     ends: EndParams
     lead: LeadParams
@@ -331,5 +376,6 @@ class EgoView(NamedTuple):
 
 
 __all__ = ["DecisionParams", "EgoView", "EndParams", "FEATURES", "FollowingParams", "FollowingState", "INFO_KEYS",
-           "InfoKey", "LeadParams", "LeadState", "MuPrior", "N_INFO", "Observed", "REWARD_TERMS", "RadarParams",
-           "ReferenceCase", "RewardParams", "RewardTerm", "Tables", "info_col", "info_table", "reward_table"]
+           "InfoKey", "LeadParams", "LeadState", "MuPrior", "N_INFO", "ObsModeParams", "Observed", "REWARD_TERMS",
+           "RadarParams", "ReferenceCase", "RewardParams", "RewardTerm", "Tables", "Target", "decision_params",
+           "info_col", "info_offsets", "info_table", "obs_mode_params", "reward_table"]

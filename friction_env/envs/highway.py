@@ -25,35 +25,37 @@ lateral acceleration is capped at min(3 m/s^2, 0.5 mu g) of the mu the obs mode 
 ## Observation (``obs_layout``, ``observation_structure``)
 
 ``traffic``: highway-env's ``Kinematics`` observation (its config), flattened; then Following-v0's
-features (the same names, scales and compiled code, ``following_core.decision_features``) against
-the vehicle ahead in the ego's lane, measured by the forward radar (noise and Kalman filter as in
-Following-v0, once per simulation frame): gap, range rate, the lead's acceleration, the ego's
-speed and acceleration, the mu of the obs mode with its spread and 90 % interval, A(mu) with its
-band, the brake ratios with their bands and probabilities, the stopping distance; then the
-stopping distance's band, the lane index and, for the lanes to the left and right, whether they
-exist and the gaps and relative speeds of the vehicles ahead and behind there. Obs modes:
-``estimated`` (EKF + posterior), ``oracle`` (the truth, radar without noise), ``assumed`` (EKF,
-mu fixed at ``assumed_mu``).
+features (the same declaration, names, scales and compiled kernels: ``following_core.observed``,
+``features_into``, ``scale_obs``) against the vehicle ahead in the ego's lane, measured by
+Following-v0's forward radar and its Kalman filter (``following_core.radar_measure``, once per
+simulation frame); then the highway's own (:data:`highway_core.HIGHWAY_FEATURES`): the stopping
+distance's band, the lane index and, for the lanes to the left and right, whether they exist and
+the gaps and relative speeds of the vehicles ahead and behind there. Obs modes: ``estimated``
+(EKF + posterior), ``oracle`` (the truth, radar without noise), ``assumed`` (EKF, mu fixed at
+``assumed_mu``). After ``traffic`` (each entry ``value / scale`` clipped to [-10, 10]):
+
+{table}
 
 ## Rewards, episode end, info
 
-highway-env's (``HighwayEnv._reward``, crash = termination, ``duration`` truncation in seconds); a
-loss of stability (sideslip or yaw rate departing from the kinematic, no-slip motion at the steering
+highway-env's (``HighwayEnv._reward``, crash = termination, ``duration`` truncation in seconds), the
+sum of these terms, each reported in ``info`` under its key (``sum(info["reward_" + name])`` is the
+reward to rounding; 0 at the reset):
+
+{rewards}
+
+A loss of stability (sideslip or yaw rate departing from the kinematic, no-slip motion at the steering
 angle — the steering the road's grip can follow, tan(delta) <= mu g L / v^2 — by more than
 ``max_sideslip_rad`` or ``max_yaw_rate_radps``: at highway speed that is their size; at walking pace
 a tight turn's geometric sideslip is not counted) is a
-crash too (``info["unstable"]``). ``info`` keeps highway-env's keys and adds ``mu_true``,
-``mu_hat``, ``mu_std``, ``mu_lo90``, ``mu_hi90``, ``mu_mismatch``, ``mu_obs``, ``cost`` (1 on a
-crash), ``unstable``, ``ego_x_m``, ``lane_index``, the truth's ``gap_true_m`` and ``ttc_s`` to the
-vehicle ahead in the lane (``inf`` when nothing is ahead / not closing; TTC 0 in contact), and
-the decision parameters as observed (``front_gap_m``, ``closing_speed_mps``, ``brake_ratio``,
-``brake_ratio_band``, ``stopping_distance_m``, ``stopping_distance_band_m``), and with
-``lead_brake_s`` set ``lead_braking`` (the lead has started braking) and ``lead_brake_gap_m`` (the
-gap when it did; ``inf`` without a braking lead).
+crash too (``info["unstable"]``). ``info`` keeps highway-env's keys and adds ours (the keys that
+are the same quantity as Following-v0's are its declarations; two-value entries are tuples):
+
+{info}
 
 ## Arguments
 
-``gym.make("friction_env/Highway-v0", config={...highway-env keys...}, road=..., obs_mode=...,
+``gym.make("friction_env/Highway-v0", config={{...highway-env keys...}}, road=..., obs_mode=...,
 assumed_mu=..., vehicle=..., tire=..., control_dt_s=..., traffic_efficiency=..., radar=...,
 max_sideslip_rad=..., max_yaw_rate_radps=..., lead_brake_s=..., lead_brake_mps2=...)``; ``road``: a
 friction value, a surface name, a ``DistancePatchRoad`` along x or a ``LaneRoad`` (:func:`lane_road`);
@@ -67,28 +69,27 @@ m/s^2, capped by its friction like all traffic) to a standstill in its lane. hig
 from __future__ import annotations
 
 import functools
-import inspect
 import math
-from collections.abc import Collection, Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 
 from .. import dynamics as D
-from .._validate import ConfigError, check_finite, check_int, check_range
+from .._validate import ConfigError, check_range
 from ..estimation import core as EC
-from ..estimation.decision import stopping_distance_core
-from ..estimation.ekf_core import E_VX
 from ..params import G_MPS2
 from ..road import ConstantRoad, DistancePatchRoad, LaneRoad, as_road, mu_at
-from ..stack import StackConfig, VehicleStack
+from ..stack import VehicleStack
 from ..stack import loops as L
 from ..stack.layout import Feature, ObsLayout
-from ..surfaces import SURFACE_CODE_BASE, SURFACES, surface_peak
+from ..surfaces import SURFACE_CODE_BASE, surface_peak
 from . import following_core as FC
-from .following import TTC_EXPOSURE_S, RadarConfig, following_layout, get_radar
+from . import following_params as FP
+from . import highway_core as HC
+from .following import TTC_EXPOSURE_S
+from .highway_config import OBS_MODES, HighwayFrictionConfig, check_highway_config
 from .task import check_actions
 
 try:  # highway-env is an optional dependency (the ``rl`` and ``dev`` extras)
@@ -101,33 +102,15 @@ try:  # highway-env is an optional dependency (the ``rl`` and ``dev`` extras)
 except ImportError as _e:  # pragma: no cover
     raise ImportError("friction_env/Highway-v0 needs highway-env >= 1.10 (pip install 'friction_env[rl]')") from _e
 
-OBS_MODES = ("estimated", "oracle", "assumed")
+_MODE_CODE = {"estimated": FC.MODE_ESTIMATED, "oracle": FC.MODE_ORACLE, "assumed": FC.MODE_ASSUMED}
 LANE_WIDTH_M = 4.0  # highway-env's StraightLane.DEFAULT_WIDTH
-#: the highway-specific features after Following-v0's (the lanes beside the ego; "side" radars with
-#: the forward radar's range noise; truth in the oracle mode; a missing lane or vehicle reads the
-#: radar's maximum range and 0)
-_SIDE = [("left", "to the left"), ("right", "to the right")]
-HIGHWAY_FEATURES = (
-    Feature("stopping_distance_lo", 1, "m", 100.0, "stopping distance at the 95 % mu quantile (the short end)"),
-    Feature("stopping_distance_hi", 1, "m", 100.0, "stopping distance at the 5 % mu quantile (the long end)"),
-    Feature("lane_index", 1, "-", 1.0, "the ego's lane (highway-env's index, 0 = leftmost)"),
-    *[f for side, txt in _SIDE for f in (
-        Feature(f"{side}_lane_valid", 1, "-", 1.0, f"1 when there is a lane {txt}"),
-        Feature(f"{side}_front_gap", 1, "m", 100.0, f"gap to the vehicle ahead in the lane {txt}"),
-        Feature(f"{side}_front_rr", 1, "m/s", 20.0, f"its speed minus the ego's (lane {txt})"),
-        Feature(f"{side}_rear_gap", 1, "m", 100.0, f"gap to the vehicle behind in the lane {txt}"),
-        Feature(f"{side}_rear_rr", 1, "m/s", 20.0, f"its speed minus the ego's (lane {txt})"))],
-)
-N_HW = len(HIGHWAY_FEATURES)
-(H_SD_LO, H_SD_HI, H_LANE) = range(3)
-H_SIDE0 = 3  # left: valid, front gap, front rr, rear gap, rear rr; then right
 
 
 def highway_layout(n_traffic: int, traffic_bound: float) -> ObsLayout:
     """highway-env's kinematics (flattened) + Following-v0's features + the lanes beside the ego."""
     traffic = Feature("traffic", n_traffic, "-", None, "highway-env's Kinematics observation, flattened "
                       "(its features and normalisation)", transform="highway-env's")
-    return ObsLayout([traffic, *following_layout().features, *HIGHWAY_FEATURES],
+    return ObsLayout([traffic, *HC.EGO_FEATURES.features],
                      low=-max(10.0, traffic_bound), high=max(10.0, traffic_bound))
 
 
@@ -173,282 +156,9 @@ class FrictionMap:
         return code
 
 
-@dataclass(frozen=True)
-class HighwayFrictionConfig:
-    """Our keys of Highway-v0 (highway-env's own stay in its ``config`` dict)."""
-
-    road: Any = 0.85
-    obs_mode: str = "estimated"
-    assumed_mu: float = 0.85
-    vehicle: Any = "taurus-1990-sim"
-    tire: Any = "sti"
-    control_dt_s: float = 0.025
-    traffic_efficiency: float = 0.9
-    radar: Any = field(default_factory=RadarConfig)
-    #: loss of stability (as Following-v0, measured from the kinematic motion at the steering angle): sideslip
-    #: or yaw rate departing by more than these ends the episode as a crash
-    max_sideslip_rad: float = 0.35
-    max_yaw_rate_radps: float = 1.5
-    #: a hard-braking lead (None: off): this long after the reset [s] the vehicle ahead of the ego in its lane,
-    #: if within the radar's range, brakes at ``lead_brake_mps2`` (its friction limit caps it, as every
-    #: traffic vehicle's) to a standstill, keeping its lane, and stays there
-    lead_brake_s: float | None = None
-    lead_brake_mps2: float = 8.0
-
-    def __post_init__(self) -> None:
-        r = as_road(self.road)
-        if not isinstance(r, (ConstantRoad, DistancePatchRoad, LaneRoad)):
-            raise ConfigError(f"road: a friction value, a surface name ({', '.join(SURFACES)}), a "
-                              f"DistancePatchRoad along highway x or a LaneRoad (lane_road); got {type(r).__name__}")
-        object.__setattr__(self, "road", r)
-        object.__setattr__(self, "radar", get_radar(self.radar))
-        if not isinstance(self.obs_mode, str) or self.obs_mode not in OBS_MODES:
-            raise ConfigError(f"obs_mode = {self.obs_mode!r}; allowed: {list(OBS_MODES)}")
-        self.stack_config()  # validates vehicle, tire and control_dt_s
-        check_range("assumed_mu", self.assumed_mu, 0.0, 1.5, lo_open=True)
-        check_range("traffic_efficiency", self.traffic_efficiency, 0.0, 1.0, lo_open=True)
-        check_range("max_sideslip_rad", self.max_sideslip_rad, 0.0, 1.5, lo_open=True, unit="rad")
-        check_range("max_yaw_rate_radps", self.max_yaw_rate_radps, 0.0, 10.0, lo_open=True, unit="rad/s")
-        if self.lead_brake_s is not None:
-            check_range("lead_brake_s", self.lead_brake_s, 0.0, 3600.0, lo_open=True, unit="s")
-        check_range("lead_brake_mps2", self.lead_brake_mps2, 0.0, 15.0, lo_open=True, unit="m/s^2")
-
-    @classmethod
-    def keys(cls) -> list[str]:
-        return [f.name for f in fields(cls)]
-
-    @classmethod
-    def from_kwargs(cls, kwargs: Mapping[str, Any]) -> HighwayFrictionConfig:
-        """The config of ``gym.make`` keyword arguments; an unknown key is a ConfigError naming it."""
-        unknown = sorted(str(k) for k in kwargs if k not in cls.keys())
-        if unknown:
-            hw = [k for k in unknown if k in FrictionHighwayEnv.default_config()]
-            hint = f" ({hw}: highway-env's, pass them in config={{...}})" if hw else ""
-            raise ConfigError(f"unknown key(s) {unknown} of Highway-v0{hint}; allowed: {cls.keys()}, config and "
-                              "render_mode")
-        return cls(**dict(kwargs))
-
-    def stack_config(self) -> StackConfig:
-        """The ego's stack (the truth starts each episode at highway-env's ego speed)."""
-        return StackConfig(vehicle=self.vehicle, tire=self.tire, road=self.road, v0_mps=25.0,
-                           control_dt_s=self.control_dt_s)
-
-
-# ---------------------------------------------------------------------------- highway-env's config
-#: the observation types Highway-v0 builds its observation on (a Box, flattened before the ego's features)
-OBSERVATION_TYPES = ("Kinematics", "OccupancyGrid", "TimeToCollision", "GrayscaleObservation", "LidarObservation")
-#: the action types and the keys of their config dicts
-ACTION_KEYS: dict[str, tuple[str, ...]] = {
-    "DiscreteMetaAction": ("type", "longitudinal", "lateral", "target_speeds"),
-    "ContinuousAction": ("type", "acceleration_range", "steering_range", "longitudinal", "lateral", "clip",
-                         "dynamical"),
-    "DiscreteAction": ("type", "acceleration_range", "steering_range", "longitudinal", "lateral", "clip",
-                       "dynamical", "actions_per_axis"),
-    "LaneAccelAction": ("type", "acceleration_range"),
-}
-MIN_SIMULATION_HZ = 1.0  # a simulation frame of at most 1 s: the traffic moves and collides frame by frame
-MAX_DURATION_S = 86400.0
-
-
-def _flag(name: str, v: Any) -> None:
-    if not isinstance(v, (bool, np.bool_)):
-        raise ConfigError(f"{name} = {v!r} must be True or False")
-
-
-def _pair(name: str, v: Any, lo: float, hi: float, unit: str = "", increasing: bool = True) -> tuple[float, float]:
-    """Two finite numbers in [lo, hi] (the first below the second when ``increasing``)."""
-    if isinstance(v, (str, bytes)) or not isinstance(v, (Sequence, np.ndarray)) or len(v) != 2:
-        raise ConfigError(f"{name} must be two numbers [a, b] in [{lo:g}, {hi:g}]{' ' + unit if unit else ''}, "
-                          f"got {v!r}")
-    a = check_range(f"{name}[0]", v[0], lo, hi, unit=unit)
-    b = check_range(f"{name}[1]", v[1], lo, hi, unit=unit)
-    if increasing and not a < b:
-        raise ConfigError(f"{name} = {list(v)!r}: the first value must be below the second")
-    return a, b
-
-
-def _sub_keys(name: str, d: Any, allowed: Sequence[str], what: str) -> None:
-    if not isinstance(d, dict):
-        raise ConfigError(f"{name} must be a dict with a 'type' key, got {d!r}")
-    bad = sorted(str(k) for k in d if k not in allowed)
-    if bad:
-        raise ConfigError(f"unknown key(s) {bad} in {name} ({what}); allowed: {list(allowed)}")
-
-
-@functools.cache
-def _observation_keys(obs_type: str) -> tuple[str, ...]:
-    from highway_env.envs.common import observation as O
-
-    cls = {"Kinematics": O.KinematicObservation, "OccupancyGrid": O.OccupancyGridObservation,
-           "TimeToCollision": O.TimeToCollisionObservation, "GrayscaleObservation": O.GrayscaleObservation,
-           "LidarObservation": O.LidarObservation}[obs_type]
-    sig = inspect.signature(cls.__init__)
-    return ("type", *(p for p in sig.parameters if p not in ("self", "env", "kwargs")))
-
-
-def _check_observation(o: Any) -> None:
-    name = "config['observation']"
-    t = o.get("type") if isinstance(o, dict) else None
-    if t not in OBSERVATION_TYPES:
-        raise ConfigError(f"{name}['type'] = {t!r}; allowed: {list(OBSERVATION_TYPES)} (highway-env's observation "
-                          "types whose space is a Box)")
-    _sub_keys(name, o, _observation_keys(t), t)
-    for k, v in o.items():
-        n = f"{name}['{k}']"
-        if k in ("absolute", "normalize", "clip", "see_behind", "observe_intentions", "include_obstacles",
-                 "align_to_vehicle_axes", "as_image"):
-            _flag(n, v)
-        elif k == "vehicles_count":
-            check_int(n, v, 1, 200)
-        elif k == "horizon":
-            check_int(n, v, 1, 100)
-        elif k == "cells":
-            check_int(n, v, 1, 1024)
-        elif k == "stack_size":
-            check_int(n, v, 1, 64)
-        elif k == "maximum_range":
-            check_range(n, v, 0.0, 1e4, lo_open=True, unit="m")
-        elif k == "order" and v not in ("sorted", "shuffled"):
-            raise ConfigError(f"{n} = {v!r}; allowed: ['sorted', 'shuffled']")
-        elif k == "features" and v is not None and (
-                isinstance(v, str) or not isinstance(v, Sequence) or not v or not all(isinstance(x, str) for x in v)):
-            raise ConfigError(f"{n} must be a non-empty list of feature names, got {v!r}")
-        elif k == "features_range" and v is not None:
-            if not isinstance(v, dict):
-                raise ConfigError(f"{n} must be a dict of feature name -> [min, max], got {v!r}")
-            for fk, fv in v.items():
-                _pair(f"{n}['{fk}']", fv, -1e6, 1e6)
-        elif k == "grid_size" and v is not None:
-            if isinstance(v, str) or not isinstance(v, Sequence) or len(v) != 2:
-                raise ConfigError(f"{n} must be [[x_min, x_max], [y_min, y_max]] in m, got {v!r}")
-            _pair(f"{n}[0]", v[0], -1e4, 1e4, "m")
-            _pair(f"{n}[1]", v[1], -1e4, 1e4, "m")
-        elif k == "grid_step" and v is not None:
-            if isinstance(v, str) or not isinstance(v, Sequence) or len(v) != 2:
-                raise ConfigError(f"{n} must be [dx, dy] in m, got {v!r}")
-            check_range(f"{n}[0]", v[0], 0.0, 1e3, lo_open=True, unit="m")
-            check_range(f"{n}[1]", v[1], 0.0, 1e3, lo_open=True, unit="m")
-        elif k == "observation_shape":
-            if isinstance(v, str) or not isinstance(v, Sequence) or len(v) != 2:
-                raise ConfigError(f"{n} must be [width, height] in pixels, got {v!r}")
-            check_int(f"{n}[0]", v[0], 1, 4096)
-            check_int(f"{n}[1]", v[1], 1, 4096)
-        elif k == "weights":
-            if isinstance(v, str) or not isinstance(v, Sequence) or len(v) != 3:
-                raise ConfigError(f"{n} must be three numbers (the R, G, B weights), got {v!r}")
-            for i, x in enumerate(v):
-                check_range(f"{n}[{i}]", x, 0.0, 1.0)
-        elif k == "scaling" and v is not None:
-            check_range(n, v, 0.0, 1e3, lo_open=True)
-        elif k == "centering_position" and v is not None:
-            _pair(n, v, -10.0, 10.0, increasing=False)
-    if t == "GrayscaleObservation":
-        missing = [k for k in ("observation_shape", "stack_size", "weights") if k not in o]
-        if missing:
-            raise ConfigError(f"{name}: GrayscaleObservation needs the key(s) {missing}")
-
-
-def _check_action_config(a: Any) -> None:
-    name = "config['action']"
-    t = a.get("type") if isinstance(a, dict) else None
-    if t not in ACTION_KEYS:
-        raise ConfigError(f"{name}['type'] = {t!r}; allowed: {list(ACTION_KEYS)} (one ego: no MultiAgentAction)")
-    _sub_keys(name, a, ACTION_KEYS[t], t)
-    for k, v in a.items():
-        n = f"{name}['{k}']"
-        if k in ("longitudinal", "lateral"):
-            _flag(n, v)
-        elif k == "clip" and v is not True:
-            raise ConfigError(f"{n} = {v!r}: Highway-v0 actions must lie in [-1, 1] (others are refused, not "
-                              "mapped beyond the range); allowed: True")
-        elif k == "dynamical" and v is not False:
-            raise ConfigError(f"{n} = {v!r}: the ego's dynamics are always the stack's 8-DOF model; allowed: False")
-        elif k == "acceleration_range":
-            lo, hi = _pair(n, v, -20.0, 20.0, "m/s^2")
-            if t == "LaneAccelAction" and not (lo < 0.0 < hi):
-                raise ConfigError(f"{n} = {v!r}: needs lo < 0 < hi")
-        elif k == "steering_range":
-            _pair(n, v, -math.pi / 2, math.pi / 2, "rad")
-        elif k == "actions_per_axis":
-            check_int(n, v, 2, 21)
-        elif k == "target_speeds" and v is not None:
-            s = np.asarray(v, dtype=object).ravel() if isinstance(v, (Sequence, np.ndarray)) else None
-            if s is None or isinstance(v, str) or s.size < 1:
-                raise ConfigError(f"{n} must be a non-empty list of speeds in [0, 70] m/s, got {v!r}")
-            sp = [check_range(f"{n}[{i}]", x, 0.0, 70.0, unit="m/s") for i, x in enumerate(s)]
-            if any(b <= c for c, b in zip(sp, sp[1:])):
-                raise ConfigError(f"{n} = {list(v)!r} must increase strictly")
-    if a.get("longitudinal", True) is False and a.get("lateral", True) is False:
-        raise ConfigError(f"{name}: longitudinal and lateral are both False; at least one must be True")
-
-
-def check_highway_config(cfg: Any, control_dt_s: float, allowed: Collection[str]) -> None:
-    """highway-env's ``config`` dict of Highway-v0: every key known (``allowed``: HighwayEnvFast's),
-    every value of its type and in its range; a ConfigError naming the key otherwise."""
-    if not isinstance(cfg, dict):
-        raise ConfigError(f"config must be a dict of highway-env keys, got {type(cfg).__name__} {cfg!r}")
-    bad = sorted(str(k) for k in cfg if k not in allowed)
-    if bad:
-        ours = [k for k in bad if k in HighwayFrictionConfig.keys()]
-        hint = f" ({ours} are Highway-v0 keys: pass them to gym.make, not in config)" if ours else ""
-        raise ConfigError(f"unknown key(s) {bad} in config (highway-env's){hint}; allowed: {sorted(allowed)}")
-    _check_observation(cfg.get("observation"))
-    _check_action_config(cfg.get("action"))
-    hz_range = f"[{MIN_SIMULATION_HZ:g}, {1.0 / control_dt_s:g}] Hz"
-    hz = check_finite("config['simulation_frequency']", cfg.get("simulation_frequency"), hz_range)
-    per = 1.0 / hz / control_dt_s if hz > 0.0 else math.inf
-    if not MIN_SIMULATION_HZ <= hz or abs(per - round(per)) > 1e-9 or round(per) < 1:
-        raise ConfigError(f"config['simulation_frequency'] = {hz:g} Hz: allowed {hz_range} with 1 / frequency a "
-                          f"whole number of control periods ({control_dt_s:g} s): e.g. 5, 8, 10, 20 or 40 Hz")
-    hz = cfg["simulation_frequency"]
-    pf = cfg.get("policy_frequency")
-    if not (isinstance(pf, (int, float, np.integer, np.floating)) and not isinstance(pf, (bool, np.bool_))
-            and 0 < pf <= hz and abs(hz / pf - round(hz / pf)) < 1e-9):
-        # highway-env divides them as integers: otherwise its clock and the simulation drift apart
-        raise ConfigError(f"config['policy_frequency'] = {pf!r}: must divide simulation_frequency = {hz!r} "
-                          f"(allowed: {[hz // k for k in range(1, int(hz) + 1) if hz % k == 0]})")
-    check_range("config['duration']", cfg.get("duration"), 0.0, MAX_DURATION_S, lo_open=True, unit="s")
-    lanes = check_int("config['lanes_count']", cfg.get("lanes_count"), 1, 20)
-    check_int("config['vehicles_count']", cfg.get("vehicles_count"), 0, 1000)
-    nc = cfg.get("controlled_vehicles")
-    if isinstance(nc, (bool, np.bool_)) or nc != 1:
-        raise ConfigError(f"config['controlled_vehicles'] = {nc!r}: Highway-v0 has one ego (the stack); allowed: 1")
-    lane0 = cfg.get("initial_lane_id")
-    if lane0 is not None:
-        check_int("config['initial_lane_id']", lane0, 0, lanes - 1)
-    check_range("config['ego_spacing']", cfg.get("ego_spacing"), 0.0, 100.0, lo_open=True)
-    check_range("config['vehicles_density']", cfg.get("vehicles_density"), 0.0, 100.0, lo_open=True)
-    rw = {k: check_range(f"config['{k}']", cfg.get(k), -1e6, 1e6)
-          for k in ("collision_reward", "right_lane_reward", "high_speed_reward", "lane_change_reward")}
-    _pair("config['reward_speed_range']", cfg.get("reward_speed_range"), 0.0, 100.0, "m/s")
-    for k in ("normalize_reward", "offroad_terminal", "show_trajectories", "render_agent", "manual_control",
-              "real_time_rendering", "neighbour_vehicles_connected_lanes"):
-        _flag(f"config['{k}']", cfg.get(k))
-    if cfg["normalize_reward"] and rw["collision_reward"] == rw["high_speed_reward"] + rw["right_lane_reward"]:
-        raise ConfigError("config['collision_reward'] equals high_speed_reward + right_lane_reward: the normalised "
-                          "reward divides by their difference; change one or set normalize_reward False")
-    if cfg.get("offscreen_rendering") is not None:
-        _flag("config['offscreen_rendering']", cfg["offscreen_rendering"])
-    for k in ("screen_width", "screen_height"):
-        check_int(f"config['{k}']", cfg.get(k), 1, 10000)
-    check_range("config['scaling']", cfg.get("scaling"), 0.0, 1e3, lo_open=True)
-    _pair("config['centering_position']", cfg.get("centering_position"), -10.0, 10.0, increasing=False)
-    ovt = cfg.get("other_vehicles_type")
-    try:
-        from highway_env import utils as hu
-
-        cls = hu.class_from_path(ovt) if isinstance(ovt, str) and "." in ovt else None
-        ok = isinstance(cls, type) and issubclass(cls, Vehicle)
-    except (ImportError, AttributeError, ValueError):
-        ok = False
-    if not ok:
-        raise ConfigError(f"config['other_vehicles_type'] = {ovt!r}: the dotted path of a highway-env Vehicle "
-                          "class (default: 'friction_env.envs.highway.FrictionIDMVehicle', friction-limited IDM/MOBIL)")
-
-
 def _true_mean_mu(st: VehicleStack) -> float:
-    """The true peak mu under car 0's four wheels (their mean)."""
-    return float(np.mean(st.DG[0, D.D_MU:D.D_MU + 4]))
+    """The true peak mu under car 0's four wheels (their mean, :func:`friction_env.dynamics.mean_mu`)."""
+    return float(D.mean_mu(st.DG, 0))
 
 
 # ---------------------------------------------------------------------------- the episode summary
@@ -716,6 +426,10 @@ class _FrameRoad(Road):
             self.on_frame(dt)
 
 
+__doc__ = __doc__.format(table=HC.EGO_FEATURES.table(), rewards=FP.reward_table(HC.REWARD_TERMS),
+                         info=FP.info_table(HC.INFO_KEYS))
+
+
 class FrictionHighwayEnv(HighwayEnvFast):
     __doc__ = __doc__
     observation_type: Any
@@ -731,15 +445,19 @@ class FrictionHighwayEnv(HighwayEnvFast):
         self.control_dt_s = float(self.stack.dt)
         self._feat_key: tuple | None = None
         self._feat_vehicle: Any = None
-        self._F = np.zeros(FC.N_F)
-        self._H = np.zeros(N_HW)
         self._episode = -1
         self._radar_rng = np.random.default_rng(0)
-        self._kx = np.zeros(2)
-        self._kp = np.zeros((2, 2))
+        st = self.stack
+        r = f.radar
+        # the kernels' bundles (highway_core): the radar's period is highway-env's frame (set by the first frame)
+        self.p = HC.HighwayParams(
+            obs=FP.obs_mode_params(_MODE_CODE[f.obs_mode], f.assumed_mu, st),
+            radar=FP.RadarParams(range_sigma=float(r.range_noise_m), range_rate_sigma=float(r.range_rate_noise_mps),
+                                 max_range=float(r.max_range_m), accel_var_step=0.0, dt=0.0),
+            decision=FP.decision_params(st), obs_scale=HC.EGO_FEATURES.scales(), idx=np.zeros(1, dtype=np.int64))
+        self.s = HC.HighwayState.allocate(len(st.hyps))
+        self.ego_view = FP.EgoView(st.X, st.DG, st.XA, st.OUT, st.PROB, st.HS, st.t, st.roads_b)
         self._target: Any = None  # the radar's target vehicle (its Kalman filter restarts when it changes)
-        self._radar_meas = (0.0, 0.0, False, 0.0)  # gap, range rate, valid, the true lead acceleration
-        self._truth_ahead = (np.inf, 0.0)  # true gap and range rate to the vehicle ahead in the lane
         self._lead_due = False  # lead_brake_s: the event still to come this episode
         self._lead_gap_m = np.inf  # the gap to the braking lead when it started (inf: no braking lead)
         super().__init__(config=config, render_mode=render_mode)
@@ -776,7 +494,6 @@ class FrictionHighwayEnv(HighwayEnvFast):
         self.obs_layout = highway_layout(n, 1.0 if np.isinf(bound) else bound)
         lo = np.concatenate([np.full(n, -bound), np.full(self.obs_layout.size - n, self.obs_layout.low)])
         self.observation_space = spaces.Box(lo.astype(np.float32), -lo.astype(np.float32), dtype=np.float32)
-        self._scales = self.obs_layout.scales()[n:]
         self.observation_type = _FrictionObservation(self)
 
     @property
@@ -899,31 +616,24 @@ class FrictionHighwayEnv(HighwayEnvFast):
         ego = self.vehicle
         if ego is None or self.road is None:
             return
-        r = self.friction.radar
         front, _ = self._front(ego.lane_index)
         n = self._radar_rng.standard_normal(2)  # drawn every frame: one stream position per frame
         gap_t = self._gap(ego, front) if front is not None else np.inf
         rr_t = float(front.velocity[0] - ego.velocity[0]) if front is not None else 0.0
-        self._truth_ahead = (gap_t, rr_t)  # the oracle's features and info's TTC read the same frame
-        valid = front is not None and 0.0 < gap_t <= r.max_range_m
-        if valid:
-            gap_m, rr_m = gap_t + r.range_noise_m * n[0], rr_t + r.range_rate_noise_mps * n[1]
-            al_t = float(front.action.get("acceleration", 0.0)) if isinstance(front.action, dict) else 0.0
-        else:
-            gap_m, rr_m, al_t = r.max_range_m, 0.0, 0.0
-        tid = front if valid else None  # the vehicle itself (not its id(): a copied or unpickled env keeps it)
-        if dt <= 0.0 or tid is None or tid is not self._target:
-            self._kx[:] = (rr_m, 0.0)
-            self._kp[:] = ((r.range_rate_noise_mps ** 2, 0.0), (0.0, 4.0))
-        else:
-            FC.radar_kf(rr_m, self._kx, self._kp, dt, r.range_rate_noise_mps ** 2, r.accel_walk_var * dt)
-        self._target = tid
-        self._radar_meas = (gap_m, rr_m, valid, al_t)
+        al_t = float(front.action.get("acceleration", 0.0)) if front is not None and isinstance(front.action, dict) \
+            else 0.0
+        rd = self.p.radar
+        if dt > 0.0 and dt != rd.dt:  # the filter's step: highway-env's frame
+            rd = rd._replace(dt=dt, accel_var_step=self.friction.radar.accel_walk_var * dt)
+            self.p = self.p._replace(radar=rd)
+        keep = dt > 0.0 and front is not None and front is self._target
+        HC.radar_frame(self.s, rd, gap_t, rr_t, al_t, n[0], n[1], keep)
+        valid = self.s.target[HC.T_VALID] > 0.5
+        self._target = front if valid else None  # the vehicle itself (not its id(): a copied env keeps it)
         lb = self.friction.lead_brake_s
         if self._lead_due and lb is not None and float(self.stack.t[0]) >= lb - 1e-9:
             self._lead_due = False  # once: if nothing is ahead within range then, no braking lead this episode
-            if (isinstance(front, FrictionIDMVehicle) and not front.crashed and not ego.crashed
-                    and 0.0 < gap_t <= r.max_range_m):
+            if isinstance(front, FrictionIDMVehicle) and not front.crashed and not ego.crashed and valid:
                 front.forced = (-self.friction.lead_brake_mps2, 1.0 / float(self.config["simulation_frequency"]))
                 front.target_lane_index = front.lane_index  # caught in a lane change: it stays where it is
                 self._lead_gap_m = float(gap_t)
@@ -957,8 +667,7 @@ class FrictionHighwayEnv(HighwayEnvFast):
                 alpha = 0.55 * float(np.clip(1.0 - mu / 1.2, 0.0, 1.0))
                 region = frame[y0:y1, xa:xb].astype(float)
                 frame[y0:y1, xa:xb] = ((1.0 - alpha) * region + alpha * tint).astype(np.uint8)
-        self.ego_features()
-        F = self._F
+        F = self.ego_features()
         mu_true = self.true_mu()
 
         def col(m: float) -> int:
@@ -977,59 +686,28 @@ class FrictionHighwayEnv(HighwayEnvFast):
 
     def ego_features(self) -> np.ndarray:
         """The ego's features in physical units (``obs_layout`` without ``traffic``), evaluated once
-        per step: Following-v0's (``following_core.decision_features``: the same compiled code) from
-        the ego's speed and acceleration, the forward radar (range, range rate, the lead's
-        acceleration from its Kalman filter) and the mu of the obs mode (estimated: the posterior
-        with its spread and quantiles; oracle: the truth, with the radar's truth; assumed: EKF with
-        ``assumed_mu``), then the stopping-distance band and the lanes beside the ego."""
-        st, f = self.stack, self.friction
-        key = (float(st.t[0]), self._episode)
-        if self._feat_key == key and self._feat_vehicle is self.vehicle:  # observe, info, render of a step: once
-            return np.concatenate([self._F, self._H])
-        gap_m, rr_m, valid, al_t = self._radar_meas
-        oracle = f.obs_mode == "oracle"
-        pr = st.PROB[0]
-        if oracle:
-            mu = self.true_mu()
-            v, a = float(st.X[0, D.X_VX]), float(st.DG[0, D.D_AX])
-            gap, rr = self._truth_ahead if valid else (f.radar.max_range_m, 0.0)  # the radar's target, exactly
-            al, al_std = (al_t, 0.0) if valid else (0.0, 0.0)
-            m = (mu, 0.0, mu, mu)
-            point = True
-        else:
-            out = st.OUT[0]
-            v, a = float(st.XA[0, E_VX]), float(out[EC.O_AX])
-            gap, rr = gap_m, rr_m
-            al = float(self._kx[1] + a) if valid else 0.0
-            al_std = float(math.sqrt(max(self._kp[1, 1], 0.0))) if valid else 0.0
-            if f.obs_mode == "assumed":
-                m = (f.assumed_mu, 0.0, f.assumed_mu, f.assumed_mu)
-                point = True
-            else:
-                m = (float(out[EC.O_MU_HAT]), float(out[EC.O_MU_STD]), float(out[EC.O_MU_LO90]),
-                     float(out[EC.O_MU_HI90]))
-                point = False
-        eta_tab, ps_tab, mus, fzs = st.tables
-        tau, cd = float(st.vehicle.brake_time_constant_s), float(st.cdrag)
-        FC.decision_features(self._F, v, a, gap, rr, bool(valid), al, al_std, m[0], m[1], m[2], m[3], point, pr,
-                             st.hyps, eta_tab, ps_tab, mus, fzs, G_MPS2, tau, cd)
-        H = self._H
-        F = self._F
-        H[H_SD_LO] = stopping_distance_core(v, F[FC.F_D_HI], tau, cd) if v > 0.1 else 0.0
-        H[H_SD_HI] = stopping_distance_core(v, F[FC.F_D_LO], tau, cd) if v > 0.1 else 0.0
-        self._side_features(H, oracle)
-        self._feat_key = key
-        self._feat_vehicle = self.vehicle
-        return np.concatenate([F, H])
+        per step: the lanes beside the ego here, then Following-v0's decision features in the obs mode
+        from the radar's last frame and the stack (estimated: the posterior with its spread and
+        quantiles; oracle: the truth, with the radar's truth; assumed: EKF with ``assumed_mu``), the
+        stopping distance's band, the observation and the info row in one compiled call
+        (:func:`highway_core.post_step`)."""
+        key = (float(self.stack.t[0]), self._episode)
+        if not (self._feat_key == key and self._feat_vehicle is self.vehicle):  # observe, info, render: once
+            self._side_features(self.s.feat[0], self.friction.obs_mode == "oracle")
+            HC.post_step(self.p, self.s, self.ego_view)
+            self._feat_key = key
+            self._feat_vehicle = self.vehicle
+        return self.s.feat[0].copy()
 
     def _side_features(self, H: np.ndarray, oracle: bool) -> None:
+        """The lanes beside the ego into the feature row H (``lane_index`` onwards)."""
         ego = self.vehicle
         rmax = self.friction.radar.max_range_m
-        H[H_LANE] = float(ego.lane_index[2]) if ego is not None else 0.0
+        H[HC.H_LANE] = float(ego.lane_index[2]) if ego is not None else 0.0
         noise = 0.0 if oracle else self.friction.radar.range_noise_m
         z = self._radar_rng.standard_normal(4) if noise > 0.0 else np.zeros(4)  # drawn once per step
         for s, side in enumerate((-1, 1)):
-            k = H_SIDE0 + 5 * s
+            k = HC.H_SIDE0 + 5 * s
             H[k:k + 5] = (0.0, rmax, 0.0, rmax, 0.0)
             if ego is None:
                 continue
@@ -1052,32 +730,37 @@ class FrictionHighwayEnv(HighwayEnvFast):
 
     def _info(self, obs: np.ndarray, action: Any) -> dict:
         info = super()._info(obs, action)
-        out = self.stack.OUT[0]
-        info["mu_true"] = self.true_mu()
-        info["mu_hat"] = float(out[EC.O_MU_HAT])  # the estimator's, whatever the obs mode
-        info["mu_std"] = float(out[EC.O_MU_STD])
-        info["mu_lo90"], info["mu_hi90"] = float(out[EC.O_MU_LO90]), float(out[EC.O_MU_HI90])
-        info["mu_mismatch"] = bool(out[EC.O_MISMATCH] > 0.5)
         self.ego_features()
-        F, H = self._F, self._H
-        info["mu_obs"] = float(F[FC.F_MU])
-        info["front_gap_m"], info["closing_speed_mps"] = float(F[FC.F_GAP]), float(-F[FC.F_RR])
-        info["brake_ratio"] = float(F[FC.F_BR])
-        info["brake_ratio_band"] = (float(F[FC.F_BR_LO]), float(F[FC.F_BR_HI]))
-        info["stopping_distance_m"] = float(F[FC.F_SD])
-        info["stopping_distance_band_m"] = (float(H[H_SD_LO]), float(H[H_SD_HI]))
+        vals = self.s.info.tolist()  # the row post_step wrote (highway_core.ROW_KEYS)
+        info.update(zip(HC.ROW_SCALARS, vals))
+        for k in HC.ROW_FLAGS:
+            info[k] = info[k] > 0.5
+        for k, a, b in HC.ROW_WIDE:
+            info[k] = tuple(vals[a:b])
         ego = self.vehicle
         info["cost"] = float(ego.crashed) if ego is not None else 0.0
         info["unstable"] = bool(getattr(ego, "unstable", False))
-        info["ego_x_m"] = float(self.stack.X[0, D.X_X])  # along the road (highway-env's x)
         info["lane_index"] = int(ego.lane_index[2]) if ego is not None else -1
-        # truth for the benchmarks: the gap and time to collision to the vehicle ahead in the lane
-        gap_t, rr_t = self._truth_ahead  # after the last frame (no vehicle ahead: inf)
-        ttc = max(gap_t, 0.0) / -rr_t if (np.isfinite(gap_t) and rr_t < -1e-6) else np.inf  # contact: TTC 0
-        info["gap_true_m"], info["ttc_s"] = float(gap_t), float(ttc)
         info["lead_braking"] = bool(np.isfinite(self._lead_gap_m))  # lead_brake_s: the lead brakes (from then on)
         info["lead_brake_gap_m"] = float(self._lead_gap_m)  # the gap when it started (inf: no braking lead)
+        info.update(self._reward_terms(info.get("rewards") if self.steps > 0 else None))
         return info
+
+    def _reward_terms(self, rewards: Mapping[str, float] | None) -> dict[str, float]:
+        """highway-env's reward (``HighwayEnv._reward``) term by term (:data:`highway_core.REWARD_TERMS`)
+        from its ``_rewards`` entries: they sum to it, to rounding; all 0 without (the reset)."""
+        cfg = self.config
+        if not rewards:
+            return {f"reward_{t.name}": 0.0 for t in HC.REWARD_TERMS}
+        lo, span = 0.0, 1.0
+        if cfg["normalize_reward"]:  # highway-env's lmap of [collision, high speed + right lane] to [0, 1]
+            lo = float(cfg["collision_reward"])
+            span = float(cfg["high_speed_reward"] + cfg["right_lane_reward"]) - lo
+        on = float(rewards["on_road_reward"])
+        out = {f"reward_{t.name}": float(cfg[f"{t.name}_reward"]) * float(rewards[f"{t.name}_reward"]) / span * on
+               for t in HC.REWARD_TERMS[:-1]}
+        out["reward_normalisation"] = -lo / span * on if lo else 0.0
+        return out
 
 
 class _FrictionObservation:
@@ -1092,10 +775,10 @@ class _FrictionObservation:
     def observe(self) -> np.ndarray:
         e = self.env
         kin = np.asarray(e._kin.observe(), dtype=np.float32).ravel()
-        ego = e.ego_features() / e._scales
-        return np.concatenate([kin, np.clip(ego, e.obs_layout.low, e.obs_layout.high).astype(np.float32)])
+        e.ego_features()  # its observation: scaled and clipped by the compiled post step
+        return np.concatenate([kin, e.s.obs[0].astype(np.float32)])
 
 
 __all__ = ["FrictionHighwayEnv", "FrictionIDMVehicle", "FrictionMap", "HighwayEpisodeStats", "HighwayFrictionConfig",
-           "LaneAccelAction", "SUMMARY_KEYS", "StackLaneVehicle", "StackMDPVehicle", "StackVehicle",
+           "LaneAccelAction", "OBS_MODES", "SUMMARY_KEYS", "StackLaneVehicle", "StackMDPVehicle", "StackVehicle",
            "check_highway_config", "highway_layout", "lane_road"]

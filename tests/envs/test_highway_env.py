@@ -498,3 +498,65 @@ def test_a_lane_change_at_walking_pace_is_not_a_spin():
     assert not info["unstable"] and not info["crashed"]
     assert max(steer) <= _StackDriven.LANE_MAX_STEER_RAD + 1e-12 and max(steer) > 0.1
     assert abs(float(u.vehicle.position[1]) - y0) > 1.0  # on its way across
+
+
+# ---------------------------------------------------------------------------- declarations
+def test_info_keys_and_reward_terms_come_from_the_declarations():
+    """Every info key is declared once (highway_core.INFO_KEYS; the keys that are the same quantity
+    as Following-v0's are its declarations, the same objects), of its declared kind, and in the
+    env's docs; the reward's terms sum to the reward (to rounding), each seen non-zero, all 0 at
+    the reset; the observation after traffic is the compiled post step's."""
+    from friction_env.envs import following_params as FP
+    from friction_env.envs import highway_core as HC
+
+    names = [k.name for k in HC.INFO_KEYS]
+    assert len(set(names)) == len(names)
+    following = {k.name: k for k in FP.INFO_KEYS}
+    for k in ("mu_true", "mu_hat", "mu_std", "mu_lo90", "mu_hi90", "mu_mismatch", "mu_obs", "brake_ratio",
+              "brake_ratio_band"):
+        assert next(x for x in HC.INFO_KEYS if x.name == k) is following[k], k
+    doc = type(gym.make(ID).unwrapped).__doc__
+    for k in names:
+        assert f"``{k}``" in doc, k
+    for t in HC.REWARD_TERMS:
+        assert f"``reward_{t.name}``" in doc and f"reward_{t.name}" in names
+    assert f"``{HC.HIGHWAY_FEATURES[-1].name}``" not in doc and f"`{HC.HIGHWAY_FEATURES[-1].name}`" in doc
+
+    env = gym.make(ID, road="wet_asphalt", config={"action": {"type": "ContinuousAction"}, "duration": 20})
+    _, info = env.reset(seed=3)
+    assert set(info) == set(names)
+    assert all(info[f"reward_{t.name}"] == 0.0 for t in HC.REWARD_TERMS)
+    rng = np.random.default_rng(3)
+    seen = set()
+    u = env.unwrapped
+    for _ in range(20):
+        obs, r, te, tr, info = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+        assert set(info) == set(names)
+        for k in HC.INFO_KEYS:
+            v = info[k.name]
+            if k.flag:
+                assert isinstance(v, bool), k.name
+            elif k.width > 1:
+                assert isinstance(v, tuple) and len(v) == k.width, k.name
+        assert isinstance(info["lane_index"], int)
+        terms = [info[f"reward_{t.name}"] for t in HC.REWARD_TERMS]
+        assert sum(terms) == pytest.approx(r, rel=1e-12, abs=1e-12)
+        seen |= {t.name for t, v in zip(HC.REWARD_TERMS, terms) if v != 0.0}
+        ego = obs[-HC.N_EGO:]
+        np.testing.assert_array_equal(ego, np.clip(u.ego_features() / HC.EGO_FEATURES.scales(), -10, 10)
+                                      .astype(np.float32))
+        if te or tr:
+            break
+    assert seen >= {"high_speed", "normalisation"}, seen
+    assert info["crashed"] and seen == {t.name for t in HC.REWARD_TERMS}  # a spin in this seed: every term
+
+
+def test_reward_terms_without_normalisation():
+    from friction_env.envs import highway_core as HC
+
+    env = gym.make(ID, road="dry_asphalt", config={"normalize_reward": False, "right_lane_reward": 0.3})
+    env.reset(seed=1)
+    for a in (1, 2, 3):
+        _, r, _, _, info = env.step(a)
+        assert info["reward_normalisation"] == 0.0
+        assert sum(info[f"reward_{t.name}"] for t in HC.REWARD_TERMS) == pytest.approx(r, rel=1e-12, abs=1e-12)
