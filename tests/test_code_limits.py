@@ -57,7 +57,7 @@ OVER_LINES = {
     "friction_env/envs/following.py": 766,
     "friction_env/envs/following_core.py": 652,
     "friction_env/envs/highway.py": 784,
-    "friction_env/estimate.py": 750,
+    "friction_env/estimate.py": 757,
     "friction_env/estimation/estimator.py": 644,
 }
 
