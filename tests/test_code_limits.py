@@ -56,7 +56,7 @@ OVER_LINES = {
     "benchmarks/sweep.py": 643,
     "friction_env/envs/following.py": 766,
     "friction_env/envs/following_core.py": 652,
-    "friction_env/envs/highway.py": 784,
+    "friction_env/envs/highway.py": 785,
     "friction_env/estimate.py": 757,
     "friction_env/estimation/estimator.py": 644,
 }

@@ -39,8 +39,9 @@ the gaps and relative speeds of the vehicles ahead and behind there. Obs modes: 
 ## Rewards, episode end, info
 
 highway-env's (``HighwayEnv._reward``, crash = termination, ``duration`` truncation in seconds), the
-sum of these terms, each reported in ``info`` under its key (``sum(info["reward_" + name])`` is the
-reward to rounding; 0 at the reset):
+sum of these terms (with ``normalize_reward`` each divided by the span ``high_speed_reward +
+right_lane_reward - collision_reward``; all times highway-env's ``on_road_reward``), each reported
+in ``info`` under its key (``sum(info["reward_" + name])`` is the reward to rounding; 0 at the reset):
 
 {rewards}
 
