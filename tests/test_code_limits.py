@@ -52,9 +52,9 @@ OVER_PARAMS = {
 
 OVER_LINES = {
     "agents/learned.py": 949,
-    "friction_env/envs/following.py": 773,
-    "friction_env/envs/following_core.py": 654,
-    "friction_env/envs/highway.py": 1095,
+    "friction_env/envs/following.py": 765,
+    "friction_env/envs/following_core.py": 652,
+    "friction_env/envs/highway.py": 785,
     "friction_env/estimation/estimator.py": 644,
 }
 
