@@ -7,13 +7,14 @@ native vector env and the benchmark's feasibility reference share one implementa
 
 from __future__ import annotations
 
+import collections
 import math
 
 import numpy as np
 from numba.core import types
 from numba.experimental import structref
 
-from .._jit import borrow, jit
+from .._jit import JIT_DISABLED, borrow, jit
 from ..estimation import core as EC
 from ..estimation.decision import interp_tables, stopping_distance_core
 from ..estimation.ekf_core import E_VX
@@ -629,6 +630,9 @@ class StepBundle(structref.StructRefProxy):
 
 
 structref.define_proxy(StepBundle, StepBundleType, ["idx", "p", "s", "ego", "ctrl", "step"])
+
+if JIT_DISABLED:  # the kernels as Python (NUMBA_DISABLE_JIT=1): a plain bundle of the same fields
+    StepBundle = collections.namedtuple("StepBundle", "idx p s ego ctrl step")  # type: ignore[misc,assignment,no-redef]
 
 
 @jit(fastmath=False)
