@@ -4,7 +4,7 @@ commit, then compare two recordings value by value.
     python -m benchmarks.compare_records record --rev 2e0a059 --out out/records/base
     python -m benchmarks.compare_records record --out out/records/head          # the working tree
     python -m benchmarks.compare_records compare out/records/base out/records/head \\
-        [--expected benchmarks/expected_changes/issue21.toml] [--rtol 1e-12]
+        [--expected benchmarks/expected_changes/issue21.toml ...] [--rtol 1e-12]
 
 ``record`` exports the commit (``git archive``; the working tree as it is without ``--rev``) to a
 temporary folder and runs there, with that folder first on ``sys.path``:
@@ -17,7 +17,7 @@ temporary folder and runs there, with that folder first on ``sys.path``:
 
 ``compare`` walks both recordings: every JSON leaf, every Parquet cell and every golden array,
 bit for bit by default (``--rtol`` for a float path that legitimately reorders). A difference is
-*expected* when a rule of ``--expected`` (TOML: ``[[change]]`` with ``path`` — a glob over
+*expected* when a rule of an ``--expected`` file (repeatable; TOML: ``[[change]]`` with ``path`` — a glob over
 ``file:key/key/...`` — ``reason`` and optional ``rtol``; ``rtol = -1`` accepts any value) or of
 :data:`VOLATILE` (wall times, dates, machine, commands) covers it; every other difference is listed
 as unexpected and the exit status is 1. Output: one line per difference, then a summary.
@@ -248,7 +248,8 @@ def main(argv: list[str] | None = None) -> int:
     c = sub.add_parser("compare", help="compare two recordings")
     c.add_argument("base")
     c.add_argument("new")
-    c.add_argument("--expected", help="TOML file of expected changes ([[change]] path, reason, rtol)")
+    c.add_argument("--expected", action="append", default=[],
+                   help="TOML file of expected changes ([[change]] path, reason, rtol); repeatable")
     c.add_argument("--rtol", type=float, default=0.0,
                    help="relative tolerance for every value (default 0: bit for bit)")
     c.add_argument("--show-expected", action="store_true", help="list the expected differences too")
@@ -274,8 +275,8 @@ def main(argv: list[str] | None = None) -> int:
         if not pathlib.Path(d).is_dir():
             print(f"{d}: not a recording directory (python -m benchmarks.compare_records record ...)", file=sys.stderr)
             return 2
-    unexpected, expected = compare(pathlib.Path(args.base), pathlib.Path(args.new), load_rules(args.expected),
-                                   args.rtol)
+    rules = [r for f in args.expected for r in load_rules(f)]
+    unexpected, expected = compare(pathlib.Path(args.base), pathlib.Path(args.new), rules, args.rtol)
     for line in unexpected + (expected if args.show_expected else []):
         print(line)
     print(f"{len(unexpected)} unexpected, {len(expected)} expected differences")

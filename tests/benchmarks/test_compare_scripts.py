@@ -69,6 +69,19 @@ def test_expected_rules_load_from_toml(tmp_path):
     assert (r.path, r.reason, r.rtol) == ("a:*", "why", 1e-9)
 
 
+def test_expected_files_add_up_on_the_command_line(tmp_path, capsys):
+    a = _recording(tmp_path / "a")
+    b = _recording(tmp_path / "b", drac=200.0)
+    files = []
+    for name, path in (("j", "report/following.json:records/*/max_drac_mps2"),
+                       ("t", "report/tables/following__records.parquet:max_drac_mps2")):
+        files.append(tmp_path / f"{name}.toml")
+        files[-1].write_text(f'[[change]]\npath = "{path}"\nreason = "on purpose"\n')
+    assert CR.main(["compare", str(a), str(b), "--expected", str(files[0])]) == 1  # one file: one left over
+    assert CR.main(["compare", str(a), str(b), "--expected", str(files[0]), "--expected", str(files[1])]) == 0
+    assert capsys.readouterr().out.rstrip().endswith("0 unexpected, 2 expected differences")
+
+
 def test_timing_order_is_abba_and_the_ratio_reads_faster_above_one():
     assert CT.order(4) == list("ABBAABBA")
     rng = np.random.default_rng(0)
