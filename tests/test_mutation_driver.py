@@ -13,9 +13,9 @@ SRC = '''
 from dataclasses import dataclass
 
 
-def clamp(x, lo, hi):
+def clamp(x, lo, hi, *, strict=False):
     """Docstrings are not mutated."""
-    if x < lo or x > hi:
+    if x < lo or x > hi or strict:
         return min(max(x, lo), hi)
     return (x - lo) * 2.0 + 1
 
@@ -71,10 +71,14 @@ def test_every_mutant_of_clamp_changes_something_and_the_swap_reaches_copies(toy
         except Exception:  # noqa: BLE001 - a mutant may raise
             got = None
         changed += got != want
-        f.__code__ = original
+        f.__code__, f.__kwdefaults__ = original, {"strict": False}
     assert f(*probes[0]) == want[0]
     # the boundary mutants (< -> <=, > -> >=) are equivalent here: clamping at the bound gives the bound
     assert changed >= len(mutate.mutants(t)) - 2
+    (default,) = [m for m in mutate.mutants(t) if m.desc == "False -> True"]  # a keyword default
+    mutate.apply(t, default.site)
+    assert f(0.5, 0.0, 1.0) == 0.5  # strict by default now: clamped (the original maps 0.5 to 2.0)
+    f.__code__, f.__kwdefaults__ = original, {"strict": False}
 
 
 def test_a_frozen_dataclass_method_is_mutated_in_place(toy):

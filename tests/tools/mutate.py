@@ -20,7 +20,8 @@ minus dropped, min <-> max, a negated ``if`` / ``while`` / conditional-expressio
 docstrings are not mutated.
 
 Results go to ``OUT/results.jsonl`` (one line per mutant, written as it finishes: an interrupted
-run resumes where it stopped). A mutant's id names the module, the function, the site and the
+run resumes where it stopped; a killed mutant is not run again, a survivor or a timeout is, so
+that a new test gets its chance). A mutant's id names the module, the function, the site and the
 operator, and a hash of the function's source: editing a function re-runs its mutants.
 ``--max-per-function N --seed S`` samples N mutants per function (a fixed seed; the report says
 so). Equivalent mutants are listed, with their reason, in the scope file's ``[equivalent]`` table.
@@ -253,6 +254,7 @@ def apply(t: Target, site: int) -> None:
         exec(code, ns)  # noqa: S102 - our own source, parsed from the package's file
         new = ns[node.name]
     orig.__code__ = new.__code__
+    orig.__defaults__, orig.__kwdefaults__ = new.__defaults__, new.__kwdefaults__  # mutated defaults too
 
 
 def _pytest(tests: list[str]) -> int:
@@ -286,7 +288,9 @@ def run(out: pathlib.Path, workers: int, max_per_function: int | None, seed: int
     scope = load_scope()
     out.mkdir(parents=True, exist_ok=True)
     res_p = out / "results.jsonl"
-    done = {json.loads(ln)["id"] for ln in res_p.read_text().splitlines()} if res_p.exists() else set()
+    # resume: a killed mutant stays killed; survivors and timeouts run again (new tests may kill them)
+    done = {r["id"] for r in map(json.loads, res_p.read_text().splitlines()) if r["outcome"] == "killed"} \
+        if res_p.exists() else set()
     sys.path.insert(0, str(ROOT))
     os.chdir(ROOT)
     jobs: list[tuple[Mutant, Target, list[str], float]] = []
@@ -363,7 +367,8 @@ def report(out: pathlib.Path, page: pathlib.Path | None) -> int:
     """The counts per function and module, the score, the survivors (bar the listed equivalents)."""
     scope = load_scope()
     equivalent: dict[str, str] = scope.get("equivalent", {})
-    rows = [json.loads(ln) for ln in (out / "results.jsonl").read_text().splitlines()]
+    last = {r["id"]: r for r in map(json.loads, (out / "results.jsonl").read_text().splitlines())}
+    rows = list(last.values())  # a mutant run again: its last outcome
     meta = json.loads((out / "meta.json").read_text()) if (out / "meta.json").exists() else {}
     current = {}
     for entry in scope["module"]:
