@@ -27,27 +27,16 @@ MAX_LINES = 600
 
 OVER_PARAMS = {
     "friction_env.physics.dynamics.body_rhs": 24,
-    "friction_env.estimation.mu_core.mu_update_ws": 23,
     "friction_env.physics.dynamics._integrate": 22,
-    "friction_env.estimation.mu_core.mu_update": 22,
     "friction_env.physics.dynamics.advance_car": 21,
     "friction_env.physics.dynamics.rk4_step": 19,
     "friction_env.physics.dynamics.rk4_step_stable": 19,
-    "friction_env.stack.actuators.accel_control_from_state": 18,
     "friction_env.physics.dynamics.integrate": 15,
     "friction_env.physics.dynamics.step_and_outputs": 15,
-    "friction_env.estimation.core.estimate_log": 15,
     "friction_env.physics.sensor_core.measure_batch": 15,
-    "friction_env.stack.actuators.accel_control_batch": 15,
     "friction_env.physics.dynamics.step_batch": 14,
-    "friction_env.estimation.core.estimator_step_batch": 14,
-    "friction_env.estimation.ekf_core.propagate_covariance": 14,
     "friction_env.physics.dynamics.truth_rhs": 13,
     "friction_env.physics.dynamics.outputs_batch": 13,
-    "friction_env.estimation.core.estimator_step": 13,
-    "friction_env.estimation.core.estimator_step_borrowed": 13,
-    "friction_env.estimation.ekf_core.propagate_state": 13,
-    "friction_env.stack.kernels.stack_step": 13,
 }
 
 OVER_LINES = {

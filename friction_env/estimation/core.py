@@ -5,7 +5,7 @@ compiled loop over a whole log. The envs, the offline CLI and the benchmarks all
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import NamedTuple
 
 import numpy as np
 
@@ -34,7 +34,18 @@ from .ekf_core import (
     propagate_state,
     wheel_estimates,
 )
-from .mu_core import SHAPE_TYRE, credible_set, joint_marginal, mu_scratch, mu_update_ws, posterior_moments
+from .mu_core import (
+    SHAPE_TYRE,
+    MuEvidence,
+    MuModel,
+    MuScratch,
+    credible_set,
+    joint_marginal,
+    mu_model,
+    mu_scratch,
+    mu_update_ws,
+    posterior_moments,
+)
 
 O_MU_HAT, O_MU_STD, O_NIS, O_NIS_DOF, O_UPDATED = 0, 1, 2, 3, 4
 O_S, O_ALPHA, O_V, O_FZ = 5, 9, 13, 17
@@ -90,19 +101,82 @@ NIS_AVG_SAMPLES = 40.0  #: EWMA length of the NIS health average (1 s at 40 Hz)
 NIS_DIVERGED = 4.0  #: diverged when the NIS average exceeds this multiple of its dof
 
 
-def model_tuple(p_model, p_fz, q, rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0,
-                robust=False, shapes=(SHAPE_TYRE,), shape_prior=(1.0,), tau_corr=TAU_CORR_S) -> tuple:
-    """The constants of one estimator, in the order :func:`estimator_step` unpacks them.
+class EstimatorModel(NamedTuple):
+    """The constants of one estimator (vehicle, noise, identification), shared by every car that
+    runs it: built once by :func:`estimator_model`, read by name in :func:`estimator_step`."""
+
+    p_model: np.ndarray  #: the estimation model's vehicle parameters (friction_env.physics.params)
+    q: np.ndarray  #: (N_E,) process noise intensities
+    rdiag: np.ndarray  #: (N_Z,) measurement variances
+    w_lock: float  #: wheel speed [rad/s] at or below which a decelerating wheel counts as locked
+    n_sub: int  #: RK4 steps per sample
+    p0: np.ndarray  #: (N_E,) initial covariance diagonal (re-initialisation)
+    use6: np.ndarray  #: (6,) bool: the force components the identification may use (bad wheels out)
+    min_speed: float  #: below this estimated speed [m/s] the posterior is held
+    robust: bool  #: the robust identification
+    shape_prior: np.ndarray  #: (S,) prior probabilities of the curve families
+    tau_corr: float  #: the robust identification's evidence correlation time [s]
+    mu: MuModel  #: the identification's constants (hypotheses, tyre, weights, floor, mode, shapes)
+
+
+class FilterState(NamedTuple):
+    """One car's estimator state, updated in place, and its load model."""
+
+    xa: np.ndarray  #: (N_E,) EKF state
+    P: np.ndarray  #: (N_E, N_E) covariance
+    prob: np.ndarray  #: (J,) mu posterior
+    health: np.ndarray  #: (:func:`health_size`,) health entries (and the joint posterior)
+    p_fz: np.ndarray  #: vehicle parameters of the normal-force model (a static load sensor's reading)
+
+
+class Workspace(NamedTuple):
+    """Scratch arrays of :func:`estimator_step` (:func:`new_workspace`)."""
+
+    M: np.ndarray  #: (7, N_E, N_E) Riccati stages
+    V: np.ndarray  #: (6, N_E) state stages, derivatives
+    FI: np.ndarray  #: (3, MAX_NNZ_F) int64 COO rows / columns of F (and H's, HI)
+    FV: np.ndarray  #: (MAX_NNZ_F,) F's values
+    HI: np.ndarray  #: (2, MAX_NNZ_H) int64 COO rows / columns of H
+    HV: np.ndarray  #: (MAX_NNZ_H,) H's values
+    U: np.ndarray  #: (N_E, N_Z) P H^T
+    S: np.ndarray  #: (N_Z, N_Z) innovation covariance
+    T: np.ndarray  #: (J S, 6) the identification's model forces
+    LL: np.ndarray  #: (J S,) the identification's log-likelihoods
+    mu: MuScratch  #: the identification's scratch
+
+
+class LogInputs(NamedTuple):
+    """A log's rows for :func:`estimate_log` (row 0: the previous row)."""
+
+    U: np.ndarray  #: (n, 6) measured inputs
+    Z: np.ndarray  #: (n, N_Z) measurements
+    valid: np.ndarray  #: (n, N_Z) bool
+    dt: np.ndarray  #: (n,) propagation interval before each row's update [s]
+    update: np.ndarray  #: (n,) bool: update with the row's measurement
+
+
+class LogOutputs(NamedTuple):
+    """:func:`estimate_log`'s results per row (row 0 untouched)."""
+
+    x: np.ndarray  #: (n, N_E) state
+    P_diag: np.ndarray  #: (n, N_E) covariance diagonal
+    prob: np.ndarray  #: (n, J) mu posterior
+    out: np.ndarray  #: (n, N_OUT) outputs
+
+
+def estimator_model(p_model, q, rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0,
+                    robust=False, shapes=(SHAPE_TYRE,), shape_prior=(1.0,), tau_corr=TAU_CORR_S) -> EstimatorModel:
+    """The constants of one estimator with the dtypes :func:`estimator_step` is typed for.
     shapes: the identification's curve families (:func:`friction_env.estimation.mu_core.mu_update`),
     shape_prior: their prior probabilities (sum 1); tau_corr: the robust identification's evidence
     correlation time [s] (each sample's log-likelihood weighted min(dt / tau_corr, 1))."""
-    return (np.ascontiguousarray(p_model, dtype=np.float64), np.ascontiguousarray(p_fz, dtype=np.float64),
-            np.ascontiguousarray(q, dtype=np.float64), np.ascontiguousarray(rdiag, dtype=np.float64),
-            float(w_lock), int(n_sub), np.ascontiguousarray(hyps, dtype=np.float64), int(kind),
-            np.ascontiguousarray(tp, dtype=np.float64), np.ascontiguousarray(pinv, dtype=np.float64),
-            np.ascontiguousarray(use6, dtype=np.bool_), float(eps), int(mode), float(min_speed),
-            np.ascontiguousarray(p0, dtype=np.float64), bool(robust), np.ascontiguousarray(shapes, dtype=np.int64),
-            np.ascontiguousarray(shape_prior, dtype=np.float64), float(tau_corr))
+    f64 = np.float64
+    return EstimatorModel(
+        p_model=np.ascontiguousarray(p_model, dtype=f64), q=np.ascontiguousarray(q, dtype=f64),
+        rdiag=np.ascontiguousarray(rdiag, dtype=f64), w_lock=float(w_lock), n_sub=int(n_sub),
+        p0=np.ascontiguousarray(p0, dtype=f64), use6=np.ascontiguousarray(use6, dtype=np.bool_),
+        min_speed=float(min_speed), robust=bool(robust), shape_prior=np.ascontiguousarray(shape_prior, dtype=f64),
+        tau_corr=float(tau_corr), mu=mu_model(hyps, kind, tp, pinv, eps, mode, shapes))
 
 
 def health_size(n_hyp: int, n_shapes: int = 1) -> int:
@@ -111,20 +185,20 @@ def health_size(n_hyp: int, n_shapes: int = 1) -> int:
     return N_HEALTH + (n_hyp * n_shapes if n_shapes > 1 else 0)
 
 
-def new_workspace(n_hyp: int, n_shapes: int = 1) -> tuple[Any, ...]:
+def new_workspace(n_hyp: int, n_shapes: int = 1) -> Workspace:
     """Scratch arrays for :func:`estimator_step` (allocated once per estimator)."""
-    return (
-        np.zeros((7, N_E, N_E)),
-        np.zeros((6, N_E)),
-        np.zeros((3, MAX_NNZ_F), np.int64),
-        np.zeros(MAX_NNZ_F),
-        np.zeros((2, MAX_NNZ_H), np.int64),
-        np.zeros(MAX_NNZ_H),
-        np.zeros((N_E, N_Z)),
-        np.zeros((N_Z, N_Z)),
-        np.zeros((n_hyp * n_shapes, 6)),
-        np.zeros(n_hyp * n_shapes),
-        mu_scratch(n_hyp, n_shapes),
+    return Workspace(
+        M=np.zeros((7, N_E, N_E)),
+        V=np.zeros((6, N_E)),
+        FI=np.zeros((3, MAX_NNZ_F), np.int64),
+        FV=np.zeros(MAX_NNZ_F),
+        HI=np.zeros((2, MAX_NNZ_H), np.int64),
+        HV=np.zeros(MAX_NNZ_H),
+        U=np.zeros((N_E, N_Z)),
+        S=np.zeros((N_Z, N_Z)),
+        T=np.zeros((n_hyp * n_shapes, 6)),
+        LL=np.zeros(n_hyp * n_shapes),
+        mu=mu_scratch(n_hyp, n_shapes),
     )
 
 
@@ -227,40 +301,47 @@ def joint_from_marginal(joint, prob, shape_prior):
 
 
 @jit
-def estimator_step(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, model, ws, out):
+def estimator_step(st, u_prev, u_k, z_k, zvalid, dt, do_update, model, ws, out):
     """Advance the estimator from t_{k-1} to t_k: propagate with the inputs interpolated from u_prev to u_k,
     update with z_k (channels where zvalid) if do_update, then derive slips, loads and mu.
 
-    model: the tuple from :func:`model_tuple` (vehicle, tyre, noise and identification
-    constants); ws: the scratch tuple from :func:`new_workspace`. Every array is borrowed
-    (:func:`friction_env._jit.borrow`: no atomic reference counting in the nested calls) and
-    handed to :func:`estimator_step_borrowed`.
+    st: the car's :class:`FilterState` (updated in place); model: the :class:`EstimatorModel`
+    (:func:`estimator_model`); ws: the :class:`Workspace` (:func:`new_workspace`). Every array is
+    borrowed (:func:`friction_env._jit.borrow`: no atomic reference counting in the nested calls)
+    and handed to :func:`estimator_step_borrowed`.
     """
-    (p_model, p_fz, q, rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0, robust, shapes,
-     shape_prior, tau_corr) = model
-    M, V, FI, FV, HI, HV, U, S, T, LL, MSCR = ws
-    MS, MJ, LH, PK, SM = MSCR
-    bm = (borrow(p_model), borrow(p_fz), borrow(q), borrow(rdiag), w_lock, n_sub, borrow(hyps), kind, borrow(tp),
-          borrow(pinv), borrow(use6), eps, mode, min_speed, borrow(p0), robust, borrow(shapes), borrow(shape_prior),
-          tau_corr)
-    bws = (borrow(M), borrow(V), borrow(FI), borrow(FV), borrow(HI), borrow(HV), borrow(U), borrow(S), borrow(T),
-           borrow(LL), (borrow(MS), borrow(MJ), borrow(LH), borrow(PK), borrow(SM)))
-    estimator_step_borrowed(borrow(xa), borrow(Pm), borrow(prob), borrow(hs), borrow(u_prev), borrow(u_k), borrow(z_k),
-                            borrow(zvalid), dt, do_update, bm, bws, borrow(out))
+    mm = model.mu
+    ms = ws.mu
+    bst = FilterState(xa=borrow(st.xa), P=borrow(st.P), prob=borrow(st.prob), health=borrow(st.health),
+                      p_fz=borrow(st.p_fz))
+    bmu = MuModel(hyps=borrow(mm.hyps), kind=mm.kind, tp=borrow(mm.tp), pinv=borrow(mm.pinv), eps=mm.eps,
+                  mode=mm.mode, shapes=borrow(mm.shapes))
+    bm = EstimatorModel(p_model=borrow(model.p_model), q=borrow(model.q), rdiag=borrow(model.rdiag),
+                        w_lock=model.w_lock, n_sub=model.n_sub, p0=borrow(model.p0), use6=borrow(model.use6),
+                        min_speed=model.min_speed, robust=model.robust, shape_prior=borrow(model.shape_prior),
+                        tau_corr=model.tau_corr, mu=bmu)
+    bms = MuScratch(MS=borrow(ms.MS), MJ=borrow(ms.MJ), LH=borrow(ms.LH), pks=borrow(ms.pks), SM=borrow(ms.SM))
+    bws = Workspace(M=borrow(ws.M), V=borrow(ws.V), FI=borrow(ws.FI), FV=borrow(ws.FV), HI=borrow(ws.HI),
+                    HV=borrow(ws.HV), U=borrow(ws.U), S=borrow(ws.S), T=borrow(ws.T), LL=borrow(ws.LL), mu=bms)
+    estimator_step_borrowed(bst, borrow(u_prev), borrow(u_k), borrow(z_k), borrow(zvalid), dt, do_update, bm, bws,
+                            borrow(out))
 
 
 @jit
-def estimator_step_borrowed(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_update, model, ws, out):
+def estimator_step_borrowed(st, u_prev, u_k, z_k, zvalid, dt, do_update, model, ws, out):
     """:func:`estimator_step`'s body (its arguments already borrowed)."""
-    (p_model, p_fz, q, rdiag, w_lock, n_sub, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0, robust, shapes,
-     shape_prior, tau_corr) = model
-    M, V, FI, FV, HI, HV, U, S, T, LL, MSCR = ws
+    xa, Pm, prob, hs, p_fz = st.xa, st.P, st.prob, st.health, st.p_fz
+    p_model, q, rdiag, w_lock, n_sub = model.p_model, model.q, model.rdiag, model.w_lock, model.n_sub
+    p0, use6, min_speed, robust = model.p0, model.use6, model.min_speed, model.robust
+    shape_prior, tau_corr = model.shape_prior, model.tau_corr
+    hyps, shapes = model.mu.hyps, model.mu.shapes
+    M, V, FI, FV, HI, HV, U, S, T, LL = ws.M, ws.V, ws.FI, ws.FV, ws.HI, ws.HV, ws.U, ws.S, ws.T, ws.LL
     dx = V[0]
     # F evaluated at the start of the interval (x_{k-1}(+)), held over it for eq. (A.22)
     nnz, _nh, _ax, _ay = model_and_jacobian(xa, u_prev, p_model, w_lock, dx, True, FI[0], FI[1], FV, HI[0], HI[1], HV)
     um = np.empty(u_prev.shape[0])
-    propagate_state(xa, u_prev, u_k, p_model, w_lock, dt, n_sub, V[0], V[1], V[2], V[3], V[4], um)
-    propagate_covariance(Pm, FI[0], FI[1], FV, nnz, q, dt, n_sub, M[0], M[1], M[2], M[3], M[4], M[5])
+    propagate_state(xa, u_prev, u_k, p_model, w_lock, dt, n_sub, V, um)
+    propagate_covariance(Pm, FI[0], FI[1], FV, nnz, q, dt, n_sub, M)
     nis = 0.0
     m_used = 0
     updated = 0.0
@@ -318,7 +399,7 @@ def estimator_step_borrowed(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_u
         fhat[k] = xa[E_FX + k]
     sig_s = np.zeros(4)
     sig_ta = np.zeros(4)
-    if mode >= 1:
+    if model.mu.mode >= 1:
         bias = VX_BIAS_STD_MPS2 * hs[H_DEAD_RECKON] if robust else 0.0
         slip_uncertainty(xa, Pm, p_model, s, sig_s, sig_ta, bias * bias)
     locked = np.zeros(4, np.bool_)
@@ -350,9 +431,9 @@ def estimator_step_borrowed(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_u
                 # mu marginal, restart the shapes from their prior
                 joint_from_marginal(joint, prob, shape_prior)
             lo_prev, hi_prev = credible_set(prob, hyps, 0.9)
-        mu_hat, mu_std, _ok, fit, best_row = mu_update_ws(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps,
-                                                          mode, sig_s, sig_ta, T, LL, locked,
-                                                          not (robust and flagged), temper, shapes, joint, MSCR)
+        ev = MuEvidence(fhat=fhat, s=s, ta=ta, fz=fz, v=v, use=use, sig_s=sig_s, sig_ta=sig_ta, locked=locked)
+        mu_hat, mu_std, _ok, fit, best_row = mu_update_ws(prob, joint, model.mu, ev, not (robust and flagged), temper,
+                                                          T, LL, ws.mu)
         if robust:
             jb = best_row % J
             outside = hyps[jb] < lo_prev or hyps[jb] > hi_prev
@@ -409,12 +490,16 @@ def estimator_step_borrowed(xa, Pm, prob, hs, u_prev, u_k, z_k, zvalid, dt, do_u
 
 
 @jit
-def estimate_log(xa, Pm, prob, hs, Ulog, Zlog, Vlog, dts, do_upd, model, ws, X_out, P_out, PR_out, O_out):
-    """Run :func:`estimator_step` over a log (row 0 initialises; rows k >= 1 step from k-1)."""
+def estimate_log(st, log, model, ws, rec):
+    """Run :func:`estimator_step` over a log (:class:`LogInputs`; row 0 initialises, rows k >= 1 step
+    from k-1) into rec (:class:`LogOutputs`)."""
+    Ulog, Zlog, Vlog, dts, do_upd = log.U, log.Z, log.valid, log.dt, log.update
+    X_out, P_out, PR_out, O_out = rec.x, rec.P_diag, rec.prob, rec.out
+    xa, Pm, prob = st.xa, st.P, st.prob
     n = Zlog.shape[0]
     out = np.zeros(N_OUT)
     for k in range(1, n):
-        estimator_step(xa, Pm, prob, hs, Ulog[k - 1], Ulog[k], Zlog[k], Vlog[k], dts[k], do_upd[k], model, ws, out)
+        estimator_step(st, Ulog[k - 1], Ulog[k], Zlog[k], Vlog[k], dts[k], do_upd[k], model, ws, out)
         for j in range(N_E):
             X_out[k, j] = xa[j]
             P_out[k, j] = Pm[j, j]
@@ -425,8 +510,11 @@ def estimate_log(xa, Pm, prob, hs, Ulog, Zlog, Vlog, dts, do_upd, model, ws, X_o
 
 
 @jit
-def estimator_step_batch(XA, PM, PROB, HS, UP, UK, Z, ZV, dt, do_update, active, model, ws, OUT):
-    """:func:`estimator_step` for N cars (rows of every array; cars with active False are skipped)."""
-    for c in range(XA.shape[0]):
+def estimator_step_batch(fl, Z, ZV, dt, do_update, active, model, ws):
+    """:func:`estimator_step` for N cars: fl holds their rows (the stack's
+    :class:`friction_env.stack.kernels.Filters`: XA, PM, PROB, HS, the previous and the current
+    inputs UP, UM, the load models PFZ, the outputs OUT); cars with active False are skipped."""
+    for c in range(fl.XA.shape[0]):
         if active[c]:
-            estimator_step(XA[c], PM[c], PROB[c], HS[c], UP[c], UK[c], Z[c], ZV[c], dt, do_update, model, ws, OUT[c])
+            st = FilterState(xa=fl.XA[c], P=fl.PM[c], prob=fl.PROB[c], health=fl.HS[c], p_fz=fl.PFZ[c])
+            estimator_step(st, fl.UP[c], fl.UM[c], Z[c], ZV[c], dt, do_update, model, ws, fl.OUT[c])

@@ -246,11 +246,12 @@ def measurement(xa, u, p, w_lock, z, dx):
 
 
 @jit
-def propagate_state(xa, u0, u1, p, w_lock, dt, n_sub, k1, k2, k3, k4, xt, um):
+def propagate_state(xa, u0, u1, p, w_lock, dt, n_sub, V, um):
     """RK4 integration of f_A over dt in n_sub steps, in place (eq. A.21). The measured
     inputs are interpolated linearly from u0 (t_{k-1}) to u1 (t_k) — a first-order hold:
     holding u0 over the interval would lag a brake-torque ramp by half a sample and bias the
-    force and speed estimates."""
+    force and speed estimates. Scratch: V (>= 5, n) (the stages k1..k4, the trial state), um (n_u,)."""
+    k1, k2, k3, k4, xt = V[0], V[1], V[2], V[3], V[4]
     fr = np.empty(1, np.int64)
     fv = np.empty(1)
     h = dt / n_sub
@@ -306,8 +307,10 @@ def _riccati_rhs(Pm, fr, fc, fv, nnz, q, out, FP, nr):
 
 
 @jit
-def propagate_covariance(Pm, fr, fc, fv, nnz, q, dt, n_sub, K1, K2, K3, K4, Pt, FP):
-    """RK4 integration of the continuous Riccati equation (eq. A.22) over dt, in place."""
+def propagate_covariance(Pm, fr, fc, fv, nnz, q, dt, n_sub, M):
+    """RK4 integration of the continuous Riccati equation (eq. A.22) over dt, in place. Scratch:
+    M (>= 6, n, n) (the stages K1..K4, the trial covariance, F P)."""
+    K1, K2, K3, K4, Pt, FP = M[0], M[1], M[2], M[3], M[4], M[5]
     n = Pm.shape[0]
     h = dt / n_sub
     nr = 0

@@ -391,10 +391,10 @@ class Estimator:
         self.shapes, self.shape_prior = self.mu.shape_arrays()
         self.n_shapes = len(self.shapes)
         self._ws = C.new_workspace(len(self.hypotheses), self.n_shapes)
-        self.model = C.model_tuple(self.p_model, self.p_fz, self.q, self.rdiag, self.ekf.wheel_lock_radps,
-                                   self.ekf.n_substeps, self.hypotheses, self.tire.kind, self.tire.to_array(),
-                                   self.pinv, self.use6, self.mu.eps, self.mode, self.mu.min_speed_mps, self.p0,
-                                   self.mu.robust, self.shapes, self.shape_prior, self.mu.evidence_corr_time_s)
+        self.model = C.estimator_model(self.p_model, self.q, self.rdiag, self.ekf.wheel_lock_radps,
+                                       self.ekf.n_substeps, self.hypotheses, self.tire.kind, self.tire.to_array(),
+                                       self.pinv, self.use6, self.mu.eps, self.mode, self.mu.min_speed_mps, self.p0,
+                                       self.mu.robust, self.shapes, self.shape_prior, self.mu.evidence_corr_time_s)
         self._out = np.zeros(C.N_OUT)
         self.reset()
 
@@ -417,6 +417,9 @@ class Estimator:
         self.health = np.zeros(C.health_size(len(self.hypotheses), self.n_shapes))
         self.u_prev = np.zeros(D.N_U) if u0 is None else self._u6(u0)
 
+    def filter_state(self) -> C.FilterState:  # the state arrays (the compiled step updates them), load model
+        return C.FilterState(self.xa, self.P, self.prob, self.health, self.p_fz)
+
     @staticmethod
     def _u6(u: np.ndarray) -> np.ndarray:
         u = np.asarray(u, dtype=float)
@@ -435,13 +438,10 @@ class Estimator:
             raise ConfigError("Estimator.step: the estimator is not initialised; call reset(z0=first measurement "
                               "(8,), u0=its inputs (5,) or (6,)) or reset(x0_truth=true state) first (run_log and "
                               "run_arrays initialise themselves)")
-        u6 = self._u6(u)
-        zz = np.asarray(z, dtype=float)
+        u6, zz, st = self._u6(u), np.asarray(z, dtype=float), self.filter_state()
         vv = np.ones(8, dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
         dt = self.ekf.sample_dt_s if dt_s is None else float(dt_s)
-        ws = self._ws
-        C.estimator_step(self.xa, self.P, self.prob, self.health, self.u_prev, u6, zz, vv, dt, bool(update),
-                         self.model, ws, self._out)
+        C.estimator_step(st, self.u_prev, u6, zz, vv, dt, bool(update), self.model, self._ws, self._out)
         self.u_prev = u6
         o = self._out
         return EstimatorOutput(self.xa.copy(), float(o[C.O_MU_HAT]), float(o[C.O_MU_STD]), self.prob.copy(),
@@ -470,12 +470,12 @@ class Estimator:
         while j0 < n_extra - 1:
             j1 = min(n_extra - 1, j0 + BRIDGE_ROWS)
             m = j1 - j0 + 1
-            tt = t[k - 1] + np.arange(j0, j1 + 1) * ts
-            dts = np.concatenate([[0.0], np.diff(tt)])
-            C.estimate_log(self.xa, self.P, self.prob, self.health, np.repeat(U6[k - 1:k], m, axis=0),
-                           np.repeat(Z[k - 1:k], m, axis=0), np.repeat(V[k - 1:k], m, axis=0), dts,
-                           np.zeros(m, dtype=bool), self.model, self._ws, np.zeros((m, N_E)), np.zeros((m, N_E)),
-                           np.zeros((m, len(self.hypotheses))), np.zeros((m, C.N_OUT)))
+            dts = np.concatenate([[0.0], np.diff(t[k - 1] + np.arange(j0, j1 + 1) * ts)])
+            held = [np.repeat(a[k - 1:k], m, axis=0) for a in (U6, Z, V)]
+            log = C.LogInputs(held[0], held[1], held[2], dts, np.zeros(m, dtype=bool))
+            out = C.LogOutputs(np.zeros((m, N_E)), np.zeros((m, N_E)), np.zeros((m, len(self.hypotheses))),
+                               np.zeros((m, C.N_OUT)))
+            C.estimate_log(self.filter_state(), log, self.model, self._ws, out)
             j0 = j1
 
     def iter_arrays(self, t: np.ndarray, Z: np.ndarray, Uin: np.ndarray, valid: np.ndarray | None = None,
@@ -522,10 +522,10 @@ class Estimator:
                     elif a in extra:
                         self._bridge(a, t, U6, Z, V, ts, extra[a])
                     if lo < b:
-                        sl = slice(lo - 1, b)
-                        ob = slice(lo - 1 - c0 + 1, b - c0 + 1)
-                        C.estimate_log(self.xa, self.P, self.prob, self.health, U6[sl], Z[sl], V[sl],
-                                       frame.dts[sl], upd[sl], self.model, self._ws, X[ob], Pd[ob], PR[ob], O[ob])
+                        sl, ob = slice(lo - 1, b), slice(lo - c0, b - c0 + 1)  # ob: the buffers' rows of sl
+                        log = C.LogInputs(U6[sl], Z[sl], V[sl], frame.dts[sl], upd[sl])
+                        rec = C.LogOutputs(X[ob], Pd[ob], PR[ob], O[ob])
+                        C.estimate_log(self.filter_state(), log, self.model, self._ws, rec)
                 a = b
             self.u_prev = U6[c1 - 1].copy()
             yield {"t_s": t[c0:c1], "x": X[1:], "P_diag": Pd[1:], "prob": PR[1:], "out": O[1:],

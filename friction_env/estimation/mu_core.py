@@ -22,6 +22,7 @@ an uncertain slip decides which curve fits, drag the posterior less.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -134,35 +135,78 @@ def credible_set(prob, hyps, mass):
 SHAPE_TYRE = -1
 
 
-def mu_scratch(n_hyp: int, n_shapes: int) -> tuple[np.ndarray, ...]:
+class MuModel(NamedTuple):
+    """The constants of one identification (:func:`mu_model` builds it from the config's values)."""
+
+    hyps: np.ndarray  #: (J,) friction hypotheses, strictly increasing
+    kind: int  #: tyre model kind (friction_env.physics.tires)
+    tp: np.ndarray  #: the tyre model's parameters
+    pinv: np.ndarray  #: (6,) inverse weights, 1 / diag(P) of eq. (5)
+    eps: float  #: probability floor of eq. (6)
+    mode: int  #: MODE_FIXED, MODE_EXCITATION or MODE_INTERVAL
+    shapes: np.ndarray  #: (S,) int64 curve families: SHAPE_TYRE or a library surface index
+
+
+class MuEvidence(NamedTuple):
+    """One sample's evidence for :func:`mu_update_ws`, per wheel (4,) unless stated."""
+
+    fhat: np.ndarray  #: (6,) EKF forces [Fx x4, Fy_f, Fy_r] [N]
+    s: np.ndarray  #: slips
+    ta: np.ndarray  #: tan(slip angle)
+    fz: np.ndarray  #: normal-force estimates [N]
+    v: np.ndarray  #: wheel-centre speeds [m/s]
+    use: np.ndarray  #: (6,) bool: which force components enter
+    sig_s: np.ndarray  #: slip standard deviations (modes 1, 2)
+    sig_ta: np.ndarray  #: tan(slip angle) standard deviations (modes 1, 2)
+    locked: np.ndarray  #: bool: wheels whose Fx is not observable (robust identification)
+
+
+class MuScratch(NamedTuple):
+    """Scratch arrays of :func:`mu_update_ws` (:func:`mu_scratch`)."""
+
+    MS: np.ndarray  #: (6, J, 4) per-hypothesis wheel forces and their perturbed values
+    MJ: np.ndarray  #: (4, J) one wheel's forces over the hypotheses
+    LH: np.ndarray  #: (2, J S, 4) interval mode: the force ranges
+    pks: np.ndarray  #: (S, 4) each library curve's peak at each wheel's speed
+    SM: np.ndarray  #: (5, 6) small vectors (normalised forces, variances)
+
+
+def mu_model(hyps, kind, tp, pinv, eps, mode, shapes) -> MuModel:
+    """The identification's constants with the dtypes the compiled update is typed for."""
+    return MuModel(np.ascontiguousarray(hyps, dtype=np.float64), int(kind), np.ascontiguousarray(tp, dtype=np.float64),
+                   np.ascontiguousarray(pinv, dtype=np.float64), float(eps), int(mode),
+                   np.ascontiguousarray(shapes, dtype=np.int64))
+
+
+def mu_scratch(n_hyp: int, n_shapes: int) -> MuScratch:
     """Scratch arrays for :func:`mu_update_ws` (allocated once per estimator; the estimator's
     workspace holds them)."""
-    return (np.zeros((6, n_hyp, 4)), np.zeros((4, n_hyp)), np.zeros((2, n_hyp * n_shapes, 4)),
-            np.zeros((n_shapes, 4)), np.zeros((5, 6)))
+    return MuScratch(np.zeros((6, n_hyp, 4)), np.zeros((4, n_hyp)), np.zeros((2, n_hyp * n_shapes, 4)),
+                     np.zeros((n_shapes, 4)), np.zeros((5, 6)))
 
 
 @jit
-def mu_update(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, sig_s, sig_ta, T, loglik, locked,
-              do_update, temper, shapes, joint):
+def mu_update(prob, joint, model, ev, do_update, temper, T, loglik):
     """:func:`mu_update_ws` with its scratch allocated here (tests, one-off calls)."""
-    J = hyps.shape[0]
-    S = shapes.shape[0]
-    scr = (np.zeros((6, J, 4)), np.zeros((4, J)), np.zeros((2, J * S, 4)), np.zeros((S, 4)), np.zeros((5, 6)))
-    return mu_update_ws(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, sig_s, sig_ta, T, loglik,
-                        locked, do_update, temper, shapes, joint, scr)
+    J = model.hyps.shape[0]
+    S = model.shapes.shape[0]
+    scr = MuScratch(np.zeros((6, J, 4)), np.zeros((4, J)), np.zeros((2, J * S, 4)), np.zeros((S, 4)),
+                    np.zeros((5, 6)))
+    return mu_update_ws(prob, joint, model, ev, do_update, temper, T, loglik, scr)
 
 
 @jit
-def mu_update_ws(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode, sig_s, sig_ta, T, loglik, locked,
-                 do_update, temper, shapes, joint, scr):
-    """One identification step (scr: :func:`mu_scratch`, no allocation here). fhat: EKF forces
+def mu_update_ws(prob, joint, model, ev, do_update, temper, T, loglik, scr):
+    """One identification step (scr: :func:`mu_scratch`, no allocation here). model: the
+    :class:`MuModel`; ev: the sample's :class:`MuEvidence` — fhat: EKF forces
     [Fx x4, Fy_f, Fy_r] [N]; use: which of the
     six components enter (a bad wheel is left out); sig_s, sig_ta: standard deviations of the
     slip and tan(slip angle) estimates (modes 1 and 2); locked (4,): wheels whose Fx is not
     observable (robust identification: pooled per axle, or over the car when both axles have
-    one); do_update: False computes the fit only; temper: the log-likelihood's weight (robust
+    one). do_update: False computes the fit only; temper: the log-likelihood's weight (robust
     identification: successive EKF force-estimate errors are correlated, so each sample counts
-    as a fraction of an independent one).
+    as a fraction of an independent one). T (J S, 6) and loglik (J S,) receive each
+    hypothesis's model forces and log-likelihood.
 
     Shapes (beyond the report): ``shapes`` (S,) lists curve families — ``SHAPE_TYRE`` (the
     configured tyre at friction mu, the report's family) or a library surface index k (its
@@ -173,9 +217,13 @@ def mu_update_ws(prob, hyps, fhat, s, ta, fz, v, kind, tp, pinv, use, eps, mode,
 
     Returns (mu_hat, mu_std, updated, fit, best_row) with fit the best hypothesis's mean squared
     normalised residual per component used."""
+    hyps, kind, tp, pinv = model.hyps, model.kind, model.tp, model.pinv
+    eps, mode, shapes = model.eps, model.mode, model.shapes
+    fhat, s, ta, fz, v = ev.fhat, ev.s, ev.ta, ev.fz, ev.v
+    use, sig_s, sig_ta, locked = ev.use, ev.sig_s, ev.sig_ta, ev.locked
     J = hyps.shape[0]
     S = shapes.shape[0]
-    MS, MJ, LH, pks, SM = scr
+    MS, MJ, LH, pks, SM = scr.MS, scr.MJ, scr.LH, scr.pks, scr.SM
     fn = SM[0]
     for i in range(4):
         fn[i] = fhat[i] / fz[i] if fz[i] > 0.0 else 0.0

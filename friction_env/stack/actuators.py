@@ -11,6 +11,7 @@ All kernels act on the rows of cars with ``active`` True and write the truth inp
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -30,6 +31,58 @@ SLIP_FB_EKF, SLIP_FB_REFERENCE = 0, 1
 #: the reference speed decays at the measured deceleration plus this margin while every wheel slips
 VREF_MARGIN_MPS2 = 0.3
 
+
+class AccelParams(NamedTuple):
+    """The accel controller's constants (built once per stack)."""
+
+    dt: float  #: control period [s]
+    mass: float  #: vehicle mass [kg]
+    r_w: float  #: wheel radius [m]
+    t_drive_max: float  #: drive torque limit [N m]
+    drive_alpha: float  #: powertrain lag factor per step
+    ki_a: float  #: rate of the plant-bias estimate [1/s]
+    bias_max: float  #: its limit [m/s^2]
+    kp_s: float  #: slip-PID gain [N m per unit slip]
+    ki_s: float  #: slip-PID integral gain [N m per unit slip-second]
+    t_wheel_max: float  #: brake torque limit per wheel [N m]
+    cdrag: float  #: aerodynamic drag per mass c = rho C_d A / (2 m) [1/m]
+    sp_min: float  #: smallest slip set-point
+    handover: float  #: below this speed [m/s] the slip cap is off (0: never)
+    slip_fb_mode: int  #: SLIP_FB_EKF or SLIP_FB_REFERENCE (estimated feedback)
+    shares: np.ndarray  #: (4,) brake valve shares
+    tables: tuple  #: (eta, peak slip, mu grid, Fz grid) of decision_tables
+
+
+class AccelIO(NamedTuple):
+    """The stack's arrays the controller reads its feedback from (in place) and writes (U)."""
+
+    X: np.ndarray  #: truth state (true feedback)
+    DG: np.ndarray  #: truth diagnostics (true feedback)
+    XA: np.ndarray  #: EKF states (estimated feedback)
+    OUT: np.ndarray  #: estimator outputs
+    UM: np.ndarray  #: measured inputs
+    Z: np.ndarray  #: measurements
+    U: np.ndarray  #: truth inputs (written)
+
+
+class AccelState(NamedTuple):
+    """The controller's per-car state (updated in place)."""
+
+    accel: np.ndarray  #: (N, N_ACCEL_STATE): A_BIAS, A_DRIVE, A_VREF
+    integ: np.ndarray  #: (N, 4) slip-PID integrators
+
+
+class AccelFeedback(NamedTuple):
+    """The feedback :func:`accel_control_batch` acts on, per car."""
+
+    ax: np.ndarray  #: (N,) longitudinal acceleration [m/s^2]
+    v: np.ndarray  #: (N,) speed [m/s]
+    tb: np.ndarray  #: (N, 4) brake torques acting (measured) [N m]
+    slip: np.ndarray  #: (N, 4)
+    fz: np.ndarray  #: (N, 4) normal forces [N]
+    no_cap: np.ndarray  #: (N,) bool: the cap is off (below the hand-over speed)
+
+
 def slip_pid(integ: np.ndarray, setpoint: np.ndarray, feedback: np.ndarray, dt: float, kp: float, ki: float,
              t_max: float, active: np.ndarray) -> np.ndarray:
     """Slip-control PI per wheel (N, 4): torque = kp e + ki (integ + e dt), clipped to [0, t_max],
@@ -43,24 +96,26 @@ def slip_pid(integ: np.ndarray, setpoint: np.ndarray, feedback: np.ndarray, dt: 
 
 
 @jit
-def accel_control_from_state(true_fb, active, a_req, mu_cap, X, DG, XA, OUT, UM, Z, handover, slip_fb_mode, tables,
-                             shares, state, integ_slip, ap, U):
-    """:func:`accel_control_batch` with its feedback read from the stack's arrays in place: the
-    truth (true_fb) or the estimator (EKF speed, slip, loads and acceleration; the measured brake
-    torques). One compiled call, no column copies. Below ``handover`` [m/s] (the true speed, or the
+def accel_control_from_state(true_fb, active, a_req, mu_cap, io, ap, cs):
+    """:func:`accel_control_batch` with its feedback read from the stack's arrays in place (io:
+    :class:`AccelIO`): the truth (true_fb) or the estimator (EKF speed, slip, loads and acceleration;
+    the measured brake torques). One compiled call, no column copies. ap: :class:`AccelParams`; cs:
+    :class:`AccelState`. Below ``ap.handover`` [m/s] (the true speed, or the
     fastest measured wheel) the slip cap is off: a braking request gets its feed-forward torque, as
     :meth:`VehicleStack.slip_control` hands over to full pressure (0: never).
 
-    slip_fb_mode (estimated feedback only): SLIP_FB_EKF, the EKF's slips; SLIP_FB_REFERENCE, slips
+    ap.slip_fb_mode (estimated feedback only): SLIP_FB_EKF, the EKF's slips; SLIP_FB_REFERENCE, slips
     against an ABS-style reference speed v_ref = max(fastest measured wheel, min(EKF speed,
     v_ref_prev + (measured ax - VREF_MARGIN_MPS2) dt)): the wheels bound it from below, the
     accelerometer carries it while every wheel slips, and it never exceeds the EKF's speed. With
     free-rolling wheels it is the wheel speed itself, so an EKF speed biased high (all wheels
     braked on ice: a few tenths of a m/s) cannot make the cap read slip that is not there and release
     the brakes."""
+    X, DG, XA, OUT, UM, Z, U = io.X, io.DG, io.XA, io.OUT, io.UM, io.Z, io.U
+    handover, slip_fb_mode, state = ap.handover, ap.slip_fb_mode, cs.accel
     n = U.shape[0]
-    dt = ap[0]
-    r_w = ap[2]
+    dt = ap.dt
+    r_w = ap.r_w
     ax_fb = np.empty(n)
     v_fb = np.empty(n)
     tb_fb = np.empty((n, 4))
@@ -103,19 +158,17 @@ def accel_control_from_state(true_fb, active, a_req, mu_cap, X, DG, XA, OUT, UM,
             else:
                 ref = max(max(Z[c, Z_OMEGA], Z[c, Z_OMEGA + 1]), max(Z[c, Z_OMEGA + 2], Z[c, Z_OMEGA + 3])) * r_w
             low[c] = ref < handover
-    accel_control_batch(active, a_req, ax_fb, v_fb, tb_fb, slip_fb, mu_cap, fz_fb, tables, shares, state, integ_slip,
-                        ap, U, low)
+    fb = AccelFeedback(ax=ax_fb, v=v_fb, tb=tb_fb, slip=slip_fb, fz=fz_fb, no_cap=low)
+    accel_control_batch(active, a_req, mu_cap, fb, ap, cs, U)
 
 
 @jit
-def accel_control_batch(active, a_req, ax_fb, v_fb, tb_fb, slip_fb, mu_cap, fz_fb, tables, shares, state, integ_slip,
-                        ap, U, no_cap):
+def accel_control_batch(active, a_req, mu_cap, fb, ap, cs, U):
     """Acceleration request [m/s^2] per car -> drive or brake torques in U.
 
-    tables: (eta, peak slip, mu grid, Fz grid) of :func:`friction_env.estimation.decision.decision_tables`;
-    ap: (dt, mass, R_w, drive torque limit, drive lag factor per step, ki_a, bias limit, slip-PID kp,
-    ki, wheel torque limit, drag per mass c, smallest slip set-point); tb_fb (N, 4): the brake
-    torques acting (measured); no_cap (N,): cars whose cap is off (below the hand-over speed).
+    fb: the :class:`AccelFeedback` (tb: the brake torques acting (measured); no_cap: cars whose cap
+    is off, below the hand-over speed); ap: the :class:`AccelParams` (its tables: those of
+    :func:`friction_env.estimation.decision.decision_tables`); cs: the :class:`AccelState`.
 
     a_cmd = a_req + c v^2 + b: the aerodynamic drag feed-forward (c = rho C_d A / (2 m), v the speed
     feedback) plus b, an estimate of what the point-mass model misses (rolling resistance, grade,
@@ -132,8 +185,12 @@ def accel_control_batch(active, a_req, ax_fb, v_fb, tb_fb, slip_fb, mu_cap, fz_f
     loads): torque = min(feed-forward, PID), the PID integrator tracking the feed-forward while the
     cap is inactive (no wind-up), so it engages at once.
     """
-    eta_tab, ps_tab, mus, fzs = tables
-    dt, mass, r_w, t_drive_max, drive_alpha, ki_a, bias_max, kp_s, ki_s, t_wheel_max, cdrag, sp_min = ap
+    eta_tab, ps_tab, mus, fzs = ap.tables
+    dt, mass, r_w, t_drive_max, drive_alpha = ap.dt, ap.mass, ap.r_w, ap.t_drive_max, ap.drive_alpha
+    ki_a, bias_max, kp_s, ki_s, t_wheel_max = ap.ki_a, ap.bias_max, ap.kp_s, ap.ki_s, ap.t_wheel_max
+    cdrag, sp_min, shares = ap.cdrag, ap.sp_min, ap.shares
+    ax_fb, v_fb, tb_fb, slip_fb, fz_fb, no_cap = fb.ax, fb.v, fb.tb, fb.slip, fb.fz, fb.no_cap
+    state, integ_slip = cs.accel, cs.integ
     n = U.shape[0]
     for c in range(n):
         if not active[c]:

@@ -8,6 +8,9 @@ Bundles (NamedTuples, passed to numba as typed tuples):
 * :class:`Sensors` — stream states (N,) uint64, held readings, true and measured z / inputs, flags
 * :class:`Filters` — EKF states, covariances, posteriors, health, inputs, per-car load-model
   parameters PFZ (the static load sensor's reading), outputs
+* :class:`Timing` — the truth step, truth steps per control period, the control period
+* the sensor noise constants: :class:`friction_env.physics.sensors.SensorArrays`; the estimator's
+  constants and scratch: :class:`friction_env.estimation.core.EstimatorModel` and ``Workspace``
 """
 
 from __future__ import annotations
@@ -69,6 +72,12 @@ class Filters(NamedTuple):
     OUT: np.ndarray
 
 
+class Timing(NamedTuple):
+    dt_truth: float  #: the truth's RK4 step [s]
+    n_sub: int  #: truth steps per control period
+    dt_ctrl: float  #: the control (sensor, estimator) period [s]
+
+
 @jit
 def true_measurements_batch(idx, X, DG, U, reaction, ZT, UT):
     """Noise-free eq. (A.20) z and the measured inputs (brake-line pressure = actuator torque, or
@@ -89,23 +98,24 @@ def true_measurements_batch(idx, X, DG, U, reaction, ZT, UT):
 @jit
 def sense(idx, tr, sn, noise, reaction, UM):
     """Sample the sensors of cars idx into sn.Z / sn.ZV and the measured inputs into UM[:, :5];
-    UM's drive-torque column is the commanded drive torque (not measured: noise-free)."""
+    UM's drive-torque column is the commanded drive torque (not measured: noise-free). noise: the
+    :class:`~friction_env.physics.sensors.SensorArrays`."""
     true_measurements_batch(idx, tr.X, tr.DG, tr.U, reaction, sn.ZT, sn.UT)
-    std, bias, pdrop, has_drop, steer_std, torque_std = noise
-    SC.measure_batch(sn.state, idx, sn.ZT, sn.UT, std, bias, pdrop, has_drop, steer_std, torque_std, sn.last,
-                     sn.has_last, sn.Z, UM, sn.ZV)
+    SC.measure_batch(sn.state, idx, sn.ZT, sn.UT, noise.std, noise.bias, noise.pdrop, noise.has_drop, noise.steer_std,
+                     noise.torque_std, sn.last, sn.has_last, sn.Z, UM, sn.ZV)
     for ii in range(idx.shape[0]):
         c = idx[ii]
         UM[c, D.U_TD] = tr.U[c, D.U_TD]
 
 
 @jit
-def stack_step(idx, tr, cars, roads, sn, noise, reaction, fl, dt_truth, n_sub, dt_ctrl, model, ws):
-    """One control period for cars idx: n_sub RK4 truth steps, outputs at the final state, the
+def stack_step(idx, tr, cars, roads, sn, noise, reaction, fl, timing, model, ws):
+    """One control period for cars idx: timing.n_sub RK4 truth steps, outputs at the final state, the
     sensors, then one estimator sample (propagate with the previous inputs, update, identify)."""
     X, U, t, DG, DX = tr.X, tr.U, tr.t, tr.DG, tr.DX
-    P, kinds, TP = cars
-    RA, RB, RL, RR, RY = roads
+    P, kinds, TP = cars.P, cars.kinds, cars.TP
+    RA, RB, RL, RR, RY = roads.RA, roads.RB, roads.RL, roads.RR, roads.RY
+    dt_truth, n_sub = timing.dt_truth, timing.n_sub
     n_x = X.shape[1]
     k1 = np.empty(n_x)
     k2 = np.empty(n_x)
@@ -120,14 +130,10 @@ def stack_step(idx, tr, cars, roads, sn, noise, reaction, fl, dt_truth, n_sub, d
         D.truth_rhs(X[c], U[c], t[c], P[c], kinds[c], TP[c], RA[c], RB[c], RL[c], RR[c], RY[c], DX[c], DG[c])
         D.finish_diag(DG[c])
     sense(idx, tr, sn, noise, reaction, fl.UM)
-    (p_model, _p_fz, q, rdiag, w_lock, n_sub_e, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0, robust, shapes,
-     shape_prior, tau_corr) = model
     for ii in range(idx.shape[0]):
         c = idx[ii]
-        m_c = (p_model, fl.PFZ[c], q, rdiag, w_lock, n_sub_e, hyps, kind, tp, pinv, use6, eps, mode, min_speed, p0,
-               robust, shapes, shape_prior, tau_corr)
-        EC.estimator_step(fl.XA[c], fl.PM[c], fl.PROB[c], fl.HS[c], fl.UP[c], fl.UM[c], sn.Z[c], sn.ZV[c], dt_ctrl,
-                          True, m_c, ws, fl.OUT[c])
+        st = EC.FilterState(xa=fl.XA[c], P=fl.PM[c], prob=fl.PROB[c], health=fl.HS[c], p_fz=fl.PFZ[c])
+        EC.estimator_step(st, fl.UP[c], fl.UM[c], sn.Z[c], sn.ZV[c], timing.dt_ctrl, True, model, ws, fl.OUT[c])
         for k in range(fl.UM.shape[1]):
             fl.UP[c, k] = fl.UM[c, k]
 

@@ -23,9 +23,8 @@ CAP_ESTIMATED, CAP_TRUE, CAP_FIXED = 0, 1, 2
 @jit(fastmath=False)
 def accel_periods(n, idx, a_req, steer, cap_mode, cap_value, ACC, MUCAP, ctrl_args, step_args):
     """n control periods for cars idx with the request a_req (N,) [m/s^2] and front steer (N,) [rad]."""
-    (true_fb, active, X, DG, XA, OUT, UM, Z, handover, slip_fb_mode, tables, shares, state, integ_slip, ap,
-     U) = ctrl_args
-    (tr, cars, roads, sn, noise, reaction, fl, dt_truth, n_sub, dt_ctrl, model, ws) = step_args
+    true_fb, active, io, ap, cs = ctrl_args
+    OUT, DG, U = io.OUT, io.DG, io.U
     for _k in range(n):
         for ii in range(idx.shape[0]):
             c = idx[ii]
@@ -38,6 +37,5 @@ def accel_periods(n, idx, a_req, steer, cap_mode, cap_value, ACC, MUCAP, ctrl_ar
             else:
                 m = cap_value
             MUCAP[c] = max(m, MU_MIN)
-        accel_control_from_state(true_fb, active, ACC, MUCAP, X, DG, XA, OUT, UM, Z, handover, slip_fb_mode, tables,
-                                 shares, state, integ_slip, ap, U)
-        stack_step(idx, tr, cars, roads, sn, noise, reaction, fl, dt_truth, n_sub, dt_ctrl, model, ws)
+        accel_control_from_state(true_fb, active, ACC, MUCAP, io, ap, cs)
+        stack_step(idx, *step_args)

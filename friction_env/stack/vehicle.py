@@ -3,7 +3,7 @@
 N cars, each with its own road, clock, sensor noise stream and estimator state, advance
 together: the truth in one compiled :func:`friction_env.physics.dynamics.step_and_outputs` call, the
 sensors in one compiled :func:`friction_env.physics.sensor_core.measure_batch` call and the estimators
-in one compiled :func:`friction_env.estimation.core.estimator_step_batch` call. A scalar env is
+in one compiled :func:`friction_env.estimation.core.estimator_step` call per car. A scalar env is
 this stack with N = 1, so vector and single envs agree exactly.
 
 A step is: an actuator call (:meth:`VehicleStack.set_wheel_torques`, :meth:`set_total_torque`,
@@ -237,7 +237,7 @@ class VehicleStack:
         self.OUT = np.zeros((nn, EC.N_OUT))
         self.ws = EC.new_workspace(self.J, self.est.n_shapes)
         self.rngs = [np.random.default_rng(0) for _ in range(nn)]
-        self.noise = tuple(self.sensors.arrays())
+        self.noise = self.sensors.arrays()
         self.reaction = self.sensors.torque_signal == "reaction"
         self.static_load_sensor = bool(self.sensors.static_load_sensor)
         self.PFZ = np.tile(self.est.p_fz, (nn, 1))
@@ -257,10 +257,16 @@ class VehicleStack:
         self._accel_fn: Any = None
         self._slip_fb_mode = A.SLIP_FB_REFERENCE if config.accel_slip_feedback == "reference" else A.SLIP_FB_EKF
         self.tables = (self.eta_tab, self.ps_tab, MU_TABLE, FZ_TABLE)
-        self._ap = (self.dt, float(self.vehicle.mass_total_kg), float(self.vehicle.R_w_m),
-                    float(config.max_drive_torque_Nm), float(self.drive_alpha), float(config.accel_bias_rate_per_s),
-                    float(config.accel_bias_max_mps2), float(config.pid_kp_Nm), float(config.pid_ki_Nm_per_s),
-                    float(config.max_wheel_torque_Nm), float(self.cdrag), float(config.accel_min_slip_setpoint))
+        self._ap = A.AccelParams(
+            dt=self.dt, mass=float(self.vehicle.mass_total_kg), r_w=float(self.vehicle.R_w_m),
+            t_drive_max=float(config.max_drive_torque_Nm), drive_alpha=float(self.drive_alpha),
+            ki_a=float(config.accel_bias_rate_per_s), bias_max=float(config.accel_bias_max_mps2),
+            kp_s=float(config.pid_kp_Nm), ki_s=float(config.pid_ki_Nm_per_s),
+            t_wheel_max=float(config.max_wheel_torque_Nm), cdrag=float(self.cdrag),
+            sp_min=float(config.accel_min_slip_setpoint), handover=float(config.slip_handover_mps),
+            slip_fb_mode=self._slip_fb_mode, shares=self.vehicle.valve_shares, tables=self.tables)
+        self.accel_io = A.AccelIO(self.X, self.DG, self.XA, self.OUT, self.UM, self.Z, self.U)
+        self.accel_cs = A.AccelState(self.accel_state, self.integ)
         #: set True to accumulate the wall time of the compiled step (compiled_s, compiled_car_steps)
         self.timing = False
         self.compiled_s = 0.0
@@ -271,6 +277,7 @@ class VehicleStack:
         self.sensors_b = K.Sensors(np.zeros(nn, np.uint64), np.zeros(nn, np.uint64), np.zeros((nn, SC.N_Z)),
                                    np.zeros(nn, dtype=bool), self.ZT, np.zeros((nn, SC.N_IN)), self.Z, self.ZV)
         self.filters_b = K.Filters(self.XA, self.PM, self.PROB, self.HS, self.UP, self.UM, self.PFZ, self.OUT)
+        self.timing_b = K.Timing(M.TRUTH_DT_S, self.n_sub, self.dt)
 
     def __getstate__(self) -> dict[str, Any]:
         d = self.__dict__.copy()
@@ -405,14 +412,12 @@ class VehicleStack:
     def accel_args(self, feedback: str = "estimated") -> tuple:
         """The accel controller's arguments (:func:`~friction_env.stack.actuators.accel_control_from_state`)
         without the request and the cap: for a task that fuses its whole step into one compiled call."""
-        return (feedback == "true", self.active, self.X, self.DG, self.XA, self.OUT, self.UM, self.Z,
-                float(self.cfg.slip_handover_mps), self._slip_fb_mode, self.tables, self.vehicle.valve_shares,
-                self.accel_state, self.integ, self._ap, self.U)
+        return (feedback == "true", self.active, self.accel_io, self._ap, self.accel_cs)
 
     def step_args(self) -> tuple:
         """:func:`~friction_env.stack.kernels.stack_step`'s arguments after idx (see :meth:`advance`)."""
         return (self.truth_b, self.cars_b, self.roads_b, self.sensors_b, self.noise, self.reaction,
-                self.filters_b, M.TRUTH_DT_S, self.n_sub, self.dt, self.est.model, self.ws)
+                self.filters_b, self.timing_b, self.est.model, self.ws)
 
     # ---------------------------------------------------------------- step
     def _measure(self, idx: np.ndarray) -> None:

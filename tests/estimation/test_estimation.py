@@ -87,7 +87,7 @@ def test_hybrid_machinery_equals_textbook_linear_kalman_filter():
     fr, fc, fv = rows.astype(np.int64), cols.astype(np.int64), A[rows, cols].copy()
     hr_, hc_ = np.nonzero(Cm)
     hr, hc, hv = hr_.astype(np.int64), hc_.astype(np.int64), Cm[hr_, hc_].copy()
-    scratch = [np.zeros((n, n)) for _ in range(6)]
+    scratch = np.zeros((6, n, n))
     U, S = np.zeros((n, 8)), np.zeros((8, 8))
     use = np.ones(8, dtype=bool)
     truth = rng.normal(0, 1, n)
@@ -104,7 +104,7 @@ def test_hybrid_machinery_equals_textbook_linear_kalman_filter():
         P_ref = IKH @ P_ref @ IKH.T + Kg @ np.diag(r) @ Kg.T
         # ours (state propagated exactly too; the Riccati by RK4 substeps)
         x = Phi @ x
-        K.propagate_covariance(P, fr, fc, fv, len(fv), q, dt, 20, *scratch)
+        K.propagate_covariance(P, fr, fc, fv, len(fv), q, dt, 20, scratch)
         nu = z - Cm @ x
         K.joseph_update(x, P, nu, hr, hc, hv, len(hv), r, use, U, S)
     np.testing.assert_allclose(P, P_ref, rtol=1e-7, atol=1e-10)
@@ -147,10 +147,10 @@ def test_mu_update_converges_to_the_generating_hypothesis():
     ll = np.zeros(13)
     pinv = 1 / np.array([0.01] * 4 + [1.25] * 2)
     use = np.ones(6, dtype=bool)
+    fixed, excitation = (MC.mu_model(hyps, 0, tp, pinv, 1e-5, mode, TYRE) for mode in (0, 1))
+    sure = MC.MuEvidence(fhat, s, ta, fz, v, use, np.zeros(4), np.zeros(4), np.zeros(4, bool))
     for _ in range(20):
-        mu_hat, mu_std, ok, fit, _best = MC.mu_update(prob, hyps, fhat, s, ta, fz, v, 0, tp, pinv, use, 1e-5, 0,
-                                                      np.zeros(4), np.zeros(4), T, ll, np.zeros(4, bool), True, 1.0,
-                                                      TYRE, prob)
+        mu_hat, mu_std, ok, fit, _best = MC.mu_update(prob, prob, fixed, sure, True, 1.0, T, ll)
     assert ok and mu_hat == pytest.approx(0.55, abs=1e-3) and mu_std < 0.01
     assert fit < 1e-6  # the generating hypothesis fits exactly
     assert prob.min() >= 1e-5 * (1 - 1e-12)
@@ -158,8 +158,7 @@ def test_mu_update_converges_to_the_generating_hypothesis():
     # log|P| term: the same posterior
     prob2 = np.full(13, 1 / 13)
     for _ in range(20):
-        MC.mu_update(prob2, hyps, fhat, s, ta, fz, v, 0, tp, pinv, use, 1e-5, 1, np.zeros(4), np.zeros(4), T, ll,
-                     np.zeros(4, bool), True, 1.0, TYRE, prob2)
+        MC.mu_update(prob2, prob2, excitation, sure, True, 1.0, T, ll)
     np.testing.assert_allclose(prob2, prob, rtol=1e-9)
     # with slip uncertainty the linear-region evidence is discounted: one step moves less
     p_fix = np.full(13, 1 / 13)
@@ -167,10 +166,10 @@ def test_mu_update_converges_to_the_generating_hypothesis():
     s_lin = np.array([0.01, 0.01, 0.01, 0.01])
     MC.model_vector(0, tp, 0.85, s_lin, ta, fz, v, out)
     fh = np.r_[out[:4] * fz, out[4] * (fz[0] + fz[1]), out[5] * (fz[2] + fz[3])] * 0.97
-    MC.mu_update(p_fix, hyps, fh, s_lin, ta, fz, v, 0, tp, pinv, use, 1e-5, 0, np.zeros(4), np.zeros(4), T, ll,
-                 np.zeros(4, bool), True, 1.0, TYRE, p_fix)
-    MC.mu_update(p_exc, hyps, fh, s_lin, ta, fz, v, 0, tp, pinv, use, 1e-5, 1, np.full(4, 0.01), np.full(4, 0.01), T,
-                 ll, np.zeros(4, bool), True, 1.0, TYRE, p_exc)
+    MC.mu_update(p_fix, p_fix, fixed, MC.MuEvidence(fh, s_lin, ta, fz, v, use, np.zeros(4), np.zeros(4),
+                                                    np.zeros(4, bool)), True, 1.0, T, ll)
+    MC.mu_update(p_exc, p_exc, excitation, MC.MuEvidence(fh, s_lin, ta, fz, v, use, np.full(4, 0.01), np.full(4, 0.01),
+                                                         np.zeros(4, bool)), True, 1.0, T, ll)
     assert np.abs(p_exc - 1 / 13).max() < np.abs(p_fix - 1 / 13).max()
 
 

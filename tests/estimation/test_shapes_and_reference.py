@@ -45,8 +45,9 @@ def _identify(fhat, slip, shapes, mode=MC.MODE_FIXED, sig_s=0.0, n=40, sweep=Non
         if sweep is not None:
             s = np.full(4, 0.01 + (0.5 - 0.01) * k / (n - 1))
             fhat = _surface_forces(sweep, s[0])
-        out = MC.mu_update(prob, HYPS, fhat, s, np.zeros(4), FZ, V, 0, TP, PINV, np.ones(6, bool), 1e-5, mode,
-                           np.full(4, sig_s), np.zeros(4), T, ll, np.zeros(4, bool), True, 0.1, codes, joint)
+        ev = MC.MuEvidence(fhat, s, np.zeros(4), FZ, V, np.ones(6, bool), np.full(4, sig_s), np.zeros(4),
+                           np.zeros(4, bool))
+        out = MC.mu_update(prob, joint, MC.mu_model(HYPS, 0, TP, PINV, 1e-5, mode, codes), ev, True, 0.1, T, ll)
     return out, prob, joint.reshape(S, J) if S > 1 else None
 
 
