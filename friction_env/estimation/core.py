@@ -134,7 +134,7 @@ class Workspace(NamedTuple):
 
     M: np.ndarray  #: (7, N_E, N_E) Riccati stages
     V: np.ndarray  #: (6, N_E) state stages, derivatives
-    FI: np.ndarray  #: (3, MAX_NNZ_F) int64 COO rows / columns of F (and H's, HI)
+    FI: np.ndarray  #: (3, MAX_NNZ_F) int64: F's COO rows and columns (rows 0, 1)
     FV: np.ndarray  #: (MAX_NNZ_F,) F's values
     HI: np.ndarray  #: (2, MAX_NNZ_H) int64 COO rows / columns of H
     HV: np.ndarray  #: (MAX_NNZ_H,) H's values
