@@ -370,6 +370,23 @@ def test_the_benchmarks_pass_trust_pickle_to_the_loader(tmp_path):
     assert rec["system"] == str(folder) and np.isfinite(rec["stopping_distance_m"])
 
 
+def test_stopping_distance_refuses_a_policy_before_its_reproduction_runs(tmp_path, monkeypatch):
+    import torch
+
+    from benchmarks import stopping_distance
+    from benchmarks.harness import runner
+
+    folder, _model = _legacy_folder(tmp_path / "prelu", policy_kwargs={"activation_fn": torch.nn.PReLU})
+
+    def ran(*_a, **_k):
+        raise AssertionError("the reproduction ran before the policy was refused")
+
+    monkeypatch.setattr(runner, "run_tasks", ran)
+    with pytest.raises(ConfigError) as e:
+        stopping_distance.run_experiment(stopping_distance.Config(policy=(str(folder),), full=False))
+    assert "--trust-pickle" in str(e.value)
+
+
 def test_bad_folders_name_what_is_wrong(tmp_path):
     with pytest.raises(ConfigError, match="no policy"):
         load(str(tmp_path))

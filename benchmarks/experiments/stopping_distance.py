@@ -197,6 +197,10 @@ def run_experiment(cfg: Config) -> dict[str, Any]:
     (deterministic: the same rollouts)."""
     from benchmarks.harness.runner import run_tasks, task_records
 
+    if cfg.learned and cfg.policy:  # load (or refuse) the named policies before the reproduction's work
+        from benchmarks.experiments import learned_braking
+
+        learned_braking.cached_systems(cfg.policy, trust_pickle=cfg.trust_pickle)
     g = FULL_GRID if cfg.full else QUICK_GRID
     tasks = grid_tasks(g)
     df = run_tasks(tasks, **cfg.runner_options())
