@@ -25,19 +25,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 MAX_PARAMS = 12
 MAX_LINES = 600
 
-OVER_PARAMS = {
-    "friction_env.physics.dynamics.body_rhs": 24,
-    "friction_env.physics.dynamics._integrate": 22,
-    "friction_env.physics.dynamics.advance_car": 21,
-    "friction_env.physics.dynamics.rk4_step": 19,
-    "friction_env.physics.dynamics.rk4_step_stable": 19,
-    "friction_env.physics.dynamics.integrate": 15,
-    "friction_env.physics.dynamics.step_and_outputs": 15,
-    "friction_env.physics.sensor_core.measure_batch": 15,
-    "friction_env.physics.dynamics.step_batch": 14,
-    "friction_env.physics.dynamics.truth_rhs": 13,
-    "friction_env.physics.dynamics.outputs_batch": 13,
-}
+OVER_PARAMS: dict[str, int] = {}
 
 OVER_LINES = {
     "agents/learned.py": 949,

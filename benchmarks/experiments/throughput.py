@@ -40,7 +40,7 @@ def _truth_rtf(maneuver: dict[str, Any], duration_s: float) -> dict[str, float]:
     x0 = M.initial_state(24.6, fe.TAURUS_1990_SIM.R_w_m)
 
     def run() -> None:
-        D.integrate(x0, U, 0.0, M.TRUTH_DT_S, core.p, core.tire_kind, core.tp, *core.road_args, 0.0, X, Dg)
+        D.integrate(x0, U, 0.0, M.TRUTH_DT_S, core.car, 0.0, X, Dg)
 
     run()  # compile / load cache
     wall = best_of(run, 7)

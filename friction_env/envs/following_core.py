@@ -647,10 +647,10 @@ def accel_step(a, b):
     for c in range(a.shape[0]):
         s.accel_req[c] = a[c, 0] * p.max_accel if a[c, 0] >= 0.0 else a[c, 0] * p.max_decel
         s.mu_cap[c] = s.feat[c, F_MU_HI]
-    # the stack's accel_args: the controller's arguments without the request and the cap (its order)
-    accel_control_from_state(*(b.ctrl[:2] + (s.accel_req, s.mu_cap) + b.ctrl[2:]))
+    ca, sa = b.ctrl, b.step  # the stack's accel_args (AccelArgs) and step_args (StepArgs)
+    accel_control_from_state(ca.true_fb, ca.active, s.accel_req, s.mu_cap, ca.io, ca.ap, ca.cs)
     t0 = s.lead.t0
     for c in range(t0.shape[0]):
         t0[c] = b.ego.t[c]
-    stack_step(b.idx, *b.step)
+    stack_step(b.idx, sa.tr, sa.cars, sa.roads, sa.sn, sa.noise, sa.reaction, sa.fl, sa.timing, sa.model, sa.ws)
     advance_and_post(b.idx, p, s, b.ego)

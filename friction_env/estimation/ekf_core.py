@@ -29,7 +29,7 @@ import numpy as np
 
 from .._jit import jit
 from ..physics import params as P
-from ..physics.dynamics import U_DELTA, U_T, U_TD, body_rhs, normal_forces, slip_and_tan_angle, wheel_xy
+from ..physics.dynamics import U_DELTA, U_T, U_TD, WheelForces, body_rhs, normal_forces, slip_and_tan_angle, wheel_xy
 from ..physics.sensor_core import N_Z as SC_N_Z
 from ..physics.sensor_core import Z_AX, Z_AY, Z_OMEGA, Z_P, Z_R
 
@@ -78,8 +78,8 @@ def model_and_jacobian(xa, u, p, w_lock, dx, want_jac, fr, fc, fv, hr, hc, hv):
     fx3, fy3, d3, e3, ky3, kx3 = _wheel_geometry(p, xa, u[U_DELTA], 3)
     c0, c1, c2, c3 = math.cos(d0), math.cos(d1), math.cos(d2), math.cos(d3)
     s0, s1, s2, s3 = math.sin(d0), math.sin(d1), math.sin(d2), math.sin(d3)
-    ax, ay = body_rhs(p, vx, vy, r, pr, phi, fx0, fx1, fx2, fx3, fy0, fy1, fy2, fy3, 0.0,
-                      c0, c1, c2, c3, s0, s1, s2, s3, dx)
+    ax, ay = body_rhs(p, vx, vy, r, pr, phi,
+                      WheelForces(fx0, fx1, fx2, fx3, fy0, fy1, fy2, fy3, 0.0, c0, c1, c2, c3, s0, s1, s2, s3), dx)
     rw = p[P.P_RW]
     iw = p[P.P_IW]
     half_td = 0.5 * u[U_TD]

@@ -29,6 +29,7 @@ the model's scope); a braked car on a grade creeps downhill by about 1.4 mm/s (1
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba as nb  # noqa: F401
 import numpy as np
@@ -64,6 +65,107 @@ N_DIAG = 54
 WHEELS = ("fl", "fr", "rl", "rr")
 
 
+class RoadModel(NamedTuple):
+    """One car's road, as :func:`padded_road` packs it (the arguments of :func:`friction_env.physics.road.mu_at`)."""
+
+    axis: int  #: 0: segments along x, 1: along y
+    breaks: np.ndarray  #: (MAX_SEGMENTS - 1,) segment ends [m], +inf padded
+    left: np.ndarray  #: (MAX_SEGMENTS,) friction (or surface code) left of the split
+    right: np.ndarray  #: (MAX_SEGMENTS,) right of the split
+    y_split: float  #: the split's lateral position [m]
+
+
+class CarModel(NamedTuple):
+    """Everything the truth model needs about one car besides its state and input."""
+
+    p: np.ndarray  #: vehicle parameters (:mod:`friction_env.physics.params` layout)
+    kind: int  #: tyre model kind
+    tp: np.ndarray  #: tyre parameters
+    road: RoadModel
+
+
+class Cars(NamedTuple):
+    """Per-car vehicle parameters P (N, n_p), tyre kinds (N,), tyre parameters TP (N, n_tp)."""
+
+    P: np.ndarray
+    kinds: np.ndarray
+    TP: np.ndarray
+
+
+class Roads(NamedTuple):
+    """Per-car padded roads (:func:`padded_road`): axes RA (N,), breaks RB, left RL, right RR, splits RY (N,)."""
+
+    RA: np.ndarray
+    RB: np.ndarray
+    RL: np.ndarray
+    RR: np.ndarray
+    RY: np.ndarray
+
+
+class RK4Scratch(NamedTuple):
+    """Scratch of an RK4 step: the stage derivatives k1..k4 and the stage state xt (N_X,), the
+    diagnostics of stages 2-4 dtmp (N_DIAG,)."""
+
+    k1: np.ndarray
+    k2: np.ndarray
+    k3: np.ndarray
+    k4: np.ndarray
+    xt: np.ndarray
+    dtmp: np.ndarray
+
+
+class WheelForces(NamedTuple):
+    """What :func:`body_rhs` needs of the four wheels (fl, fr, rl, rr): wheel-frame tyre forces [N]
+    (fx positive braking), the sum of the aligning moments [N m], cos and sin of the road-wheel
+    steer angles."""
+
+    fx_fl: float
+    fx_fr: float
+    fx_rl: float
+    fx_rr: float
+    fy_fl: float
+    fy_fr: float
+    fy_rl: float
+    fy_rr: float
+    mz_total: float
+    cos_fl: float
+    cos_fr: float
+    cos_rl: float
+    cos_rr: float
+    sin_fl: float
+    sin_fr: float
+    sin_rl: float
+    sin_rr: float
+
+
+@jit
+def car_at(cars, roads, c):
+    """Car c's :class:`CarModel` (views of row c of the batched bundles)."""
+    return CarModel(cars.P[c], cars.kinds[c], cars.TP[c],
+                    RoadModel(roads.RA[c], roads.RB[c], roads.RL[c], roads.RR[c], roads.RY[c]))
+
+
+@jit
+def new_scratch():
+    """A fresh :class:`RK4Scratch`."""
+    return RK4Scratch(np.empty(N_X), np.empty(N_X), np.empty(N_X), np.empty(N_X), np.empty(N_X), np.zeros(N_DIAG))
+
+
+@jit
+def borrow_car(car):
+    """:class:`CarModel` car with its arrays borrowed (friction_env._jit.borrow): only for a kernel's
+    argument (or a view of one), used within that kernel's call."""
+    rd = car.road
+    return CarModel(borrow(car.p), car.kind, borrow(car.tp),
+                    RoadModel(rd.axis, borrow(rd.breaks), borrow(rd.left), borrow(rd.right), rd.y_split))
+
+
+@jit
+def borrow_scratch(sc):
+    """:class:`RK4Scratch` sc with its arrays borrowed (as :func:`borrow_car`)."""
+    return RK4Scratch(borrow(sc.k1), borrow(sc.k2), borrow(sc.k3), borrow(sc.k4), borrow(sc.xt), borrow(sc.dtmp))
+
+
 @jit
 def mean_mu(DG, c):
     """The true friction of car c: the mean over its four contact points (diagnostics row DG[c])."""
@@ -83,18 +185,20 @@ def wheel_xy(p, i):
 
 
 @jit
-def body_rhs(p, vx, vy, r, pr, phi, fx0, fx1, fx2, fx3, fy0, fy1, fy2, fy3, mz_total,
-             c0, c1, c2, c3, s0, c_s1, s2, s3, dx):
+def body_rhs(p, vx, vy, r, pr, phi, w, dx):
     """Eqs. (A.1)-(A.5) and (A.10)-(A.13): writes dx[0:5] = d/dt [vx, vy, r, p, phi].
 
-    fx*, fy*: wheel-frame tyre forces [N] (fl, fr, rl, rr), fx positive braking; c*, s*:
-    cos and sin of the road-wheel steer angles. Eqs. (A.2)-(A.4) are implicit in
+    w: the wheels' :class:`WheelForces` (tyre forces, aligning moment, steer cos/sin). Eqs. (A.2)-(A.4) are implicit in
     (vy_dot, r_dot, p_dot); they are solved with the constant inverse mass matrix.
     Grade and headwind (``P_GRADE_SIN``, ``P_WIND``) act along the body x axis (a straight
     grade; the body's pitch is not modelled). Returns the accelerometer signals (specific force)
     (ax, ay) = (vx_dot - vy r + g sin(theta), vy_dot + vx r) [m/s^2].
     """
-    s1 = c_s1
+    fx0, fx1, fx2, fx3 = w.fx_fl, w.fx_fr, w.fx_rl, w.fx_rr
+    fy0, fy1, fy2, fy3 = w.fy_fl, w.fy_fr, w.fy_rl, w.fy_rr
+    mz_total = w.mz_total
+    c0, c1, c2, c3 = w.cos_fl, w.cos_fr, w.cos_rl, w.cos_rr
+    s0, s1, s2, s3 = w.sin_fl, w.sin_fr, w.sin_rl, w.sin_rr
     m = p[P.P_M]
     msh = p[P.P_MS] * p[P.P_H]
     fxf = -(fx0 * c0 + fx1 * c1) - (fy0 * s0 + fy1 * s1)  # eq. (A.10)
@@ -170,8 +274,12 @@ def compliance_target(p, i, fx, fy, mz):
 
 
 @jit
-def truth_rhs(x, u, t, p, kind, tp, r_axis, r_breaks, r_left, r_right, r_ysplit, dx, diag):
-    """d/dt x for the truth model; fills diag with forces, loads, slips, mu, accelerations."""
+def truth_rhs(x, u, t, car, dx, diag):
+    """d/dt x for the truth model of car (a :class:`CarModel`); fills diag with forces, loads, slips,
+    mu, accelerations."""
+    p, kind, tp = car.p, car.kind, car.tp
+    rd = car.road
+    r_axis, r_breaks, r_left, r_right, r_ysplit = rd.axis, rd.breaks, rd.left, rd.right, rd.y_split
     vx, vy, r, pr, phi = x[0], x[1], x[2], x[3], x[4]
     psi = x[X_PSI]
     # roll steer, eqs. (A.14)-(A.15), plus the compliance-steer states (A.16)-(A.17)
@@ -231,11 +339,11 @@ def truth_rhs(x, u, t, p, kind, tp, r_axis, r_breaks, r_left, r_right, r_ysplit,
         diag[D_TEFF + i] = teff
         dx[X_TB + i] = (u[U_T + i] - x[X_TB + i]) / p[P.P_TAU_B]  # first-order brakes
         dx[X_DC + i] = (compliance_target(p, i, f1, f2, f3) - x[X_DC + i]) / p[P.P_TAU_CS]
-    ax, ay = body_rhs(p, vx, vy, r, pr, phi,
-                      diag[D_FX], diag[D_FX + 1], diag[D_FX + 2], diag[D_FX + 3],
-                      diag[D_FY], diag[D_FY + 1], diag[D_FY + 2], diag[D_FY + 3], mz_tot,
-                      diag[D_COS], diag[D_COS + 1], diag[D_COS + 2], diag[D_COS + 3],
-                      diag[D_SIN], diag[D_SIN + 1], diag[D_SIN + 2], diag[D_SIN + 3], dx)
+    w = WheelForces(diag[D_FX], diag[D_FX + 1], diag[D_FX + 2], diag[D_FX + 3],
+                    diag[D_FY], diag[D_FY + 1], diag[D_FY + 2], diag[D_FY + 3], mz_tot,
+                    diag[D_COS], diag[D_COS + 1], diag[D_COS + 2], diag[D_COS + 3],
+                    diag[D_SIN], diag[D_SIN + 1], diag[D_SIN + 2], diag[D_SIN + 3])
+    ax, ay = body_rhs(p, vx, vy, r, pr, phi, w, dx)
     dx[X_X] = vx * cps - vy * sps
     dx[X_Y] = vx * sps + vy * cps
     dx[X_PSI] = r
@@ -254,19 +362,21 @@ def finish_diag(diag):
 
 
 @jit
-def rk4_step(x, u, t, dt, p, kind, tp, ra, rb, rl, rr, ry, k1, k2, k3, k4, xt, diag, diag_tmp):
-    """One classical RK4 step in place on x; diag receives the stage-1 (time t) outputs."""
+def rk4_step(x, u, t, dt, car, sc, diag):
+    """One classical RK4 step in place on x for car (a :class:`CarModel`) on the scratch sc
+    (:class:`RK4Scratch`); diag receives the stage-1 (time t) outputs."""
+    k1, k2, k3, k4, xt, diag_tmp = sc.k1, sc.k2, sc.k3, sc.k4, sc.xt, sc.dtmp
     n = x.shape[0]
-    truth_rhs(x, u, t, p, kind, tp, ra, rb, rl, rr, ry, k1, diag)
+    truth_rhs(x, u, t, car, k1, diag)
     for j in range(n):
         xt[j] = x[j] + 0.5 * dt * k1[j]
-    truth_rhs(xt, u, t + 0.5 * dt, p, kind, tp, ra, rb, rl, rr, ry, k2, diag_tmp)
+    truth_rhs(xt, u, t + 0.5 * dt, car, k2, diag_tmp)
     for j in range(n):
         xt[j] = x[j] + 0.5 * dt * k2[j]
-    truth_rhs(xt, u, t + 0.5 * dt, p, kind, tp, ra, rb, rl, rr, ry, k3, diag_tmp)
+    truth_rhs(xt, u, t + 0.5 * dt, car, k3, diag_tmp)
     for j in range(n):
         xt[j] = x[j] + dt * k3[j]
-    truth_rhs(xt, u, t + dt, p, kind, tp, ra, rb, rl, rr, ry, k4, diag_tmp)
+    truth_rhs(xt, u, t + dt, car, k4, diag_tmp)
     for j in range(n):
         x[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
     for i in range(4):
@@ -281,7 +391,7 @@ RK4_LAMBDA_DT_MAX = 2.0
 
 
 @jit
-def rk4_step_stable(x, u, t, dt, p, kind, tp, ra, rb, rl, rr, ry, k1, k2, k3, k4, xt, diag, diag_tmp):
+def rk4_step_stable(x, u, t, dt, car, sc, diag):
     """One truth step of dt: a single RK4 step, or n equal RK4 sub-steps when the wheel-spin mode is
     stiff. Near zero slip a wheel's spin eigenvalue is lambda = C R_w^2 / (den I_w) (C the slip
     stiffness, den the slip denominator max(|v|, omega R_w, v_low)); below about 6 m/s on a stiff
@@ -290,7 +400,8 @@ def rk4_step_stable(x, u, t, dt, p, kind, tp, ra, rb, rl, rr, ry, k1, k2, k3, k4
     surface's, SURFACE_SLOPE, or the configured tyre's probed at slip 1e-4) x its load of the
     previous outputs (diag), and den = max(|v|, v_low) (omega R_w left out: conservative);
     n = floor(lambda dt / 2) + 1 sub-steps, so each has lambda h < 2; n = 1 (the plain RK4 step,
-    bit for bit) whenever lambda dt < 2."""
+    bit for bit) whenever lambda dt < 2. car: a :class:`CarModel`; sc: an :class:`RK4Scratch`."""
+    p, kind, tp = car.p, car.kind, car.tp
     # the stiffest wheel: initial slip slope per unit load (its library surface's, or the configured
     # tyre's, probed at a small slip) x its load of the previous outputs (diag)
     c_max = 0.0
@@ -312,40 +423,30 @@ def rk4_step_stable(x, u, t, dt, p, kind, tp, ra, rb, rl, rr, ry, k1, k2, k3, k4
     lam_dt = c_max * p[P.P_RW] * p[P.P_RW] / (den * p[P.P_IW]) * dt
     n = int(lam_dt / RK4_LAMBDA_DT_MAX) + 1
     if n == 1:
-        rk4_step(x, u, t, dt, p, kind, tp, ra, rb, rl, rr, ry, k1, k2, k3, k4, xt, diag, diag_tmp)
+        rk4_step(x, u, t, dt, car, sc, diag)
         return
     h = dt / n
-    rk4_step(x, u, t, h, p, kind, tp, ra, rb, rl, rr, ry, k1, k2, k3, k4, xt, diag, diag_tmp)
+    rk4_step(x, u, t, h, car, sc, diag)
     for j in range(1, n):
-        rk4_step(x, u, t + j * h, h, p, kind, tp, ra, rb, rl, rr, ry, k1, k2, k3, k4, xt, diag_tmp, diag_tmp)
+        rk4_step(x, u, t + j * h, h, car, sc, sc.dtmp)
 
 
 @jit
-def integrate(x0, U, t0, dt, p, kind, tp, ra, rb, rl, rr, ry, stop_speed, X_out, D_out):
-    """Integrate from x0 with inputs U[k] held over step k; record state and outputs at
-    every step. Stops after the record at which vx and every omega R_w are below
+def integrate(x0, U, t0, dt, car, stop_speed, X_out, D_out):
+    """Integrate car (a :class:`CarModel`) from x0 with inputs U[k] held over step k; record state
+    and outputs at every step. Stops after the record at which vx and every omega R_w are below
     stop_speed (if stop_speed > 0). Returns the number of records written."""
-    return _integrate(x0.copy(), U, t0, dt, p, kind, tp, ra, rb, rl, rr, ry, stop_speed, X_out, D_out, np.empty(N_X),
-                      np.empty(N_X), np.empty(N_X), np.empty(N_X), np.empty(N_X), np.zeros(N_DIAG), np.zeros(N_DIAG))
+    return _integrate(x0.copy(), U, t0, dt, car, stop_speed, X_out, D_out, new_scratch(), np.zeros(N_DIAG))
 
 
 @jit
-def _integrate(x, U, t0, dt, p, kind, tp, ra, rb, rl, rr, ry, stop_speed, X_out, D_out, k1, k2, k3, k4, xt, diag,
-               dtmp):
+def _integrate(x, U, t0, dt, car, stop_speed, X_out, D_out, sc, diag):
     """:func:`integrate`'s loop on its scratch arrays (arguments, so that borrowing them is safe)."""
     x = borrow(x)
-    p = borrow(p)
-    tp = borrow(tp)
-    rb = borrow(rb)
-    rl = borrow(rl)
-    rr = borrow(rr)
-    k1 = borrow(k1)
-    k2 = borrow(k2)
-    k3 = borrow(k3)
-    k4 = borrow(k4)
-    xt = borrow(xt)
+    car = borrow_car(car)
+    sc = borrow_scratch(sc)
     diag = borrow(diag)
-    dtmp = borrow(dtmp)
+    p = car.p
     n_steps = U.shape[0]
     rw = p[P.P_RW]
     for k in range(n_steps + 1):
@@ -355,9 +456,9 @@ def _integrate(x, U, t0, dt, p, kind, tp, ra, rb, rl, rr, ry, stop_speed, X_out,
             X_out[k, j] = x[j]
         if k < n_steps:
             # stage 1 of the step evaluates the outputs at the recorded state
-            rk4_step_stable(x, uk, t, dt, p, kind, tp, ra, rb, rl, rr, ry, k1, k2, k3, k4, xt, diag, dtmp)
+            rk4_step_stable(x, uk, t, dt, car, sc, diag)
         else:
-            truth_rhs(x, uk, t, p, kind, tp, ra, rb, rl, rr, ry, k1, diag)
+            truth_rhs(x, uk, t, car, sc.k1, diag)
         finish_diag(diag)
         for j in range(N_DIAG):
             D_out[k, j] = diag[j]
@@ -373,64 +474,52 @@ def _integrate(x, U, t0, dt, p, kind, tp, ra, rb, rl, rr, ry, stop_speed, X_out,
 
 
 @jit
-def advance_car(c, X, U, t, dt, n_sub, Pm, kinds, TP, RA, RB, RL, RR, RY, D_out, k1, k2, k3, k4, xt, dtmp):
-    """Advance car c (row c of every array) by n_sub RK4 steps in place; D_out[c] receives the
-    outputs at the last stage-1 evaluation (the state one step before the end). k1..k4, xt
-    (N_X,) and dtmp (N_DIAG,) are scratch."""
+def advance_car(c, X, U, t, dt, n_sub, cars, roads, D_out, sc):
+    """Advance car c (row c of every array; cars: :class:`Cars`, roads: :class:`Roads`) by n_sub RK4
+    steps in place; D_out[c] receives the outputs at the last stage-1 evaluation (the state one step
+    before the end). sc: an :class:`RK4Scratch`."""
     # borrowed views (friction_env._jit.borrow): no atomic reference counting in the RK4 calls
     x = borrow(X[c])
     u = borrow(U[c])
-    p = borrow(Pm[c])
-    tp = borrow(TP[c])
-    rb = borrow(RB[c])
-    rl = borrow(RL[c])
-    rr = borrow(RR[c])
+    p = borrow(cars.P[c])
+    tp = borrow(cars.TP[c])
+    rb = borrow(roads.RB[c])
+    rl = borrow(roads.RL[c])
+    rr = borrow(roads.RR[c])
     dg = borrow(D_out[c])
-    b1 = borrow(k1)
-    b2 = borrow(k2)
-    b3 = borrow(k3)
-    b4 = borrow(k4)
-    bt = borrow(xt)
-    bd = borrow(dtmp)
-    kind = kinds[c]
-    ra = RA[c]
-    ry = RY[c]
+    car = CarModel(p, cars.kinds[c], tp, RoadModel(roads.RA[c], rb, rl, rr, roads.RY[c]))
+    bs = borrow_scratch(sc)
     for j in range(n_sub):
-        rk4_step_stable(x, u, t[c] + j * dt, dt, p, kind, tp, ra, rb, rl, rr, ry, b1, b2, b3, b4, bt, dg, bd)
+        rk4_step_stable(x, u, t[c] + j * dt, dt, car, bs, dg)
     finish_diag(dg)
     t[c] += n_sub * dt
 
 
 @jit
-def step_batch(X, U, t, dt, n_sub, Pm, kinds, TP, RA, RB, RL, RR, RY, D_out):
+def step_batch(X, U, t, dt, n_sub, cars, roads, D_out):
     """Advance N cars by n_sub RK4 steps each, in place (X: (N, N_X), U: (N, N_U)).
 
-    Every car has its own parameters, tyre, road and clock. D_out receives the outputs
-    at the last stage-1 evaluation of each car (the state one step before the end); call
-    :func:`outputs_batch` for outputs at the final state.
+    Every car has its own parameters, tyre (cars: :class:`Cars`), road (roads: :class:`Roads`) and
+    clock. D_out receives the outputs at the last stage-1 evaluation of each car (the state one step
+    before the end); call :func:`outputs_batch` for outputs at the final state.
     """
-    k1 = np.empty(N_X)
-    k2 = np.empty(N_X)
-    k3 = np.empty(N_X)
-    k4 = np.empty(N_X)
-    xt = np.empty(N_X)
-    dtmp = np.zeros(N_DIAG)
+    sc = new_scratch()
     for c in range(X.shape[0]):
-        advance_car(c, X, U, t, dt, n_sub, Pm, kinds, TP, RA, RB, RL, RR, RY, D_out, k1, k2, k3, k4, xt, dtmp)
+        advance_car(c, X, U, t, dt, n_sub, cars, roads, D_out, sc)
 
 
 @jit
-def step_and_outputs(X, U, t, dt, n_sub, Pm, kinds, TP, RA, RB, RL, RR, RY, D_out, DX_out):
+def step_and_outputs(X, U, t, dt, n_sub, cars, roads, D_out, DX_out):
     """:func:`step_batch` then :func:`outputs_batch` (outputs at the final states), one call."""
-    step_batch(X, U, t, dt, n_sub, Pm, kinds, TP, RA, RB, RL, RR, RY, D_out)
-    outputs_batch(X, U, t, Pm, kinds, TP, RA, RB, RL, RR, RY, D_out, DX_out)
+    step_batch(X, U, t, dt, n_sub, cars, roads, D_out)
+    outputs_batch(X, U, t, cars, roads, D_out, DX_out)
 
 
 @jit
-def outputs_batch(X, U, t, Pm, kinds, TP, RA, RB, RL, RR, RY, D_out, DX_out):
+def outputs_batch(X, U, t, cars, roads, D_out, DX_out):
     """Evaluate the truth outputs (forces, slips, loads, accelerations) at each car's state."""
     for c in range(X.shape[0]):
-        truth_rhs(X[c], U[c], t[c], Pm[c], kinds[c], TP[c], RA[c], RB[c], RL[c], RR[c], RY[c], DX_out[c], D_out[c])
+        truth_rhs(X[c], U[c], t[c], car_at(cars, roads, c), DX_out[c], D_out[c])
         finish_diag(D_out[c])
 
 

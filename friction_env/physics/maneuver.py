@@ -47,6 +47,11 @@ class CoreSpec:
     def road_args(self) -> tuple:
         return (self.road_axis, self.road_breaks, self.road_left, self.road_right, self.road_y_split)
 
+    @property
+    def car(self) -> D.CarModel:
+        """The car as the compiled core takes it (:class:`friction_env.physics.dynamics.CarModel`)."""
+        return D.CarModel(self.p, self.tire_kind, self.tp, D.RoadModel(*self.road_args))
+
 
 def build_core(
     vehicle: str | VehicleParams, tire: str | TireParams, road: float | Road, rng: np.random.Generator
@@ -186,10 +191,7 @@ def simulate(
         U,
         0.0,
         dt,
-        core.p,
-        core.tire_kind,
-        core.tp,
-        *core.road_args,
+        core.car,
         stop_speed if stop_when_stopped else 0.0,
         X_out,
         D_out,

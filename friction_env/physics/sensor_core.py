@@ -79,14 +79,16 @@ def stream_state(seed: int, tag: int) -> np.uint64:
 
 
 @jit
-def measure_batch(state, idx, ZT, UT, std, bias, pdrop, has_drop, steer_std, torque_std, last, has_last,
-                  Z, UM, ZV):
+def measure_batch(state, idx, ZT, UT, noise, last, has_last, Z, UM, ZV):
     """Sample the sensors of cars ``idx``: z = z_true + bias + noise; a dropped channel holds its
     last reading (the biased truth before any reading) and is flagged invalid in ZV.
 
-    state (N,) uint64 streams; ZT (N, 8) true z; UT (N, 5) true inputs; std, bias, pdrop (8,);
-    last (N, 8) held readings; has_last (N,) bool. Writes Z (N, 8), UM (N, >=5), ZV (N, 8).
+    state (N,) uint64 streams; ZT (N, 8) true z; UT (N, 5) true inputs; noise: the
+    :class:`~friction_env.physics.sensors.SensorArrays` (std, bias, pdrop (8,), has_drop, steer_std,
+    torque_std); last (N, 8) held readings; has_last (N,) bool. Writes Z (N, 8), UM (N, >=5), ZV (N, 8).
     """
+    std, bias, pdrop, has_drop = noise.std, noise.bias, noise.pdrop, noise.has_drop
+    steer_std, torque_std = noise.steer_std, noise.torque_std
     for ii in range(idx.shape[0]):
         c = idx[ii]
         for k in range(0, N_Z, 2):
@@ -125,8 +127,9 @@ def static_load_reading(state, c, true_N, std_N):
 
 
 @jit
-def measure_series(state, ZT, UT, std, bias, pdrop, has_drop, steer_std, torque_std, Z, UM, ZV):
-    """:func:`measure_batch` for one car over the rows of a log (row k is sample k)."""
+def measure_series(state, ZT, UT, noise, Z, UM, ZV):
+    """:func:`measure_batch` for one car over the rows of a log (row k is sample k); noise: the
+    :class:`~friction_env.physics.sensors.SensorArrays`."""
     n = ZT.shape[0]
     idx = np.zeros(1, np.int64)
     last = np.zeros((1, N_Z))
@@ -141,8 +144,7 @@ def measure_series(state, ZT, UT, std, bias, pdrop, has_drop, steer_std, torque_
             zt[0, k] = ZT[r, k]
         for k in range(N_IN):
             ut[0, k] = UT[r, k]
-        measure_batch(state, idx, zt, ut, std, bias, pdrop, has_drop, steer_std, torque_std, last, has_last,
-                      z, um, zv)
+        measure_batch(state, idx, zt, ut, noise, last, has_last, z, um, zv)
         for k in range(N_Z):
             Z[r, k] = z[0, k]
             ZV[r, k] = zv[0, k]

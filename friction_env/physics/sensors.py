@@ -164,8 +164,7 @@ class SensorModel:
         v = np.empty((1, SC.N_Z), dtype=bool)
         a = self._a
         SC.measure_batch(self._state, np.zeros(1, np.int64), np.asarray(z_true, float).reshape(1, SC.N_Z),
-                         np.asarray(inputs_true, float).reshape(1, SC.N_IN), a.std, a.bias, a.pdrop, a.has_drop,
-                         a.steer_std, a.torque_std, self._last, self._has_last, z, u, v)
+                         np.asarray(inputs_true, float).reshape(1, SC.N_IN), a, self._last, self._has_last, z, u, v)
         return z[0], u[0], v[0]
 
     def measure_static_load(self, vehicle: VehicleParams) -> float:
@@ -211,8 +210,8 @@ def sensor_log(truth: pd.DataFrame, config: str | SensorConfig = "simulation", s
     a = cfg.arrays()
     n = len(idx)
     Zs, Us, valid = np.empty((n, SC.N_Z)), np.empty((n, SC.N_IN)), np.empty((n, SC.N_Z), dtype=bool)
-    SC.measure_series(model._state, np.ascontiguousarray(z_true[idx]), np.ascontiguousarray(u_true[idx]), a.std,
-                      a.bias, a.pdrop, a.has_drop, a.steer_std, a.torque_std, Zs, Us, valid)
+    SC.measure_series(model._state, np.ascontiguousarray(z_true[idx]), np.ascontiguousarray(u_true[idx]), a, Zs, Us,
+                      valid)
     import pandas as pd  # here, not at import: the offline CLI and the envs do not need it
 
     out = pd.DataFrame(np.column_stack([t[idx], Zs, Us]), columns=list(LOG_COLUMNS))

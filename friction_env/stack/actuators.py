@@ -72,6 +72,17 @@ class AccelState(NamedTuple):
     integ: np.ndarray  #: (N, 4) slip-PID integrators
 
 
+class AccelArgs(NamedTuple):
+    """:func:`accel_control_from_state`'s arguments without the request and the cap
+    (``VehicleStack.accel_args``)."""
+
+    true_fb: bool  #: feedback from the truth (else the estimator)
+    active: np.ndarray  #: (N,) bool
+    io: AccelIO
+    ap: AccelParams
+    cs: AccelState
+
+
 class AccelFeedback(NamedTuple):
     """The feedback :func:`accel_control_batch` acts on, per car."""
 

@@ -4,13 +4,16 @@ Bundles (NamedTuples, passed to numba as typed tuples):
 
 * :class:`Truth` — X (N, N_X), U (N, N_U), t (N,), DG (N, N_DIAG), DX (N, N_X), x_start (N,)
 * :class:`Cars` — per-car vehicle parameters P (N, n_p), tyre kinds (N,), tyre parameters TP (N, n_tp)
+  (:class:`friction_env.physics.dynamics.Cars`)
 * :class:`Roads` — RA, RB, RL, RR, RY: the padded road arrays of :func:`friction_env.physics.dynamics.padded_road`
+  (:class:`friction_env.physics.dynamics.Roads`)
 * :class:`Sensors` — stream states (N,) uint64, held readings, true and measured z / inputs, flags
 * :class:`Filters` — EKF states, covariances, posteriors, health, inputs, per-car load-model
   parameters PFZ (the static load sensor's reading), outputs
 * :class:`Timing` — the truth step, truth steps per control period, the control period
 * the sensor noise constants: :class:`friction_env.physics.sensors.SensorArrays`; the estimator's
   constants and scratch: :class:`friction_env.estimation.core.EstimatorModel` and ``Workspace``
+* :class:`StepArgs` — all of :func:`stack_step`'s arguments after ``idx``
 """
 
 from __future__ import annotations
@@ -24,6 +27,8 @@ from ..estimation import core as EC
 from ..estimation.decision import clamp_mu, interp_tables
 from ..physics import dynamics as D
 from ..physics import sensor_core as SC
+from ..physics.dynamics import Cars, Roads
+from ..physics.sensors import SensorArrays
 from ..physics.surfaces import surface_peak
 
 
@@ -34,20 +39,6 @@ class Truth(NamedTuple):
     DG: np.ndarray
     DX: np.ndarray
     x_start: np.ndarray
-
-
-class Cars(NamedTuple):
-    P: np.ndarray
-    kinds: np.ndarray
-    TP: np.ndarray
-
-
-class Roads(NamedTuple):
-    RA: np.ndarray
-    RB: np.ndarray
-    RL: np.ndarray
-    RR: np.ndarray
-    RY: np.ndarray
 
 
 class Sensors(NamedTuple):
@@ -101,8 +92,7 @@ def sense(idx, tr, sn, noise, reaction, UM):
     UM's drive-torque column is the commanded drive torque (not measured: noise-free). noise: the
     :class:`~friction_env.physics.sensors.SensorArrays`."""
     true_measurements_batch(idx, tr.X, tr.DG, tr.U, reaction, sn.ZT, sn.UT)
-    SC.measure_batch(sn.state, idx, sn.ZT, sn.UT, noise.std, noise.bias, noise.pdrop, noise.has_drop, noise.steer_std,
-                     noise.torque_std, sn.last, sn.has_last, sn.Z, UM, sn.ZV)
+    SC.measure_batch(sn.state, idx, sn.ZT, sn.UT, noise, sn.last, sn.has_last, sn.Z, UM, sn.ZV)
     for ii in range(idx.shape[0]):
         c = idx[ii]
         UM[c, D.U_TD] = tr.U[c, D.U_TD]
@@ -113,21 +103,13 @@ def stack_step(idx, tr, cars, roads, sn, noise, reaction, fl, timing, model, ws)
     """One control period for cars idx: timing.n_sub RK4 truth steps, outputs at the final state, the
     sensors, then one estimator sample (propagate with the previous inputs, update, identify)."""
     X, U, t, DG, DX = tr.X, tr.U, tr.t, tr.DG, tr.DX
-    P, kinds, TP = cars.P, cars.kinds, cars.TP
-    RA, RB, RL, RR, RY = roads.RA, roads.RB, roads.RL, roads.RR, roads.RY
     dt_truth, n_sub = timing.dt_truth, timing.n_sub
-    n_x = X.shape[1]
-    k1 = np.empty(n_x)
-    k2 = np.empty(n_x)
-    k3 = np.empty(n_x)
-    k4 = np.empty(n_x)
-    xt = np.empty(n_x)
-    dtmp = np.zeros(DG.shape[1])
+    sc = D.new_scratch()
     for ii in range(idx.shape[0]):
         c = idx[ii]
         tr.x_start[c] = X[c, D.X_X]
-        D.advance_car(c, X, U, t, dt_truth, n_sub, P, kinds, TP, RA, RB, RL, RR, RY, DG, k1, k2, k3, k4, xt, dtmp)
-        D.truth_rhs(X[c], U[c], t[c], P[c], kinds[c], TP[c], RA[c], RB[c], RL[c], RR[c], RY[c], DX[c], DG[c])
+        D.advance_car(c, X, U, t, dt_truth, n_sub, cars, roads, DG, sc)
+        D.truth_rhs(X[c], U[c], t[c], D.car_at(cars, roads, c), DX[c], DG[c])
         D.finish_diag(DG[c])
     sense(idx, tr, sn, noise, reaction, fl.UM)
     for ii in range(idx.shape[0]):
@@ -136,6 +118,21 @@ def stack_step(idx, tr, cars, roads, sn, noise, reaction, fl, timing, model, ws)
         EC.estimator_step(st, fl.UP[c], fl.UM[c], sn.Z[c], sn.ZV[c], timing.dt_ctrl, True, model, ws, fl.OUT[c])
         for k in range(fl.UM.shape[1]):
             fl.UP[c, k] = fl.UM[c, k]
+
+
+class StepArgs(NamedTuple):
+    """:func:`stack_step`'s arguments after idx (``VehicleStack.step_args``), in its order."""
+
+    tr: Truth
+    cars: Cars
+    roads: Roads
+    sn: Sensors
+    noise: SensorArrays
+    reaction: bool
+    fl: Filters
+    timing: Timing
+    model: EC.EstimatorModel
+    ws: EC.Workspace
 
 
 @jit

@@ -22,8 +22,11 @@ CAP_ESTIMATED, CAP_TRUE, CAP_FIXED = 0, 1, 2
 
 @jit(fastmath=False)
 def accel_periods(n, idx, a_req, steer, cap_mode, cap_value, ACC, MUCAP, ctrl_args, step_args):
-    """n control periods for cars idx with the request a_req (N,) [m/s^2] and front steer (N,) [rad]."""
-    true_fb, active, io, ap, cs = ctrl_args
+    """n control periods for cars idx with the request a_req (N,) [m/s^2] and front steer (N,) [rad].
+    ctrl_args: the stack's :class:`~friction_env.stack.actuators.AccelArgs`; step_args: its
+    :class:`~friction_env.stack.kernels.StepArgs`."""
+    true_fb, active, io, ap, cs = ctrl_args.true_fb, ctrl_args.active, ctrl_args.io, ctrl_args.ap, ctrl_args.cs
+    sa = step_args
     OUT, DG, U = io.OUT, io.DG, io.U
     for _k in range(n):
         for ii in range(idx.shape[0]):
@@ -38,4 +41,4 @@ def accel_periods(n, idx, a_req, steer, cap_mode, cap_value, ACC, MUCAP, ctrl_ar
                 m = cap_value
             MUCAP[c] = max(m, MU_MIN)
         accel_control_from_state(true_fb, active, ACC, MUCAP, io, ap, cs)
-        stack_step(idx, *step_args)
+        stack_step(idx, sa.tr, sa.cars, sa.roads, sa.sn, sa.noise, sa.reaction, sa.fl, sa.timing, sa.model, sa.ws)

@@ -319,9 +319,9 @@ class VehicleStack:
         self.U[i, D.U_DELTA] = self.steer_at(0.0)
         self.integ[i] = 0.0
         self.accel_state[i] = 0.0
-        D.outputs_batch(self.X[i:i + 1], self.U[i:i + 1], self.t[i:i + 1], self.P_all[i:i + 1], self.kinds[i:i + 1],
-                        self.TP[i:i + 1], self.RA[i:i + 1], self.RB[i:i + 1], self.RL[i:i + 1], self.RR[i:i + 1],
-                        self.RY[i:i + 1], self.DG[i:i + 1], self.DX[i:i + 1])
+        j = slice(i, i + 1)
+        D.outputs_batch(self.X[j], self.U[j], self.t[j], D.Cars(self.P_all[j], self.kinds[j], self.TP[j]),
+                        D.Roads(self.RA[j], self.RB[j], self.RL[j], self.RR[j], self.RY[j]), self.DG[j], self.DX[j])
         if self.static_load_sensor:  # one reading of m_s g per episode feeds the estimator's load model
             reading = SC.static_load_reading(sb.load_state, i, self.vehicle.mass_sprung_kg * G_MPS2,
                                              float(np.sqrt(self.sensors.static_load_variance_N2)))
@@ -409,15 +409,15 @@ class VehicleStack:
         else:
             fn(*args)
 
-    def accel_args(self, feedback: str = "estimated") -> tuple:
+    def accel_args(self, feedback: str = "estimated") -> A.AccelArgs:
         """The accel controller's arguments (:func:`~friction_env.stack.actuators.accel_control_from_state`)
         without the request and the cap: for a task that fuses its whole step into one compiled call."""
-        return (feedback == "true", self.active, self.accel_io, self._ap, self.accel_cs)
+        return A.AccelArgs(feedback == "true", self.active, self.accel_io, self._ap, self.accel_cs)
 
-    def step_args(self) -> tuple:
+    def step_args(self) -> K.StepArgs:
         """:func:`~friction_env.stack.kernels.stack_step`'s arguments after idx (see :meth:`advance`)."""
-        return (self.truth_b, self.cars_b, self.roads_b, self.sensors_b, self.noise, self.reaction,
-                self.filters_b, self.timing_b, self.est.model, self.ws)
+        return K.StepArgs(self.truth_b, self.cars_b, self.roads_b, self.sensors_b, self.noise, self.reaction,
+                          self.filters_b, self.timing_b, self.est.model, self.ws)
 
     # ---------------------------------------------------------------- step
     def _measure(self, idx: np.ndarray) -> None:

@@ -59,11 +59,12 @@ def test_borrowed_truth_integration_equals_the_plain_rk4_loop():
     rb, rl, rr = np.zeros(0), np.array([0.5]), np.array([0.5])
     X_out = np.zeros((n + 1, D.N_X))
     D_out = np.zeros((n + 1, D.N_DIAG))
-    D.integrate(x0, U, 0.0, 1e-3, p, 0, tp, 0, rb, rl, rr, 0.0, 0.0, X_out, D_out)
+    car = D.CarModel(p, 0, tp, D.RoadModel(0, rb, rl, rr, 0.0))
+    D.integrate(x0, U, 0.0, 1e-3, car, 0.0, X_out, D_out)
     x = x0.copy()
     k = [np.empty(D.N_X) for _ in range(5)]
     diag, dtmp = np.zeros(D.N_DIAG), np.zeros(D.N_DIAG)
     for i in range(n):
         np.testing.assert_array_equal(X_out[i], x)
-        D.rk4_step_stable(x, U[i], i * 1e-3, 1e-3, p, 0, tp, 0, rb, rl, rr, 0.0, *k, diag, dtmp)
+        D.rk4_step_stable(x, U[i], i * 1e-3, 1e-3, car, D.RK4Scratch(*k, dtmp), diag)
     np.testing.assert_array_equal(X_out[n], x)

@@ -130,18 +130,18 @@ def test_step_batch_equals_integrate():
     X = np.array([M.initial_state(25.0, 0.32) for _ in cores])
     U = np.tile(u, (3, 1))
     t = np.zeros(3)
-    args = [np.array([c.p for c in cores]), np.array([c.tire_kind for c in cores]), np.array([c.tp for c in cores]),
-            np.array([c.road_axis for c in cores]), np.array([c.road_breaks for c in cores]),
-            np.array([c.road_left for c in cores]), np.array([c.road_right for c in cores]),
-            np.array([c.road_y_split for c in cores])]
+    cars = D.Cars(np.array([c.p for c in cores]), np.array([c.tire_kind for c in cores]),
+                  np.array([c.tp for c in cores]))
+    roads = D.Roads(np.array([c.road_axis for c in cores]), np.array([c.road_breaks for c in cores]),
+                    np.array([c.road_left for c in cores]), np.array([c.road_right for c in cores]),
+                    np.array([c.road_y_split for c in cores]))
     Dout = np.zeros((3, D.N_DIAG))
     for _ in range(4):
-        D.step_batch(X, U, t, 1e-3, n_steps // 4, *args, Dout)
+        D.step_batch(X, U, t, 1e-3, n_steps // 4, cars, roads, Dout)
     for c, core in enumerate(cores):
         Xo = np.empty((n_steps + 1, D.N_X))
         Do = np.empty((n_steps + 1, D.N_DIAG))
-        D.integrate(M.initial_state(25.0, 0.32), np.tile(u, (n_steps, 1)), 0.0, 1e-3, core.p, core.tire_kind,
-                    core.tp, *core.road_args, 0.0, Xo, Do)
+        D.integrate(M.initial_state(25.0, 0.32), np.tile(u, (n_steps, 1)), 0.0, 1e-3, core.car, 0.0, Xo, Do)
         np.testing.assert_allclose(X[c], Xo[-1], rtol=1e-12, atol=1e-12)
     assert t[0] == pytest.approx(0.4)
 
