@@ -416,8 +416,12 @@ class VehicleStack:
 
     def step_args(self) -> K.StepArgs:
         """:func:`~friction_env.stack.kernels.stack_step`'s arguments after idx (see :meth:`advance`)."""
-        return K.StepArgs(self.truth_b, self.cars_b, self.roads_b, self.sensors_b, self.noise, self.reaction,
-                          self.filters_b, self.timing_b, self.est.model, self.ws)
+        return K.StepArgs(*self._step_fields())
+
+    def _step_fields(self) -> tuple:
+        """:meth:`step_args` as a plain tuple (cheaper to build in Python: :meth:`advance` takes it)."""
+        return (self.truth_b, self.cars_b, self.roads_b, self.sensors_b, self.noise, self.reaction,
+                self.filters_b, self.timing_b, self.est.model, self.ws)
 
     # ---------------------------------------------------------------- step
     def _measure(self, idx: np.ndarray) -> None:
@@ -435,7 +439,7 @@ class VehicleStack:
         idx = self.active_index()
         if self.steer_profile:
             self.U[idx, D.U_DELTA] = self.cfg.steer(self.t[idx])
-        args = (idx,) + self.step_args()
+        args = (idx,) + self._step_fields()
         fn = self._step_fn
         if self.timing:
             t0 = time.perf_counter()
