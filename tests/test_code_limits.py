@@ -44,7 +44,7 @@ OVER_LINES = {
     "friction_env/envs/following.py": 765,
     "friction_env/envs/following_core.py": 656,
     "friction_env/envs/highway.py": 785,
-    "friction_env/estimation/estimator.py": 644,
+    "friction_env/estimation/estimator.py": 643,
 }
 
 

@@ -11,7 +11,6 @@ builds the parameter bundle from a frozen config (with :func:`obs_mode_params` a
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -234,7 +233,7 @@ class LeadParams(NamedTuple):
 
 class RewardParams(NamedTuple):
     """The reward's constants: its weights (every ``w_*`` key of the config, by name) and the
-    per-step factor (control period / 25 ms)."""
+    per-step factor (:func:`~friction_env.envs.task.reward_step_factor`: control period / 25 ms)."""
 
     w: tuple  #: :data:`friction_env.envs.following.RewardWeights`
     time_gap: float  #: [s]
@@ -280,12 +279,11 @@ class Observed(NamedTuple):
 
 def obs_mode_params(mode: int, assumed_mu: float, st: VehicleStack) -> ObsModeParams:
     """The observation mode's bundle (``mode``: a MODE_* code) with the identification's prior of st."""
-    prior_prob = st.est.prob / st.est.prob.sum()  # the identification's prior (equal priors)
-    hy = st.hyps
-    m = float(prior_prob @ hy)
-    lo, hi = EC.credible_set(prior_prob, hy, 0.9)
-    prior = MuPrior(mean=m, std=math.sqrt(float(prior_prob @ (hy - m) ** 2)), lo90=float(lo), hi90=float(hi),
-                    prob=prior_prob)
+    p0 = EC.equal_prior(st.J)
+    prior_prob = p0 / p0.sum()  # the identification's prior
+    m, sd = EC.posterior_moments(prior_prob, st.hyps)
+    lo, hi = EC.credible_set(prior_prob, st.hyps, 0.9)
+    prior = MuPrior(mean=float(m), std=float(sd), lo90=float(lo), hi90=float(hi), prob=prior_prob)
     return ObsModeParams(mode=int(mode), assumed_mu=float(assumed_mu), prior=prior)
 
 

@@ -11,9 +11,10 @@ from .estimator import (
     Estimator,
     EstimatorOutput,
     MuIdConfig,
+    build_model,
     hypothesis_grid,
     results_frame,
 )
 
 __all__ = ["DEFAULT_HYPOTHESES", "ENV_MU_DEFAULTS", "FIELD_HYPOTHESES", "REPORT_MU", "WEIGHT_PRESETS", "EKFConfig",
-           "Estimator", "EstimatorOutput", "MuIdConfig", "hypothesis_grid", "results_frame"]
+           "Estimator", "EstimatorOutput", "MuIdConfig", "build_model", "hypothesis_grid", "results_frame"]

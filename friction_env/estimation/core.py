@@ -11,7 +11,7 @@ import numpy as np
 
 from .._jit import borrow, jit
 from ..physics import params as P
-from ..physics.dynamics import U_T
+from ..physics.dynamics import U_T, X_W
 from ..physics.sensor_core import Z_AX, Z_AY, Z_OMEGA, Z_P, Z_R
 from .ekf_core import (
     E_FX,
@@ -200,6 +200,27 @@ def new_workspace(n_hyp: int, n_shapes: int = 1) -> Workspace:
         LL=np.zeros(n_hyp * n_shapes),
         mu=mu_scratch(n_hyp, n_shapes),
     )
+
+
+def equal_prior(n_hyp: int) -> np.ndarray:
+    """The identification's prior over n_hyp hypotheses: equal probabilities."""
+    return np.full(n_hyp, 1.0 / n_hyp)
+
+
+def start_from_truth(xa: np.ndarray, x0_truth: np.ndarray) -> None:
+    """xa (N_E,) from a true 9-state (report: "initialised with the true state"): speeds, rates,
+    roll and wheel speeds; the forces and their rates zero."""
+    x = np.asarray(x0_truth, dtype=float)
+    xa[:] = 0.0
+    xa[0:5] = x[0:5]
+    xa[E_W:E_W + 4] = x[X_W:X_W + 4]
+
+
+def write_start_outputs(out: np.ndarray, prob: np.ndarray, hyps: np.ndarray) -> None:
+    """The identification's entries of an output row ``out`` (N_OUT,) from the posterior ``prob``
+    over ``hyps`` (a (re)start's outputs: the prior's moments and 90 % set)."""
+    out[O_MU_HAT], out[O_MU_STD] = posterior_moments(prob, hyps)
+    out[O_MU_LO90], out[O_MU_HI90] = credible_set(prob, hyps, 0.9)
 
 
 @jit

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._validate import ConfigError, check_finite, check_positive, check_range, reject_unknown_keys
+from .._validate import ConfigError, check_finite, check_mu, check_positive, check_range, reject_unknown_keys
 from ..physics import dynamics as D
 from ..physics.params import G_MPS2, VehicleParams, get_vehicle
 from ..physics.sensors import SensorConfig, get_sensor_config
@@ -171,7 +171,7 @@ class MuIdConfig:
             if len(h) < 2:
                 raise ConfigError("hypotheses needs at least 2 values")
             for i, x in enumerate(h):
-                check_range(f"hypotheses[{i}]", x, 0.0, 1.5, lo_open=True)
+                check_mu(f"hypotheses[{i}]", x)
                 if i and not h[i] > h[i - 1]:
                     raise ConfigError(f"hypotheses must be strictly increasing; hypotheses[{i}] = {h[i]:g}")
             object.__setattr__(self, "hypotheses", h)
@@ -332,6 +332,24 @@ def frame_log(t: np.ndarray, sample_dt_s: float, max_gap_factor: float = 1.5,
     return LogFrame(ts, dts, starts, bridged, n_extra)
 
 
+def build_model(vehicle: VehicleParams, tire: TireParams, sensors: SensorConfig, ekf: EKFConfig,
+                mu: MuIdConfig) -> C.EstimatorModel:
+    """The compiled estimator's constants (:func:`friction_env.estimation.core.estimator_model`) from
+    resolved configs: what :class:`Estimator` and the envs' stack run. The hypotheses are
+    ``mu.hypotheses``, or (None) the report's grid for the vehicle."""
+    hyps = mu.hypotheses
+    if hyps is None:
+        hyps = FIELD_HYPOTHESES if vehicle.name.startswith("taurus-1994-field") else DEFAULT_HYPOTHESES
+    bad = set(mu.bad_wheels) | {D.WHEELS[i] for i in sensors.bad_wheels}
+    use6 = np.array([D.WHEELS[i] not in bad for i in range(4)] + [True, True])
+    mode = {"fixed": MODE_FIXED, "excitation": MODE_EXCITATION, "interval": MODE_INTERVAL}[mu.mode]
+    shapes, shape_prior = mu.shape_arrays()
+    return C.estimator_model(vehicle.to_array(), ekf.q_diag(), sensors.z_variances.copy(), ekf.wheel_lock_radps,
+                             ekf.n_substeps, np.asarray(hyps, dtype=float), tire.kind, tire.to_array(),
+                             1.0 / mu.weight_diag(), use6, mu.eps, mode, mu.min_speed_mps, ekf.p0_diag(), mu.robust,
+                             shapes, shape_prior, mu.evidence_corr_time_s)
+
+
 class Estimator:
     """EKF + mu identification for one vehicle.
 
@@ -358,11 +376,10 @@ class Estimator:
         self.sensors = get_sensor_config(sensors)
         self.ekf = _config(EKFConfig, ekf, "ekf")
         self.mu = _config(MuIdConfig, mu, "mu")
-        hyps = self.mu.hypotheses
-        if hyps is None:
-            hyps = FIELD_HYPOTHESES if self.vehicle.name.startswith("taurus-1994-field") else DEFAULT_HYPOTHESES
-        self.hypotheses = np.asarray(hyps, dtype=float)
-        self.p_model = self.vehicle.to_array()
+        self.model = build_model(self.vehicle, self.tire, self.sensors, self.ekf, self.mu)
+        m = self.model
+        self.hypotheses, self.p_model, self.p0, self.rdiag, self.use6 = m.mu.hyps, m.p_model, m.p0, m.rdiag, m.use6
+        self.n_shapes = len(m.shape_prior)
         if static_load_N is not None:
             ms_g = self.vehicle.mass_sprung_kg * G_MPS2
             lo, hi = STATIC_LOAD_RANGE
@@ -380,21 +397,7 @@ class Estimator:
                                   f"mass is invalid ({e})") from None
         else:
             self.p_fz = self.p_model
-        self.q = self.ekf.q_diag()
-        self.p0 = self.ekf.p0_diag()
-        self.rdiag = self.sensors.z_variances.copy()
-        w = self.mu.weight_diag()
-        self.pinv = 1.0 / w
-        bad = set(self.mu.bad_wheels) | {D.WHEELS[i] for i in self.sensors.bad_wheels}
-        self.use6 = np.array([D.WHEELS[i] not in bad for i in range(4)] + [True, True])
-        self.mode = {"fixed": MODE_FIXED, "excitation": MODE_EXCITATION, "interval": MODE_INTERVAL}[self.mu.mode]
-        self.shapes, self.shape_prior = self.mu.shape_arrays()
-        self.n_shapes = len(self.shapes)
         self._ws = C.new_workspace(len(self.hypotheses), self.n_shapes)
-        self.model = C.estimator_model(self.p_model, self.q, self.rdiag, self.ekf.wheel_lock_radps,
-                                       self.ekf.n_substeps, self.hypotheses, self.tire.kind, self.tire.to_array(),
-                                       self.pinv, self.use6, self.mu.eps, self.mode, self.mu.min_speed_mps, self.p0,
-                                       self.mu.robust, self.shapes, self.shape_prior, self.mu.evidence_corr_time_s)
         self._out = np.zeros(C.N_OUT)
         self.reset()
 
@@ -407,13 +410,11 @@ class Estimator:
         self.xa = np.zeros(N_E)
         self.P = np.diag(self.p0)
         if x0_truth is not None:
-            x = np.asarray(x0_truth, dtype=float)
-            self.xa[0:5] = x[0:5]
-            self.xa[E_W:E_W + 4] = x[D.X_W:D.X_W + 4]
+            C.start_from_truth(self.xa, x0_truth)
         elif z0 is not None:  # the same start-up as the compiled re-initialisation
             C.reinit_from_measurement(self.xa, self.P, np.asarray(z0, dtype=float), self.p_model, self.p0)
         self.initialised = x0_truth is not None or z0 is not None
-        self.prob = np.full(len(self.hypotheses), 1.0 / len(self.hypotheses))
+        self.prob = C.equal_prior(len(self.hypotheses))
         self.health = np.zeros(C.health_size(len(self.hypotheses), self.n_shapes))
         self.u_prev = np.zeros(D.N_U) if u0 is None else self._u6(u0)
 
@@ -457,9 +458,7 @@ class Estimator:
         P[i] = np.diag(self.P)
         PR[i] = self.prob
         O[i] = 0.0
-        O[i, C.O_MU_HAT] = float(self.prob @ self.hypotheses)
-        O[i, C.O_MU_STD] = float(np.sqrt(self.prob @ (self.hypotheses - O[i, C.O_MU_HAT]) ** 2))
-        O[i, C.O_MU_LO90], O[i, C.O_MU_HI90] = C.credible_set(self.prob, self.hypotheses, 0.9)
+        C.write_start_outputs(O[i], self.prob, self.hypotheses)
         O[i, C.O_NIS] = np.nan
 
     def _bridge(self, k: int, t: np.ndarray, U6: np.ndarray, Z: np.ndarray, V: np.ndarray, ts: float,

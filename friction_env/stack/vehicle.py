@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -30,21 +30,30 @@ from ..estimation.decision import (
     drag_per_mass,
 )
 from ..estimation.ekf_core import E_VX
-from ..estimation.estimator import ENV_MU_DEFAULTS, Estimator, MuIdConfig
+from ..estimation.estimator import ENV_MU_DEFAULTS, EKFConfig, MuIdConfig, build_model
 from ..physics import dynamics as D
 from ..physics import maneuver as M
 from ..physics import sensor_core as SC
-from ..physics.params import G_MPS2, MAX_GRADE, MAX_WIND_MPS, get_vehicle, set_road_and_air
+from ..physics.params import G_MPS2, MAX_GRADE, MAX_WIND_MPS, VehicleParams, get_vehicle, set_road_and_air
 from ..physics.profiles import Profile
 from ..physics.road import ConstantRoad, Road, as_road
 from ..physics.sensors import SensorConfig, get_sensor_config
-from ..physics.tires import get_tire
+from ..physics.tires import TireParams, get_tire
 from . import actuators as A
 from . import kernels as K
 
 #: default front-axle drive torque limit [N m] and powertrain lag [s] (docs/parameter-provenance.md)
 MAX_DRIVE_TORQUE_NM = 2500.0
 POWERTRAIN_LAG_S = 0.3
+
+
+class Resolved(NamedTuple):
+    """A StackConfig's configs as objects (resolved once, by its validation)."""
+
+    vehicle: VehicleParams
+    tire: TireParams
+    sensors: SensorConfig  #: as used: a preset sampled at control_dt_s
+    mu: MuIdConfig
 
 
 @dataclass(frozen=True)
@@ -113,8 +122,8 @@ class StackConfig:
     headwind_mps: float | tuple[float, float] = 0.0
 
     def __post_init__(self) -> None:
-        get_vehicle(self.vehicle)
-        get_tire(self.tire)
+        vehicle = get_vehicle(self.vehicle)
+        tire = get_tire(self.tire)
         sc = get_sensor_config(self.sensors)
         if self.road_mu_range is not None:
             lo, hi = self.road_mu_range
@@ -142,7 +151,7 @@ class StackConfig:
                               "(the env samples its sensors and runs the estimator once per control step); "
                               "set sample_dt_s or use a preset name")
         if sc.static_load_sensor:  # a reading must stay physical: 6 sigma below the sprung weight
-            ms_g = get_vehicle(self.vehicle).mass_sprung_kg * G_MPS2
+            ms_g = vehicle.mass_sprung_kg * G_MPS2
             lim = (ms_g / 6.0) ** 2
             if sc.static_load_variance_N2 > lim:
                 raise ConfigError(f"sensors.static_load_variance_N2 = {sc.static_load_variance_N2:g} N^2 is too "
@@ -158,7 +167,7 @@ class StackConfig:
             else:
                 check_range(key, val, -lim, lim)
         try:
-            MuIdConfig(weights=self.mu_weights, mode=self.mu_mode, hypotheses=self.mu_hypotheses,
+            mu = MuIdConfig(weights=self.mu_weights, mode=self.mu_mode, hypotheses=self.mu_hypotheses,
                        robust=self.mu_robust, min_speed_mps=self.mu_min_speed_mps, shapes=self.mu_shapes)
         except ConfigError as e:  # name the StackConfig key (mu_<field>)
             raise ConfigError(f"mu_{e}") from None
@@ -173,12 +182,19 @@ class StackConfig:
         check_range("accel_min_slip_setpoint", self.accel_min_slip_setpoint, 0.0, 0.5)
         check_range("accel_bias_rate_per_s", self.accel_bias_rate_per_s, 0.0, 100.0, unit="1/s")
         check_range("accel_bias_max_mps2", self.accel_bias_max_mps2, 0.0, 10.0, unit="m/s^2")
+        if isinstance(self.sensors, str):
+            sc = sc.replace(sample_dt_s=self.control_dt_s)
+        object.__setattr__(self, "_resolved", Resolved(vehicle, tire, sc, mu))
+
+    @property
+    def resolved(self) -> Resolved:
+        """The vehicle, tyre, sensor and identification configs as objects."""
+        return self.__dict__["_resolved"]
 
     @property
     def sensor_config(self) -> SensorConfig:
         """The sensor config as used: a preset sampled at ``control_dt_s``."""
-        sc = get_sensor_config(self.sensors)
-        return sc.replace(sample_dt_s=self.control_dt_s) if isinstance(self.sensors, str) else sc
+        return self.resolved.sensors
 
 
 def stack_keys() -> list[str]:
@@ -194,20 +210,16 @@ class VehicleStack:
     def __init__(self, config: StackConfig, n: int):
         self.cfg = config
         self.n = int(n)
-        self.vehicle = get_vehicle(config.vehicle)
-        self.tire = get_tire(config.tire)
-        self.sensors = config.sensor_config
+        self.vehicle, self.tire, self.sensors, mu = config.resolved
         self.p = self.vehicle.to_array()
         self.tp = self.tire.to_array()
         self.dt = float(config.control_dt_s)
         self.n_sub = int(round(config.control_dt_s / M.TRUTH_DT_S))
-        self.est = Estimator(self.vehicle, self.tire, self.sensors,
-                             ekf={"sample_dt_s": config.control_dt_s},
-                             mu=MuIdConfig(weights=config.mu_weights, mode=config.mu_mode,
-                                           hypotheses=config.mu_hypotheses, robust=config.mu_robust,
-                                           min_speed_mps=config.mu_min_speed_mps, shapes=config.mu_shapes))
-        self.hyps = self.est.hypotheses
+        #: the estimator's compiled constants, shared by every car
+        self.est = build_model(self.vehicle, self.tire, self.sensors, EKFConfig(sample_dt_s=config.control_dt_s), mu)
+        self.hyps = self.est.mu.hyps
         self.J = len(self.hyps)
+        self.n_shapes = len(self.est.shape_prior)
         self.fz_static = np.asarray(self.vehicle.static_wheel_loads_N, dtype=float)
         # decision tables built once (mu step 0.01, Fz step 500 N, alpha = 0, v = 15 m/s), interpolated
         self.eta_tab, self.ps_tab = decision_tables(self.tire.kind, self.tp, self.fz_static, MU_TABLE, FZ_TABLE, 15.0)
@@ -229,19 +241,19 @@ class VehicleStack:
         self.XA = np.zeros((nn, 21))
         self.PM = np.zeros((nn, 21, 21))
         self.PROB = np.zeros((nn, self.J))
-        self.HS = np.zeros((nn, EC.health_size(self.J, self.est.n_shapes)))
+        self.HS = np.zeros((nn, EC.health_size(self.J, self.n_shapes)))
         self.UP = np.zeros((nn, D.N_U))
         self.UM = np.zeros((nn, D.N_U))
         self.Z = np.zeros((nn, SC.N_Z))
         self.ZT = np.zeros((nn, SC.N_Z))
         self.ZV = np.ones((nn, SC.N_Z), dtype=bool)
         self.OUT = np.zeros((nn, EC.N_OUT))
-        self.ws = EC.new_workspace(self.J, self.est.n_shapes)
+        self.ws = EC.new_workspace(self.J, self.n_shapes)
         self.rngs = [np.random.default_rng(0) for _ in range(nn)]
         self.noise = self.sensors.arrays()
         self.reaction = self.sensors.torque_signal == "reaction"
         self.static_load_sensor = bool(self.sensors.static_load_sensor)
-        self.PFZ = np.tile(self.est.p_fz, (nn, 1))
+        self.PFZ = np.tile(self.est.p_model, (nn, 1))
         self.static_load_N = np.full(nn, np.nan)
         self.integ = np.zeros((nn, 4))
         self.accel_state = np.zeros((nn, A.N_ACCEL_STATE))
@@ -328,18 +340,14 @@ class VehicleStack:
             self.static_load_N[i] = reading
             self.PFZ[i] = self.vehicle.replace(mass_sprung_kg=reading / G_MPS2).to_array()
         # estimator initialised with the true state (report), equal priors
-        e = self.est
-        e.reset(x0_truth=self.X[i])
-        self.XA[i] = e.xa
-        self.PM[i] = e.P
-        self.PROB[i] = e.prob
+        EC.start_from_truth(self.XA[i], self.X[i])
+        self.PM[i] = np.diag(self.est.p0)
+        self.PROB[i] = EC.equal_prior(self.J)
         self.HS[i] = 0.0
         self.UP[i] = self.U[i]
         self._measure(np.array([i]))
         self.OUT[i] = 0.0
-        self.OUT[i, EC.O_MU_HAT] = float(self.PROB[i] @ self.hyps)
-        self.OUT[i, EC.O_MU_STD] = float(np.sqrt(self.PROB[i] @ (self.hyps - self.OUT[i, EC.O_MU_HAT]) ** 2))
-        self.OUT[i, EC.O_MU_LO90], self.OUT[i, EC.O_MU_HI90] = EC.credible_set(self.PROB[i], self.hyps, 0.9)
+        EC.write_start_outputs(self.OUT[i], self.PROB[i], self.hyps)
         self.OUT[i, EC.O_S:EC.O_S + 4] = self.DG[i, D.D_S:D.D_S + 4]
         self.OUT[i, EC.O_FZ:EC.O_FZ + 4] = self.vehicle.static_wheel_loads_N
         return rng
@@ -417,7 +425,7 @@ class VehicleStack:
     def step_args(self) -> tuple:
         """:func:`~friction_env.stack.kernels.stack_step`'s arguments after idx (see :meth:`advance`)."""
         return (self.truth_b, self.cars_b, self.roads_b, self.sensors_b, self.noise, self.reaction,
-                self.filters_b, self.timing_b, self.est.model, self.ws)
+                self.filters_b, self.timing_b, self.est, self.ws)
 
     # ---------------------------------------------------------------- step
     def _measure(self, idx: np.ndarray) -> None:
