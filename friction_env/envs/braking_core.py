@@ -31,6 +31,7 @@ from ..physics import dynamics as D
 from ..physics.params import G_MPS2
 from ..stack import Feature, ObsLayout
 from ..stack import kernels as K
+from .task import reward_step_factor
 
 if TYPE_CHECKING:
     from ..stack import VehicleStack
@@ -201,7 +202,7 @@ class BrakingParams(NamedTuple):
     max_yaw_rate: float  #: [rad/s]
     stop_speed: float  #: [m/s]
     max_time: float  #: [s]
-    per_25ms: float  #: control_dt_s / 25 ms: the time scale of the lock and sideslip terms
+    per_25ms: float  #: control_dt_s / 25 ms (:func:`reward_step_factor`): the time scale of the lock and sideslip terms
     weights: np.ndarray  #: (N_TERMS,) the reward terms' weights, in REWARD_TERMS order
     oracle: bool  #: observations from the truth
     rw: float  #: wheel radius [m]
@@ -221,7 +222,7 @@ def braking_params(config: Any, stack: VehicleStack) -> BrakingParams:
     lay = estimated_layout(stack.J)
     return BrakingParams(
         lock_slip=float(c.lock_slip), max_sideslip=float(c.max_sideslip_rad), max_yaw_rate=float(c.max_yaw_rate_radps),
-        stop_speed=float(c.stop_speed_mps), max_time=float(c.max_time_s), per_25ms=float(c.control_dt_s / 0.025),
+        stop_speed=float(c.stop_speed_mps), max_time=float(c.max_time_s), per_25ms=reward_step_factor(c.control_dt_s),
         weights=np.array([float(getattr(c, t.key)) for t in REWARD_TERMS]), oracle=c.obs_mode == "oracle",
         rw=float(stack.vehicle.R_w_m), tau=float(stack.vehicle.brake_time_constant_s), cdrag=float(stack.cdrag),
         g=G_MPS2, hyps=stack.hyps, tables=stack.tables, off=ObsOffsets(*lay.offsets().tolist()), scale=lay.scales())

@@ -98,7 +98,7 @@ from ..stack.vehicle import MAX_DRIVE_TORQUE_NM
 from . import following_core as FC
 from . import following_params as FP
 from .shell import TaskEnv, TaskVectorEnv
-from .task import Task, TaskConfig
+from .task import Task, TaskConfig, reward_step_factor
 
 OBS_MODES = ("estimated", "oracle", "assumed", "prior")
 ACTION_MODES = ("accel", "torque")
@@ -462,7 +462,7 @@ def following_params(cfg: FollowingConfig, st: VehicleStack) -> FP.FollowingPara
                              dt=float(st.dt)),
         decision=FP.decision_params(st),
         reward=FP.RewardParams(w=RewardWeights(*(float(getattr(cfg, k)) for k in REWARD_WEIGHT_KEYS)),
-                               time_gap=float(cfg.time_gap_s), step_factor=st.dt / 0.025),
+                               time_gap=float(cfg.time_gap_s), step_factor=reward_step_factor(st.dt)),
         ends=FP.EndParams(max_sideslip=float(cfg.max_sideslip_rad), max_yaw_rate=float(cfg.max_yaw_rate_radps),
                           max_time=float(cfg.max_time_s), ttc_cost=float(cfg.ttc_cost_s)),
         lead=FP.LeadParams(efficiency=float(cfg.lead_efficiency), max_accel=float(cfg.lead_max_accel_mps2),

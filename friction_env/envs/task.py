@@ -19,6 +19,15 @@ from gymnasium import spaces
 from .._validate import ConfigError
 from ..stack import ObsLayout, StackConfig, VehicleStack
 
+#: the reference step of the per-step reward terms [s] (25 ms): a task scales them by
+#: :func:`reward_step_factor`, so a term means the same per second at any control period
+REWARD_DT_S = 0.025
+
+
+def reward_step_factor(control_dt_s: float) -> float:
+    """The per-step reward terms' factor: the control period over :data:`REWARD_DT_S`."""
+    return float(control_dt_s) / REWARD_DT_S
+
 
 class TaskConfig:
     """Mixin for a task's frozen config dataclass: key validation and the stack's config."""
