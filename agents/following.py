@@ -26,6 +26,7 @@ import numpy as np
 
 from friction_env._validate import ConfigError, check_range
 from friction_env.envs.following_core import required_decel_batch
+from friction_env.physics.params import G_MPS2
 
 from .base import Agent
 
@@ -160,8 +161,7 @@ class BrakeRatioLogic(FollowingAgent):
         a = _cruise(v, v_set, self.k_cruise, self.a_follow_max)
         state = np.full(n, CRUISE)
         # follow: a gap controller on the mu-aware desired gap
-        g = 9.80665
-        d_lead = np.maximum(self.lead_efficiency * g * c["mu_hi90"], 0.05)
+        d_lead = np.maximum(self.lead_efficiency * G_MPS2 * c["mu_hi90"], 0.05)
         extra = np.maximum(v * v / (2.0 * d_lo) - vl * vl / (2.0 * d_lead), 0.0)
         g_des = self.s0_m + self.time_gap_s * v + extra
         follow = valid & (gap < np.maximum(self.follow_headway_s * v, 0.0) + g_des)

@@ -27,11 +27,10 @@ import numpy as np
 
 from friction_env._validate import ConfigError, check_range
 from friction_env.envs.following_core import required_decel
+from friction_env.estimation.decision import MU_MAX, MU_MIN
 
 from .base import Agent
 from .following import BRAKE, EMERGENCY, BrakeRatioLogic
-
-G = 9.80665
 
 
 class HighwayAgent(Agent):
@@ -242,7 +241,7 @@ class FrictionIDM(HighwayAgent):
     system: str = "friction_idm"
 
     def __post_init__(self) -> None:
-        check_range("mu_ref", self.mu_ref, 0.05, 1.5)
+        check_range("mu_ref", self.mu_ref, MU_MIN, MU_MAX)  # the decision tables' range
         check_range("politeness", self.politeness, 0.0, 1.0)
         if not self.friction_aware:
             self.system = "idm_mobil"

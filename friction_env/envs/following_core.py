@@ -16,7 +16,7 @@ from numba.experimental import structref
 
 from .._jit import JIT_DISABLED, borrow, jit
 from ..estimation import core as EC
-from ..estimation.decision import interp_tables, stopping_distance_core
+from ..estimation.decision import MU_MAX, interp_tables, stopping_distance_core
 from ..estimation.ekf_core import E_VX
 from ..physics import dynamics as D
 from ..physics import sensor_core as SC
@@ -28,6 +28,8 @@ from . import following_params as P
 
 #: radar noise stream tag (beside the stack's measurement and static-load streams)
 STREAM_RADAR = 0x4AD4
+REF_FZ_N = 4000.0  #: the wheel load [N] at which :func:`max_decel` reads the tyre tables
+LEAD_ACCEL_PRIOR_VAR = 4.0  #: the radar filter's prior lead-acceleration variance at a (re)start: (2 m/s^2)^2
 
 # observation modes (codes used by the kernels)
 MODE_ESTIMATED, MODE_ORACLE, MODE_ASSUMED, MODE_PRIOR = 0, 1, 2, 3
@@ -186,26 +188,23 @@ def cell_quantile(prob, hyps, q):
 @jit
 def max_decel(eta_tab, ps_tab, mus, fzs, mu, g):
     """A(mu) = eta(mu) mu g [m/s^2], the slip-controlled straight-line deceleration (mu clipped to
-    the table's [0.05, 1.5]; below 0.05 linearly towards 0)."""
-    m = min(mu, 1.5)
+    the table's [MU_MIN, MU_MAX] = [0.05, 1.5]; below 0.05 linearly towards 0), at REF_FZ_N per wheel."""
+    m = min(mu, MU_MAX)
     if m <= 0.0:
         return 0.0
-    if m < mus[0]:
-        e, _f, _r = interp_tables(eta_tab, ps_tab, mus, fzs, mus[0], 4000.0, 4000.0)
-        return e * m * g
-    e, _f, _r = interp_tables(eta_tab, ps_tab, mus, fzs, m, 4000.0, 4000.0)
+    e, _f, _r = interp_tables(eta_tab, ps_tab, mus, fzs, max(m, mus[0]), REF_FZ_N, REF_FZ_N)
     return e * m * g
 
 
 @jit
 def mu_for_decel(eta_tab, ps_tab, mus, fzs, a, g):
     """The smallest mu whose A(mu) reaches deceleration a (bisection on the monotone A; 10 when
-    no mu up to 1.5 does)."""
+    no mu up to MU_MAX = 1.5 does)."""
     if a <= 0.0:
         return 0.0
-    if max_decel(eta_tab, ps_tab, mus, fzs, 1.5, g) < a:
+    if max_decel(eta_tab, ps_tab, mus, fzs, MU_MAX, g) < a:
         return 10.0
-    lo, hi = 0.0, 1.5
+    lo, hi = 0.0, MU_MAX
     for _ in range(40):
         mid = 0.5 * (lo + hi)
         if max_decel(eta_tab, ps_tab, mus, fzs, mid, g) < a:
@@ -276,9 +275,9 @@ def radar_measure(kx, kp, gap_t, rr_t, n1, n2, keep, rd):
         rr_m = 0.0
     if keep and valid:
         radar_kf(rr_m, kx, kp, rd.dt, srr * srr, rd.accel_var_step)
-    else:  # restart; (2 m/s^2)^2: the lead's acceleration is not known at first sight
+    else:  # restart: the lead's acceleration is not known at first sight
         kx[0], kx[1] = rr_m, 0.0
-        kp[0, 0], kp[0, 1], kp[1, 0], kp[1, 1] = srr * srr, 0.0, 0.0, 4.0
+        kp[0, 0], kp[0, 1], kp[1, 0], kp[1, 1] = srr * srr, 0.0, 0.0, LEAD_ACCEL_PRIOR_VAR
     return gap_m, rr_m, valid
 
 

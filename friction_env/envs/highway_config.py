@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import ConfigError, check_finite, check_int, check_range
+from .._validate import ConfigError, check_finite, check_int, check_mu, check_range
 from ..physics.road import ConstantRoad, DistancePatchRoad, LaneRoad, as_road
 from ..physics.surfaces import SURFACES
 from ..stack import StackConfig
@@ -54,7 +54,7 @@ class HighwayFrictionConfig:
         if not isinstance(self.obs_mode, str) or self.obs_mode not in OBS_MODES:
             raise ConfigError(f"obs_mode = {self.obs_mode!r}; allowed: {list(OBS_MODES)}")
         self.stack_config()  # validates vehicle, tire and control_dt_s
-        check_range("assumed_mu", self.assumed_mu, 0.0, 1.5, lo_open=True)
+        check_mu("assumed_mu", self.assumed_mu)
         check_range("traffic_efficiency", self.traffic_efficiency, 0.0, 1.0, lo_open=True)
         check_range("max_sideslip_rad", self.max_sideslip_rad, 0.0, 1.5, lo_open=True, unit="rad")
         check_range("max_yaw_rate_radps", self.max_yaw_rate_radps, 0.0, 10.0, lo_open=True, unit="rad/s")

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._jit import jit
-from .._validate import ConfigError, check_positive, check_range
+from .._validate import MU_MAX, ConfigError, check_mu, check_positive, check_range
 from ..physics.params import AIR_DENSITY_KGPM3, G_MPS2, VehicleParams, get_vehicle
 from ..physics.tires import TireParams, get_tire, peak_slip, peak_slip_core, tire_force
 
@@ -34,7 +34,7 @@ class Banded:
 
 
 def _mu(mu: float) -> float:
-    return check_range("mu", mu, 0.0, 1.5, lo_open=True)
+    return check_mu("mu", mu)
 
 
 @jit
@@ -50,8 +50,9 @@ def peak_force_ratio_core(kind, tp, mu, fz, v):
     return tot / (mu * zs)
 
 
-#: the friction range of the decision tables: every mu entering them is clamped to it (:func:`clamp_mu`)
-MU_MIN, MU_MAX = 0.05, 1.5
+#: the friction range of the decision tables: every mu entering them is clamped to it (:func:`clamp_mu`);
+#: it reaches the largest road friction (friction_env._validate.MU_MAX)
+MU_MIN = 0.05
 MU_TABLE = np.round(np.arange(MU_MIN, MU_MAX + 1e-4, 0.01), 10)
 FZ_TABLE = np.arange(500.0, 10000.1, 500.0)
 
@@ -145,7 +146,7 @@ def _band_mus(mu: float, mu_std: float | None, band: str, step: float) -> tuple[
         w = check_range("mu_std", mu_std, 0.0, 1.0)
     else:
         raise ConfigError(f"band = {band!r}; allowed: 'hypothesis', 'posterior'")
-    return max(mu - w, 0.01), min(mu + w, 1.5)
+    return max(mu - w, 0.01), min(mu + w, MU_MAX)
 
 
 def stopping_distance(v0_mps: float, mu: float, mu_std: float | None = None, *, band: str = "hypothesis",
