@@ -28,8 +28,6 @@ from . import following_params as P
 
 #: radar noise stream tag (beside the stack's measurement and static-load streams)
 STREAM_RADAR = 0x4AD4
-REF_FZ_N = 4000.0  #: the wheel load [N] at which :func:`max_decel` reads the tyre tables
-LEAD_ACCEL_PRIOR_VAR = 4.0  #: the radar filter's prior lead-acceleration variance at a (re)start: (2 m/s^2)^2
 
 # observation modes (codes used by the kernels)
 MODE_ESTIMATED, MODE_ORACLE, MODE_ASSUMED, MODE_PRIOR = 0, 1, 2, 3
@@ -188,11 +186,14 @@ def cell_quantile(prob, hyps, q):
 @jit
 def max_decel(eta_tab, ps_tab, mus, fzs, mu, g):
     """A(mu) = eta(mu) mu g [m/s^2], the slip-controlled straight-line deceleration (mu clipped to
-    the table's [MU_MIN, MU_MAX] = [0.05, 1.5]; below 0.05 linearly towards 0), at REF_FZ_N per wheel."""
+    the table's [MU_MIN, MU_MAX] = [0.05, 1.5]; below 0.05 linearly towards 0), at P.REF_FZ_N per wheel."""
     m = min(mu, MU_MAX)
     if m <= 0.0:
         return 0.0
-    e, _f, _r = interp_tables(eta_tab, ps_tab, mus, fzs, max(m, mus[0]), REF_FZ_N, REF_FZ_N)
+    if m < mus[0]:
+        e, _f, _r = interp_tables(eta_tab, ps_tab, mus, fzs, mus[0], P.REF_FZ_N, P.REF_FZ_N)
+        return e * m * g
+    e, _f, _r = interp_tables(eta_tab, ps_tab, mus, fzs, m, P.REF_FZ_N, P.REF_FZ_N)
     return e * m * g
 
 
@@ -277,7 +278,7 @@ def radar_measure(kx, kp, gap_t, rr_t, n1, n2, keep, rd):
         radar_kf(rr_m, kx, kp, rd.dt, srr * srr, rd.accel_var_step)
     else:  # restart: the lead's acceleration is not known at first sight
         kx[0], kx[1] = rr_m, 0.0
-        kp[0, 0], kp[0, 1], kp[1, 0], kp[1, 1] = srr * srr, 0.0, 0.0, LEAD_ACCEL_PRIOR_VAR
+        kp[0, 0], kp[0, 1], kp[1, 0], kp[1, 1] = srr * srr, 0.0, 0.0, P.LEAD_ACCEL_PRIOR_VAR
     return gap_m, rr_m, valid
 
 

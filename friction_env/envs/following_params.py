@@ -186,6 +186,12 @@ class Tables(NamedTuple):
     fzs: np.ndarray  #: the table's load grid [N]
 
 
+#: the wheel load [N] at which :func:`~friction_env.envs.following_core.max_decel` reads the tyre tables
+REF_FZ_N = 4000.0
+#: the radar Kalman filter's prior variance of the lead's acceleration at a (re)start: (2 m/s^2)^2
+LEAD_ACCEL_PRIOR_VAR = 4.0
+
+
 class DecisionParams(NamedTuple):
     """What the decision features read beside the observation."""
 
