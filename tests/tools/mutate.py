@@ -23,6 +23,8 @@ Results go to ``OUT/results.jsonl`` (one line per mutant, written as it finishes
 run resumes where it stopped; a killed mutant is not run again, a survivor or a timeout is, so
 that a new test gets its chance). A mutant's id names the module, the function, the site and the
 operator, and a hash of the function's source: editing a function re-runs its mutants.
+A module's optional ``warm = "tests/x/helper.py:fn"`` is called once before the mutants fork (a
+fixture that is slow without the JIT, built once and inherited; the helper caches it at module level).
 ``--max-per-function N --seed S`` samples N mutants per function (a fixed seed; the report says
 so). Equivalent mutants are listed, with their reason, in the scope file's ``[equivalent]`` table.
 """
@@ -313,6 +315,12 @@ def run(out: pathlib.Path, workers: int, max_per_function: int | None, seed: int
         if not todo:
             continue
         importlib.import_module(entry["name"])
+        if entry.get("warm"):  # "path/to/helper.py:fn": built once here, inherited by every mutant's fork
+            w_path, w_fn = entry["warm"].split(":")
+            w_file = ROOT / w_path
+            if str(w_file.parent) not in sys.path:
+                sys.path.insert(0, str(w_file.parent))  # as pytest's rootdir-relative import finds it
+            getattr(importlib.import_module(w_file.stem), w_fn)()
         t0 = time.perf_counter()
         pid = _fork(lambda tests=tests: _pytest(tests))
         rc = os.waitpid(pid, 0)[1]
