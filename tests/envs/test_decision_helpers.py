@@ -39,6 +39,12 @@ def test_required_decel_cases():
     assert _req(50.0, 20.0, 10.0, 2.0) == pytest.approx(400.0 / 150.0)
     # opening but the lead brakes: the stopping form
     assert _req(50.0, 10.0, 12.0, 4.0) == pytest.approx(100.0 / (2 * (50 + 18.0)))
+    # just above the steady-lead threshold: the braking-lead form, bl + w^2 / (2 gap)
+    assert _req(50.0, 20.0, 10.0, 1.2e-9) == pytest.approx(1.0 + 1.2e-9, rel=1e-14) != 1.0
+    assert _req(50.0, 10.5, 10.0, 0.0) == pytest.approx(0.0025)  # closing by 0.5 m/s
+    assert _req(50.0, 10.0, 10.0, 2.0) == pytest.approx(100.0 / 150.0)  # equal speeds, braking lead
+    # between the forms: 2 gap / w = 10 s <= vl / bl = 12.5 s: bl + w^2 / (2 gap)
+    assert _req(50.0, 20.0, 10.0, 0.8) == pytest.approx(1.8)
     # capped at 100 m/s^2 when the lead brakes; a steady lead's form is not capped (as the code stands:
     # see docs/testing.md, "findings")
     assert _req(0.01, 30.0, 0.0, 0.0) == pytest.approx(45000.0) and _req(0.01, 30.0, 0.0, 5.0) == 100.0
@@ -107,3 +113,14 @@ def test_cell_cdf_and_quantile():
     assert FC.cell_cdf(pr, h, 0.1) == pytest.approx(0.5) and FC.cell_quantile(pr, h, 0.5) == pytest.approx(0.1)
     assert FC.cell_quantile(np.array([0.0, 0.0, 1.0]), h, 1.0) == pytest.approx(0.45)
     assert FC.cell_cdf(np.array([0.0, 0.0, 1.0]), h, 0.4) == pytest.approx(0.5)
+
+
+def test_max_decel_is_eta_mu_g_with_eta_interpolated_in_its_table(task):
+    eta, ps, mus, fzs = _tables(task.p)
+    g = task.p.decision.g
+    assert eta[0] != eta[1]
+    for i, w in ((0, 0.5), (0, 0.25), (1, 0.75), (len(mus) - 2, 0.5)):
+        m = float(mus[i] + w * (mus[i + 1] - mus[i]))
+        e = eta[i] + w * (eta[i + 1] - eta[i])
+        assert FC.max_decel(eta, ps, mus, fzs, m, g) == pytest.approx(e * m * g, rel=1e-12)
+    assert FC.max_decel(eta, ps, mus, fzs, float(mus[0]), g) == pytest.approx(eta[0] * mus[0] * g, rel=1e-12)

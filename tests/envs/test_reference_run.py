@@ -7,33 +7,34 @@ import pytest
 
 from friction_env.envs import following_core as FC
 from friction_env.envs.following_params import LeadParams, ReferenceCase
-from friction_env.physics.road import AXIS_DISTANCE
+from friction_env.physics.road import AXIS_DISTANCE, AXIS_TIME
 from friction_env.stack.kernels import Roads
 
 LP = LeadParams(efficiency=0.9, max_accel=2.5, g=9.80665, dt=0.025)  # Following-v0's defaults
 
 
 # ---------------------------------------------------------------------------- the feasibility reference
-def _road(mu_near, mu_far, x_patch):
+def _road(mu_near, mu_far, x_patch, axis=AXIS_DISTANCE):
     n = 31
     rb = np.full((1, n), np.inf)
     rb[0, 0] = x_patch
     rl = np.full((1, n + 1), mu_far)
     rl[0, 0] = mu_near
-    return Roads(np.array([AXIS_DISTANCE], dtype=np.int64), rb, rl, rl.copy(), np.zeros(1))
+    return Roads(np.array([axis], dtype=np.int64), rb, rl, rl.copy(), np.zeros(1))
 
 
-def _reference(case, mu_near, mu_far, x_patch, lp):
+def _reference(case, mu_near, mu_far, x_patch, lp, timed=False):
     """reference_run written out: the same lead model (constant-acceleration tracking of its speed
     table, capped at eff mu(x_lead) g), the point-mass ego holding v0 for the delay, then tracking the
     delayed lead speed, never accelerating, braking at most eff mu(x_cg) g."""
-    mu_at = lambda x: mu_near if x < x_patch else mu_far  # noqa: E731
+    mu_x = lambda x: mu_near if x < x_patch else mu_far  # noqa: E731
     dt, n_d = lp.dt, int(round(case.delay_s / lp.dt))
     lx, lv, lk = case.lead_x0, case.lead_v0, 0
     x, v = case.ego_front0, case.v0
     hist = [lv]
     min_gap, t_min, min_mu = lx - x, 0.0, 1e9
     for k in range(case.n_steps):
+        mu_at = (lambda x, k=k: mu_x(k * dt)) if timed else mu_x  # noqa: E731
         target = case.v0 if k < n_d else hist[k - n_d]
         mu = mu_at(x - case.front_off)
         min_mu = min(min_mu, mu)
@@ -60,23 +61,25 @@ def _reference(case, mu_near, mu_far, x_patch, lp):
     return min_gap, t_min, False, min_mu
 
 
-@pytest.mark.parametrize("v0, lead_v0, brake_at, gap0, delay, mu_near, mu_far, x_patch, eff", [
-    (20.0, 20.0, 0.5, 30.0, 0.3, 0.9, 0.9, 1e9, 0.9),  # both brake to rest on one road: feasible
-    (20.0, 20.0, 0.5, 8.0, 0.5, 0.9, 0.2, 120.0, 0.9),  # the ego reaches a slippery patch: touches
-    (25.0, 10.0, 1.0, 60.0, 0.2, 0.5, 0.5, 1e9, 0.8),  # a slower lead that stops
-    (15.0, 15.0, 2.0, 3.0, 1.0, 0.8, 0.8, 1e9, 0.7),  # a long delay at a short gap
-    (10.0, 12.0, 0.2, 20.0, 0.0, 0.3, 1.0, 40.0, 1.0),  # no delay, the lead on better road first
+@pytest.mark.parametrize("v0, lead_v0, brake_at, gap0, delay, mu_near, mu_far, x_patch, eff, decel, timed", [
+    (20.0, 20.0, 0.5, 30.0, 0.3, 0.9, 0.9, 1e9, 0.9, 8.0, False),  # both brake to rest on one road: feasible
+    (20.0, 20.0, 0.5, 8.0, 0.5, 0.9, 0.2, 120.0, 0.9, 8.0, False),  # the ego reaches a slippery patch: touches
+    (25.0, 10.0, 1.0, 60.0, 0.2, 0.5, 0.5, 1e9, 0.8, 8.0, False),  # a slower lead that stops
+    (15.0, 15.0, 2.0, 3.0, 1.0, 0.8, 0.8, 1e9, 0.7, 8.0, False),  # a long delay at a short gap
+    (10.0, 12.0, 0.2, 20.0, 0.0, 0.3, 1.0, 40.0, 1.0, 8.0, False),  # no delay, the lead on better road first
+    (20.0, 20.0, 0.5, 10.0, 0.3, 0.9, 0.9, 1e9, 0.9, 2.0, False),  # a gentle lead: the ego tracks its speed
+    (20.0, 20.0, 0.5, 12.0, 0.3, 0.9, 0.15, 1.5, 0.9, 8.0, True),  # the road turns to ice at t = 1.5 s
 ])
 def test_reference_run_against_its_definition(v0, lead_v0, brake_at, gap0, delay, mu_near, mu_far, x_patch,
-                                              eff):
+                                              eff, decel, timed):
     lp = LP
     n = 200
     tt = np.arange(n + 2) * lp.dt
-    ref = np.where(tt < brake_at, lead_v0, np.maximum(lead_v0 - 8.0 * (tt - brake_at), 0.0))
+    ref = np.where(tt < brake_at, lead_v0, np.maximum(lead_v0 - decel * (tt - brake_at), 0.0))
     case = ReferenceCase(lead_x0=100.0 + gap0, lead_v0=lead_v0, lead_ref=np.ascontiguousarray(ref), ego_front0=100.0,
                          v0=v0, n_steps=n, efficiency=eff, delay_s=delay, front_off=2.15)
-    got = FC.reference_run(case, _road(mu_near, mu_far, x_patch), lp)
-    exp = _reference(case, mu_near, mu_far, x_patch, lp)
+    got = FC.reference_run(case, _road(mu_near, mu_far, x_patch, AXIS_TIME if timed else AXIS_DISTANCE), lp)
+    exp = _reference(case, mu_near, mu_far, x_patch, lp, timed)
     assert bool(got[2]) == exp[2]
     assert got[0] == pytest.approx(exp[0], rel=1e-9, abs=1e-9)
     assert got[1] == pytest.approx(exp[1], rel=1e-12) and got[3] == exp[3]
@@ -108,3 +111,13 @@ def test_reference_run_hand_computed():
                          n_steps=n, efficiency=0.8, delay_s=0.5, front_off=2.0)
     gap, t_min, hit, _ = FC.reference_run(case, _road(0.5, 0.5, 1e9), lp)
     assert gap == pytest.approx(40.0) and t_min == 0.0 and not hit
+
+
+def test_reference_run_stops_at_contact_exactly():
+    # binary-exact steps (dt 1/8 s, 8 m/s: 1 m per step, no braking within the 1 s delay): the gap is
+    # exactly 0 after three steps, and that is contact
+    lp = LP._replace(dt=0.125)
+    case = ReferenceCase(lead_x0=3.0, lead_v0=0.0, lead_ref=np.zeros(12), ego_front0=0.0, v0=8.0, n_steps=10,
+                         efficiency=0.8, delay_s=1.0, front_off=2.0)
+    gap, t_min, hit, _ = FC.reference_run(case, _road(0.5, 0.5, 1e9), lp)
+    assert (gap, t_min, bool(hit)) == (0.0, 0.375, True)

@@ -26,7 +26,7 @@ def task():
 
 
 def _post(task, advanced=True, x=None, vx=20.0, vy=0.0, psi=0.0, r=0.0, gap=None, lx=None, lv=10.0, ax=0.0,
-          ax_prev=0.0, t=1.0, v_set=20.0, mu=(0.8, 0.8, 0.8, 0.8), p=None):
+          ax_prev=0.0, t=1.0, v_set=20.0, mu=(0.8, 0.8, 0.8, 0.8), p=None, valid_prev=0.0):
     """Write a truth state for car 0, run the post step, return its info row by key."""
     p = task.p if p is None else p
     x = -p.front_off if x is None else x  # the front bumper at 0: the gap exactly as given
@@ -44,6 +44,9 @@ def _post(task, advanced=True, x=None, vx=20.0, vy=0.0, psi=0.0, r=0.0, gap=None
     ego.t[0] = t
     s.v_set[0] = v_set
     s.info[0, :] = 0.0
+    s.info[0, FC.I_VALID] = valid_prev  # the previous step's radar target
+    s.kf_x[0, :] = (-3.0, 2.5)
+    s.kf_p[0, :, :] = ((0.5, 0.0), (0.0, 0.5))
     ego.OUT[0, EC.O_MU_HAT], ego.OUT[0, EC.O_MU_STD], ego.OUT[0, EC.O_MU_LO90] = 0.61, 0.07, 0.52
     ego.OUT[0, EC.O_MU_HI90], ego.OUT[0, EC.O_MISMATCH], ego.OUT[0, EC.O_FIT] = 0.73, 1.0, 0.44
     ego.HS[0, EC.H_DIVERGED] = 1.0
@@ -159,6 +162,22 @@ def test_contact_impact_and_termination_hand_computed(task):
     T = task.p.ends.max_time
     assert _check(task, gap=50.0, t=T)[2] and not _check(task, gap=50.0, t=T - 0.01)[2]
     assert not _check(task, gap=-1.0, t=T)[2]
+
+
+def test_headway_term_edges(task):
+    # the headway term needs 0 < gap <= max range and v > 1 m/s
+    rmax = task.p.radar.max_range
+    assert _check(task, gap=0.5, vx=5.0, lv=5.0)[0]["reward_headway"] < 0.0
+    assert _check(task, gap=1.0, vx=1.25, lv=1.25)[0]["reward_headway"] < 0.0
+    assert _check(task, gap=1.0, vx=1.0, lv=1.0)[0]["reward_headway"] == 0.0
+    assert _check(task, gap=rmax, vx=200.0, lv=200.0)[0]["reward_headway"] < 0.0
+
+
+def test_radar_filter_keeps_its_track_only_on_an_advanced_step_with_a_target(task):
+    kept = lambda **kw: (_post(task, gap=30.0, **kw), task.s.kf_x[0, 1] != 0.0)[1]  # noqa: E731
+    assert kept(advanced=True, valid_prev=1.0) and kept(advanced=True, valid_prev=0.5)
+    assert not kept(advanced=True, valid_prev=0.0) and not kept(advanced=False, valid_prev=1.0)
+    assert task.s.kf_p[0, 1, 1] == 4.0  # restarted: the lead's acceleration unknown
 
 
 def test_reset_step_has_no_reward_and_no_jerk(task):
