@@ -102,3 +102,18 @@ def test_the_scope_names_real_functions_with_tests():
         assert ts, f"{entry['name']}: no function matches {entry['functions']}"
         for test in entry["tests"]:
             assert (root / test.split("::")[0]).is_file(), test
+        for t in ts:  # at least 5 mutants each; fewer only where the scope names the function in few_sites
+            n = len(mutate.mutants(t))
+            assert n >= (1 if t.qualname in entry.get("few_sites", []) else 5), \
+                f"{t.module}:{t.qualname}: {n} mutation sites"
+        if "warm" in entry:
+            assert (root / entry["warm"].split(":")[0]).is_file(), entry["warm"]
+
+
+def test_every_listed_equivalent_is_a_current_mutant():
+    """An [equivalent] entry names a mutant of the code as it is (an edit changes the function's digest:
+    its equivalents must be reviewed again)."""
+    scope = mutate.load_scope()
+    ids = {m.id for entry in scope["module"] for t in mutate.targets(entry) for m in mutate.mutants(t)}
+    stale = sorted(set(scope.get("equivalent", {})) - ids)
+    assert not stale, f"[equivalent] entries that name no current mutant: {stale}"

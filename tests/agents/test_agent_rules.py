@@ -147,6 +147,18 @@ def test_brake_ratio_logic_thresholds_exactly():
     assert ag.state[0] == EMERGENCY
 
 
+def test_brake_ratio_logic_floors():
+    ag = _bind(BrakeRatioLogic())
+    # A_lead floored at 0.05 (mu_hi90 0): at v 3, vl 0.3, A_lo 6 the margin v^2 / (2 A_lo) - vl^2 / (2 A_lead)
+    # is 0.75 - 0.9 < 0: g_des = 2 + 5.4; a_f = 0.25 (15 - 7.4) + 0.7 (-2.7) = 0.01; the cruise term 0 wins
+    o = dict(gap=15.0, range_rate=-2.7, ego_speed=3.0, max_decel_lo=6.0, mu_hi90=0.0)
+    assert ag.accel(_obs(**o), np.array([3.0]))[0] == pytest.approx(0.0, abs=1e-12) and ag.state[0] == FOLLOW
+    # A(mu_hat) floored at 0.05: a_req 2^2 / (2 40) = 0.05 over 0.05 = 1 >= 0.8: emergency
+    ag.reset()
+    ag.accel(_obs(gap=42.0, range_rate=-2.0, ego_speed=10.0, max_decel_lo=6.0, max_decel=0.0), np.array([10.0]))
+    assert ag.state[0] == EMERGENCY
+
+
 def test_brake_ratio_logic_latches_emergency_until_the_closing_speed_is_gone():
     ag = _bind(BrakeRatioLogic())
     close = dict(gap=140.0, range_rate=-0.5, ego_speed=10.0)

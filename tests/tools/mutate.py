@@ -410,6 +410,10 @@ def report(out: pathlib.Path, page: pathlib.Path | None) -> int:
     surv = [r for r in rows if r["outcome"] == "survived" and r["id"] not in equivalent]
     lines += ["", f"Survivors ({len(surv)}):", ""]
     lines += [f"- `{r['module']}:{r['function']}` line {r['line']}: `{r['op']}` (`{r['id']}`)" for r in surv]
+    eq = [r for r in rows if r["id"] in equivalent]
+    if eq:
+        lines += ["", f"Equivalent mutants ({len(eq)}; `[equivalent]` in the scope file):", ""]
+        lines += [f"- `{r['function']}` line {r['line']} `{r['op']}`: {equivalent[r['id']]}" for r in eq]
     if missing:
         lines += ["", "Functions in scope without results (not run yet, or no mutation site):", ""]
         lines += [f"- `{m}`" for m in missing]
