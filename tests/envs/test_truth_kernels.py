@@ -51,7 +51,8 @@ def _post(task, advanced=True, x=None, vx=20.0, vy=0.0, psi=0.0, r=0.0, gap=None
     ego.OUT[0, EC.O_MU_HI90], ego.OUT[0, EC.O_MISMATCH], ego.OUT[0, EC.O_FIT] = 0.73, 1.0, 0.44
     ego.HS[0, EC.H_DIVERGED] = 1.0
     FC.post_and_scale(IDX, advanced, p, s, ego)
-    return {k.name: float(s.info[0, info_col(k.name)]) for k in INFO_KEYS}, bool(s.terminated[0]), bool(s.truncated[0]), float(s.reward[0])
+    info = {k.name: float(s.info[0, info_col(k.name)]) for k in INFO_KEYS}
+    return info, bool(s.terminated[0]), bool(s.truncated[0]), float(s.reward[0])
 
 
 def _truth(p, tables, advanced, x, vx, vy, psi, r, lx, lv, ax, ax_prev, t, v_set, mu):
@@ -171,6 +172,32 @@ def test_headway_term_edges(task):
     assert _check(task, gap=1.0, vx=1.25, lv=1.25)[0]["reward_headway"] < 0.0
     assert _check(task, gap=1.0, vx=1.0, lv=1.0)[0]["reward_headway"] == 0.0
     assert _check(task, gap=rmax, vx=200.0, lv=200.0)[0]["reward_headway"] < 0.0
+
+
+def test_thresholds_and_floors_exactly(task):
+    T = task.p.ends.max_time
+    assert _check(task, gap=30.0, vx=1.25e-6, lv=0.0)[0]["ttc_s"] == pytest.approx(2.4e7)  # closing > 1e-6
+    # sideslip: |beta| > 0.35 rad (atan2 gives 0.35 exactly here: not unstable); the speed floored at 1 m/s
+    assert _check(task, gap=50.0, vx=1.0, vy=math.tan(0.35))[0]["unstable"] == 0.0
+    assert _check(task, gap=50.0, vx=1.0, vy=math.tan(0.36))[0]["unstable"] == 1.0
+    # a small jerk (4 m/s^3) is not clipped: -w_jerk (4 / 10)^2
+    info = _check(task, gap=50.0, ax=-0.1, ax_prev=0.0)[0]
+    assert info["reward_jerk"] == pytest.approx(-task.p.reward.w.w_jerk * (0.1 / task.p.radar.dt / 10.0) ** 2)
+    # the speed term's set speed floored at 1 m/s
+    assert _check(task, gap=50.0, vx=2.0, v_set=1.0)[0]["reward_speed"] == 0.0
+    # truncation from max_time - 1e-9 on, exactly
+    assert _check(task, gap=50.0, t=T - 1e-9)[2] and not _check(task, gap=50.0, t=T - 1.2e-9)[2]
+    # the true brake ratio: A floored at 1e-3 (no friction), the gap at 0.1; at contact 100
+    info = _check(task, gap=100.0, vx=1.0, lv=0.99, mu=(0.0, 0.0, 0.0, 0.0))[0]
+    assert info["brake_ratio_true"] == pytest.approx((1.0 - 0.99 ** 2) / (2 * 100.0 * 1e-3))
+    assert _check(task, x=0.0, lx=task.p.front_off, vx=5.0, lv=5.0)[0]["brake_ratio_true"] == 100.0
+    # the headway term with other time gaps (0.5 s; 0: no term)
+    for tg in (0.5, 0.0):
+        p = task.p._replace(reward=task.p.reward._replace(time_gap=tg))
+        _check(task, p=p, gap=5.0, vx=20.0, lv=20.0)
+    # the radar target's validity in the info: within (0, max range]
+    assert _post(task, gap=30.0)[0]["target_valid"] == 1.0
+    assert _post(task, gap=task.p.radar.max_range + 1.0)[0]["target_valid"] == 0.0
 
 
 def test_radar_filter_keeps_its_track_only_on_an_advanced_step_with_a_target(task):
