@@ -100,8 +100,10 @@ def _run(cmd: list[str], cwd: pathlib.Path) -> None:
 def record(rev: str | None, out: pathlib.Path, parts: list[str], goldens: list[str], workers: int) -> None:
     out = out.resolve()
     out.mkdir(parents=True, exist_ok=True)
+    # the commit as exported (resolved first: HEAD may move while the recording runs)
+    head = subprocess.run(["git", "rev-parse", rev or "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
     with tempfile.TemporaryDirectory(prefix="fe-records-") as tmp:
-        src = export(rev, pathlib.Path(tmp) / "src")
+        src = export(head if rev else None, pathlib.Path(tmp) / "src")
         _run([sys.executable, "-c", "import friction_env, sys; assert friction_env.__file__.startswith(sys.argv[1]),"
               " friction_env.__file__", str(src)], src)
         if parts:
@@ -111,7 +113,6 @@ def record(rev: str | None, out: pathlib.Path, parts: list[str], goldens: list[s
         for g in goldens:
             _run([sys.executable, str(ROOT / "tests" / "tools" / f"make_{g}_golden.py"),
                   str(out / "goldens" / f"{g}.npz")], src)
-    head = subprocess.run(["git", "rev-parse", rev or "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
     (out / "recorded.json").write_text(json.dumps({"rev": rev or "working tree", "commit": head, "parts": parts,
                                                    "goldens": goldens}, indent=1) + "\n")
 
