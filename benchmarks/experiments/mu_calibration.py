@@ -38,6 +38,7 @@ from benchmarks.harness._common import machine, plots_dir, pyplot, write_json
 from benchmarks.harness.config import (
     RunnerConfig,
     check_bool,
+    check_choice,
     check_int,
     check_path,
     from_args,
@@ -66,17 +67,21 @@ ESTIMATOR_LABELS = {"before": "report: eqs. 4-7, 13 hypotheses 0.25-0.85"}
 @dataclass(frozen=True)
 class Config(RunnerConfig):
     """``runs`` random runs (None: FULL_RUNS when ``full``, the default, else QUICK_RUNS) drawn from
-    ``seed``; ``json`` / ``plots``: the result file and the figures' folder (None: not written)."""
+    ``seed``; ``start``: how every estimator starts (:data:`STARTS`: "truth", the benchmark's default,
+    or "measurement", as the offline CLI starts); ``json`` / ``plots``: the result file and the
+    figures' folder (None: not written)."""
 
     runs: int | None = option(None, "--runs")
     full: bool = option(True, "--quick", "store_false")
     seed: int = option(0, "--seed")
+    start: str = option("truth", "--start")
     json: str | None = option(None, "--json")
     plots: str | None = option(None, "--plots")
 
     def __post_init__(self) -> None:
         super().__post_init__()
         check_int(self, "runs", 1, optional=True, todo="omit it for the grid's runs")
+        check_choice(self, "start", STARTS)
         check_bool(self, "full")
         check_int(self, "seed", 0)
         check_path(self, "json", "plots")
@@ -260,13 +265,14 @@ SCORE_FIELDS = ("n_samples", "covered", "confidently_wrong", "dangerously_high",
 _JSON_FIELDS = ("width_past_peak", "abs_err_past_peak", "final_interval")
 
 
-def run_task(k: int, seed: int) -> list[dict[str, Any]]:
-    """The runner's task: run k simulated once and scored by every estimator column (one row each)."""
+def run_task(k: int, seed: int, start: str = "truth") -> list[dict[str, Any]]:
+    """The runner's task: run k simulated once and scored by every estimator column (one row each),
+    each estimator started as ``start`` says (:func:`estimate_run`)."""
     run_ = draw_run(k, seed)
     df, log = simulate_run(run_)
     rows = []
     for name in ESTIMATORS:
-        rec = score_run(run_, df, log, estimator_kw(name))
+        rec = score_run(run_, df, log, estimator_kw(name), start=start)
         row: dict[str, Any] = {"estimator": name}
         for f in SCORE_FIELDS:
             row[f] = (None if rec[f] is None else json.dumps(rec[f])) if f in _JSON_FIELDS else rec[f]
@@ -290,7 +296,8 @@ def run_experiment(cfg: Config) -> dict[str, Any]:
     seed = int(cfg.seed or 0)
     nr = n_runs(cfg)
     runs = [draw_run(k, seed) for k in range(nr)]
-    tasks = [Job("benchmarks.experiments.mu_calibration:run_task", {"k": k, "seed": seed}, (("run", k),))
+    extra = {} if cfg.start == "truth" else {"start": cfg.start}  # the default jobs (and their ids) as before
+    tasks = [Job("benchmarks.experiments.mu_calibration:run_task", {"k": k, "seed": seed, **extra}, (("run", k),))
              for k in range(nr)]
     df = run_tasks(tasks, **cfg.runner_options())
     records: dict[str, list[dict[str, Any]]] = {k: [] for k in ESTIMATORS}
@@ -302,7 +309,7 @@ def run_experiment(cfg: Config) -> dict[str, Any]:
         records[row["estimator"]].append(rec)
     res: dict[str, Any] = {"machine": machine(), "n_runs": nr, "seed": seed, "vehicle": VEHICLE,
                            "estimators": {k: ESTIMATOR_LABELS.get(k, estimator_kw(k)) for k in ESTIMATORS},
-                           "goals": {k: f"{a} {b}" for k, (a, b) in GOALS.items()}}
+                           "goals": {k: f"{a} {b}" for k, (a, b) in GOALS.items()}, **extra}
     for name in ESTIMATORS:
         s = summarise(records[name])
         res[name] = s
@@ -368,6 +375,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="the quick grid (QUICK_RUNS: the report's default) instead of the full one (the CLI's default)")
     add_runner_options(p)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--start", choices=STARTS, default="truth",
+                   help="how every estimator starts: from the true state (the benchmark) or from the first "
+                        "measurement (as python -m friction_env.estimate starts)")
     p.add_argument("--json", help="write results to this JSON file")
     p.add_argument("--plots", help="write figures to this folder")
     p.set_defaults(func=run)

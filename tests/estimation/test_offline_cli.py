@@ -132,6 +132,27 @@ def test_cli_reproduces_the_calibration_estimator(k, tmp_path, capsys):
     assert not np.array_equal(truth_start.vx_hat_mps.to_numpy(), ref.vx_hat_mps.to_numpy())
 
 
+def test_the_calibration_benchmark_scores_the_cli_start():
+    """``mu_calibration --start measurement`` scores every estimator as the CLI starts it (the
+    records :func:`score_run` gives for that start); the default jobs are unchanged (no ``start``
+    key, the same ids) and a bad start is one line naming the option."""
+    from benchmarks import mu_calibration as M
+    from friction_env import ConfigError
+
+    res = M.run_experiment(M.Config(runs=2, full=False, start="measurement"))
+    assert res["start"] == "measurement"
+    for k in range(2):
+        run = M.draw_run(k, 0)
+        df, log = M.simulate_run(run)
+        want = M.score_run(run, df, log, M.estimator_kw("after"), start="measurement")
+        got = res["records"]["after"][k]
+        assert {f: got[f] for f in ("n_samples", "covered", "confidently_wrong")} == \
+            {f: want[f] for f in ("n_samples", "covered", "confidently_wrong")}
+    assert "start" not in M.run_experiment(M.Config(runs=1, full=False))
+    with pytest.raises(ConfigError, match=r"--start.*'truth', 'measurement'"):
+        M.Config(start="cli")
+
+
 # ------------------------------------------------------------------------------------ bad input
 
 
