@@ -91,9 +91,11 @@ if JIT_DISABLED:
     borrow = _same  # type: ignore[assignment]  # noqa: F811
 
 
-def entry_point(kernel, args):
-    """The compiled entry of ``kernel`` for ``args``' types (a fast path that skips the dispatcher's
-    type check on every call; compile it first), or the kernel itself without the JIT."""
+def compiled_call(kernel, *args):
+    """Run ``kernel(*args)`` (compiling it) and return its compiled entry for these argument types: a
+    fast path that skips the dispatcher's typing of the arguments on every later call (for a caller
+    whose argument types never change); without the JIT the kernel itself."""
+    kernel(*args)
     if JIT_DISABLED:
         return kernel
     return kernel.overloads[tuple(kernel.typeof_pyval(a) for a in args)].entry_point

@@ -64,6 +64,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from .._jit import compiled_call
 from .._validate import ConfigError, check_range
 from ..estimation.estimator import WIDE_HYPOTHESES
 from ..physics import dynamics as D
@@ -236,7 +237,7 @@ class BrakingTask(Task):
             return np.clip(o, -10.0, 10.0).astype(np.float32)
         out = np.empty((self.n, self.obs_layout.size))
         if self._observe_fn is None:
-            self._observe_fn = BC.compiled_call(BC.observe_batch, self._arrays, self._params, out)
+            self._observe_fn = compiled_call(BC.observe_batch, self._arrays, self._params, out)
         else:
             self._observe_fn(self._arrays, self._params, out)
         return out.astype(np.float32)
@@ -244,7 +245,7 @@ class BrakingTask(Task):
     def _evaluate_rows(self) -> np.ndarray:
         rows = np.empty((self.n, BC.N_ROW))  # a fresh array: the scalar info holds views of it
         if self._evaluate_fn is None:
-            self._evaluate_fn = BC.compiled_call(BC.evaluate_rows, self._arrays, self._params, rows)
+            self._evaluate_fn = compiled_call(BC.evaluate_rows, self._arrays, self._params, rows)
         else:
             self._evaluate_fn(self._arrays, self._params, rows)
         return rows

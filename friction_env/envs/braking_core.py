@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from .._jit import entry_point, jit
+from .._jit import jit
 from ..estimation import core as EC
 from ..estimation.decision import clamp_mu, interp_tables, stopping_distance_core
 from ..estimation.ekf_core import E_FX, E_FYF, E_FYR, E_P, E_PHI, E_R, E_VX, E_VY, E_W
@@ -228,11 +228,6 @@ def braking_params(config: Any, stack: VehicleStack) -> BrakingParams:
         g=G_MPS2, hyps=stack.hyps, tables=stack.tables, off=ObsOffsets(*lay.offsets().tolist()), scale=lay.scales())
 
 
-def compiled_call(kernel: Any, *args: Any) -> Any:
-    """Run ``kernel(*args)`` and return its compiled entry point for these argument types: called
-    directly, it skips the dispatcher's typing of the bundles on every later call."""
-    kernel(*args)
-    return entry_point(kernel, args)
 
 
 # ---------------------------------------------------------------------------- kernels

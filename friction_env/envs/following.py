@@ -85,7 +85,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from .._jit import entry_point
+from .._jit import compiled_call
 from .._validate import ConfigError, check_mu, check_range
 from ..physics import dynamics as D
 from ..physics import maneuver as M
@@ -644,8 +644,7 @@ class FollowingTask(Task):
         args = (idx, self.p, self.s, self.ego)
         fn = self._adv_fn
         if fn is None:  # as the stack does: resolve the compiled overload once, then call it directly
-            FC.advance_and_post(*args)
-            self._adv_fn = entry_point(FC.advance_and_post, args)
+            self._adv_fn = compiled_call(FC.advance_and_post, *args)
         else:
             fn(*args)
 
@@ -666,8 +665,7 @@ class FollowingTask(Task):
                                              st.accel_args(self._feedback), st.step_args())
         fn = self._step_fn
         if fn is None:  # resolve the compiled overload once, then call it directly (as the stack does)
-            FC.accel_step(a, b)
-            self._step_fn = entry_point(FC.accel_step, (a, b))
+            self._step_fn = compiled_call(FC.accel_step, a, b)
         else:
             fn(a, b)
 

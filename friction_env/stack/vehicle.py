@@ -20,7 +20,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._jit import entry_point
+from .._jit import compiled_call
 from .._validate import ConfigError, check_mu, check_range
 from ..estimation import core as EC
 from ..estimation.decision import (
@@ -412,8 +412,7 @@ class VehicleStack:
                         np.ascontiguousarray(mu_cap, dtype=np.float64)) + b[2:]
         fn = self._accel_fn
         if fn is None:
-            A.accel_control_from_state(*args)
-            self._accel_fn = entry_point(A.accel_control_from_state, args)
+            self._accel_fn = compiled_call(A.accel_control_from_state, *args)
         else:
             fn(*args)
 
@@ -452,10 +451,9 @@ class VehicleStack:
         if self.timing:
             t0 = time.perf_counter()
         if fn is None:
-            K.stack_step(*args)
             # the argument types never change for this stack: later calls go straight to the compiled
             # overload, skipping numba's per-call type resolution of ~40 nested arrays (~5 us)
-            self._step_fn = entry_point(K.stack_step, args)
+            self._step_fn = compiled_call(K.stack_step, *args)
         else:
             fn(*args)
         if self.timing:
